@@ -1,0 +1,606 @@
+"""The sequential deposition kernel: one sphere at a time, moved exactly from event to event.
+
+A sphere enters above the bed at a random (x, y) and falls. At every new contact the adhesion test
+is made; if it does not stick, the support problem (packbed.kernels.geometry.solve_supports) says
+which contacts carry it and it moves on quasi-statically: free fall, rolling on one support (an arc
+of a great circle in the vertical plane), or rolling in the groove of two (an arc about the axis
+through them). The next event along each path (a new contact, a support whose normal force falls
+to zero, the floor) is the first root of a sinusoid, so no overlap is ever made and then corrected.
+It stops on the floor, when it sticks, or in a stable position on three supports.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from packbed.kernels.container import N_WALLS, NO_SUPPORT, entry_point, wall_arc_coefficients
+from packbed.kernels.container import wall_id as _wall_id
+from packbed.kernels.container import wall_index as _wall_index
+from packbed.kernels.geometry import (
+    DELTA_TOL,
+    FREE_FALL,
+    REST,
+    TWO_PI,
+    entering_root,
+    lowest_point_angle,
+    solve_supports,
+)
+from packbed.kernels.grid import cell_index, grid_insert
+
+# Final state of a sphere (Packing.status).
+ON_BOTTOM = 0
+STUCK = 1
+RESTED = 2
+FAILED = -1
+
+# Why a deposition call returned.
+STOP_CHUNK_DONE = 0
+STOP_BED_FULL = 1
+STOP_SOLID_VOLUME = 2
+STOP_ERROR = 3
+
+# Size-distribution modes.
+SIZES_DISCRETE = 0
+SIZES_TABULATED = 1
+
+# Adhesion modes.
+ADHESION_CONSTANT = 0
+ADHESION_HAMAKER = 1
+
+# Counters filled by deposit() (indices into its counters array).
+COUNT_EVENTS = 0
+COUNT_RANDOM_TIES = 1
+COUNT_DEGENERATE_SOLVES = 2
+COUNT_FAILED_SPHERE = 3
+N_COUNTERS = 4
+
+MAX_EVENTS_PER_SPHERE = 10_000
+
+# Roots of a just-released support closer than this (radians or diameters) to the start of the
+# next path are the release point itself, not a new touch.
+RELEASE_SKIP = 1e-9
+
+_EVENT_LOWEST = 0
+_EVENT_BOTTOM = 1
+_EVENT_CONTACT = 2
+_EVENT_RELEASE = 3
+
+
+@njit(cache=True)
+def draw_radius(rng, size_mode, size_cdf, size_values, class_edges):
+    """Radius and grid class of the next sphere.
+
+    Discrete: class c with probability size_cdf[c] - size_cdf[c-1], radius size_values[c].
+    Tabulated: log-radius by inverse-CDF interpolation, class = its bin in class_edges.
+    """
+    u = rng.random()
+    if size_mode == SIZES_DISCRETE:
+        c = np.searchsorted(size_cdf, u, side="right")
+        if c >= size_values.size:
+            c = size_values.size - 1
+        return size_values[c], c
+    r = math.exp(np.interp(u, size_cdf, size_values))
+    c = np.searchsorted(class_edges, r, side="right") - 1
+    if c < 0:
+        c = 0
+    elif c > class_edges.size - 2:
+        c = class_edges.size - 2
+    return r, c
+
+
+@njit(cache=True)
+def adhesion_coefficient(r_moving, support, radii, adhesion):
+    """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
+
+    adhesion = [mode, K, K_wall, beta, wall_flag]: constant K and K_wall, or eq. (2) of the paper
+    as K = min(1, beta r* / r^3) with r* = 2 r1 r2 / (r1 + r2) (r* = 2 r against a wall).
+    """
+    if adhesion[0] == ADHESION_CONSTANT:
+        return adhesion[2] if support < 0 else adhesion[1]
+    if support < 0:
+        if adhesion[4] == 0.0:
+            return 0.0
+        r_star = 2.0 * r_moving
+    else:
+        r2 = radii[support]
+        r_star = 2.0 * r_moving * r2 / (r_moving + r2)
+    return min(1.0, adhesion[3] * r_star / (r_moving * r_moving * r_moving))
+
+
+@njit(cache=True)
+def sticks(k, nz):
+    """Adhesion test of eq. (3): the contact holds if sin(theta) <= K.
+
+    theta is the angle between the contact normal and the vertical; K = 0 never sticks, K >= 1
+    always does; below the support's equator (nz < 0) gravity pulls straight off the contact, so
+    only K >= 1 holds there.
+    """
+    if k >= 1.0:
+        return True
+    if k <= 0.0 or nz < 0.0:
+        return False
+    return math.sqrt(max(0.0, 1.0 - nz * nz)) <= k
+
+
+@njit(cache=True)
+def _contact_normal(cid, px, py, pz, centers, wall_normals, out):
+    """Unit normal of contact cid, pointing from the support to the moving centre."""
+    if cid >= 0:
+        dx = px - centers[cid, 0]
+        dy = py - centers[cid, 1]
+        dz = pz - centers[cid, 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        out[0] = dx / d
+        out[1] = dy / d
+        out[2] = dz / d
+    else:
+        w = _wall_index(cid)
+        out[0] = wall_normals[w, 0]
+        out[1] = wall_normals[w, 1]
+        out[2] = wall_normals[w, 2]
+
+
+@njit(cache=True)
+def _member(cid, ids, count):
+    for k in range(count):
+        if ids[k] == cid:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top):
+    """A height above every settled sphere the falling sphere could touch (at least the floor)."""
+    z = r
+    for c in range(cell_sizes.size):
+        h = cell_sizes[c]
+        reach = r + class_rmax[c]
+        nx, ny = dims[c, 0], dims[c, 1]
+        ix0 = cell_index(px - reach, h, nx)
+        ix1 = cell_index(px + reach, h, nx)
+        iy0 = cell_index(py - reach, h, ny)
+        iy1 = cell_index(py + reach, h, ny)
+        for ix in range(ix0, ix1 + 1):
+            base = column_start[c] + ix * ny
+            for iy in range(iy0, iy1 + 1):
+                top = column_top[base + iy]
+                if top + reach > z:
+                    z = top + reach
+    return z
+
+
+@njit(cache=True)
+def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes, class_rmax,
+                dims, head_start, head, next_in_cell):
+    """First event of a vertical fall from (px, py, pz): (drop distance, sphere hit or -1 = floor)."""
+    best_t = pz - r
+    best = -1
+    skip = RELEASE_SKIP * r
+    for c in range(cell_sizes.size):
+        h = cell_sizes[c]
+        reach = r + class_rmax[c]
+        nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
+        ix0 = cell_index(px - reach, h, nx)
+        ix1 = cell_index(px + reach, h, nx)
+        iy0 = cell_index(py - reach, h, ny)
+        iy1 = cell_index(py + reach, h, ny)
+        iz = cell_index(pz, h, nz)
+        while iz >= 0:
+            # Every sphere of this layer is hit, if at all, at least this far down.
+            if pz - ((iz + 1) * h + reach) >= best_t:
+                break
+            for ix in range(ix0, ix1 + 1):
+                for iy in range(iy0, iy1 + 1):
+                    j = head[head_start[c] + (ix * ny + iy) * nz + iz]
+                    while j >= 0:
+                        dx = px - centers[j, 0]
+                        dy = py - centers[j, 1]
+                        rr = r + radii[j]
+                        h2 = rr * rr - dx * dx - dy * dy
+                        if h2 > 0.0:
+                            t = pz - (centers[j, 2] + math.sqrt(h2))
+                            if _member(j, released, n_released):
+                                ok = t >= skip
+                            else:
+                                ok = t >= -1e-12 * rr
+                            if ok:
+                                t = max(t, 0.0)
+                                if t < best_t:
+                                    best_t = t
+                                    best = j
+                        j = next_in_cell[j]
+            iz -= 1
+    return best_t, best
+
+
+@njit(cache=True)
+def _angle_within(theta, s0, s1):
+    theta = theta % TWO_PI
+    return s0 <= theta <= s1
+
+
+@njit(cache=True)
+def _arc_box(Q, rho, u, v, s0, s1, lo, hi):
+    """Axis-aligned bounding box of the arc Q + rho (cos s u + sin s v), s in [s0, s1]."""
+    c0, n0 = math.cos(s0), math.sin(s0)
+    c1, n1 = math.cos(s1), math.sin(s1)
+    for k in range(3):
+        a = Q[k] + rho * (c0 * u[k] + n0 * v[k])
+        b = Q[k] + rho * (c1 * u[k] + n1 * v[k])
+        lo[k] = min(a, b)
+        hi[k] = max(a, b)
+        amp = math.sqrt(u[k] * u[k] + v[k] * v[k])
+        phase = math.atan2(v[k], u[k])
+        if _angle_within(phase, s0, s1):
+            hi[k] = Q[k] + rho * amp
+        if _angle_within(phase + math.pi, s0, s1):
+            lo[k] = Q[k] - rho * amp
+
+
+@njit(cache=True)
+def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, n_released,
+                      centers, radii, cell_sizes, class_rmax, dims, head_start, head,
+                      next_in_cell):
+    """First new sphere contact along the arc before s_limit: (s, sphere) or (s_limit, -1).
+
+    The arc is searched in pieces about one diameter of the moving sphere long, nearest first, so a
+    long arc over a large support visits only the cells near its early part when a contact comes
+    soon, and each piece visits the cells of every size class near it.
+    """
+    best_s = s_limit
+    best = -1
+    lo = np.empty(3)
+    hi = np.empty(3)
+    piece = max(2.0 * r / rho, 1e-3)
+    s0 = 0.0
+    while s0 < best_s:
+        s1 = min(s0 + piece, best_s)
+        _arc_box(Q, rho, u, v, s0, s1, lo, hi)
+        for c in range(cell_sizes.size):
+            h = cell_sizes[c]
+            reach = r + class_rmax[c]
+            nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
+            ix0 = cell_index(lo[0] - reach, h, nx)
+            ix1 = cell_index(hi[0] + reach, h, nx)
+            iy0 = cell_index(lo[1] - reach, h, ny)
+            iy1 = cell_index(hi[1] + reach, h, ny)
+            iz0 = cell_index(lo[2] - reach, h, nz)
+            iz1 = cell_index(hi[2] + reach, h, nz)
+            for ix in range(ix0, ix1 + 1):
+                for iy in range(iy0, iy1 + 1):
+                    base = head_start[c] + (ix * ny + iy) * nz
+                    for iz in range(iz0, iz1 + 1):
+                        j = head[base + iz]
+                        while j >= 0:
+                            if not _member(j, contacts, n_contacts):
+                                dx = Q[0] - centers[j, 0]
+                                dy = Q[1] - centers[j, 1]
+                                dz = Q[2] - centers[j, 2]
+                                rr = r + radii[j]
+                                D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
+                                A = 2.0 * rho * (u[0] * dx + u[1] * dy + u[2] * dz)
+                                B = 2.0 * rho * (v[0] * dx + v[1] * dy + v[2] * dz)
+                                # Cheap bound first: the gap never closes when D > |(A, B)|.
+                                if D <= 0.0 or D * D < A * A + B * B:
+                                    skip = (
+                                        RELEASE_SKIP if _member(j, released, n_released) else 0.0
+                                    )
+                                    s = entering_root(D, A, B, best_s, 1e-12 * rr * rr, skip)
+                                    if s < best_s:
+                                        best_s = s
+                                        best = j
+                            j = next_in_cell[j]
+        if best >= 0 and best_s <= s1:
+            break
+        s0 = s1
+    return best_s, best
+
+
+@njit(cache=True)
+def _release_coefficients(k, other, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r,
+                          normals):
+    """(D, A, B) of the normal force on active support k along the arc (up to a positive factor).
+
+    One support: f = n_z. Two supports: f_k is proportional to n_k,z - cos(gamma) n_o,z, where
+    cos(gamma) = n_k . n_o is constant on the groove circle; n_z is affine in the arc's height.
+    """
+    if m == 1:
+        return 0.0, u[2], v[2]
+    cos_gamma = (
+        normals[k, 0] * normals[other, 0]
+        + normals[k, 1] * normals[other, 1]
+        + normals[k, 2] * normals[other, 2]
+    )
+    alpha_k = 0.0
+    beta_k = 0.0
+    alpha_o = 0.0
+    beta_o = 0.0
+    ck = contacts[k]
+    co = contacts[other]
+    if ck >= 0:
+        rk = math.sqrt((px - centers[ck, 0]) ** 2 + (py - centers[ck, 1]) ** 2
+                       + (pz - centers[ck, 2]) ** 2)
+        alpha_k = (Q[2] - centers[ck, 2]) / rk
+        beta_k = rho / rk
+    if co >= 0:
+        ro = math.sqrt((px - centers[co, 0]) ** 2 + (py - centers[co, 1]) ** 2
+                       + (pz - centers[co, 2]) ** 2)
+        alpha_o = (Q[2] - centers[co, 2]) / ro
+        beta_o = rho / ro
+    b = beta_k - cos_gamma * beta_o
+    return alpha_k - cos_gamma * alpha_o, b * u[2], b * v[2]
+
+
+@njit(cache=True)
+def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
+    """Direction out of an unstable equilibrium (gravity balanced by one or two supports).
+
+    On the top of a support (m = 1) or of a groove circle (m = 2) the sphere leaves towards a
+    contact that carries no load (a tie: e.g. a wall whose plane holds all three centres), else in
+    a random direction, as the least perturbation would make it.
+    """
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for k in range(n_released):
+        tx += released_normals[k, 0]
+        ty += released_normals[k, 1]
+        tz += released_normals[k, 2]
+    if m == 1:
+        dot = tx * u[0] + ty * u[1] + tz * u[2]
+        tx -= dot * u[0]
+        ty -= dot * u[1]
+        tz -= dot * u[2]
+        norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        random_draw = norm <= 1e-9
+        if random_draw:
+            phi = TWO_PI * rng.random()
+            tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
+            dot = tx * u[0] + ty * u[1]
+            tx -= dot * u[0]
+            ty -= dot * u[1]
+            tz -= dot * u[2]
+            norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        v[0] = tx / norm
+        v[1] = ty / norm
+        v[2] = tz / norm
+        return random_draw
+    # Groove: the tangent is axis x u, up to sign.
+    wx = axis[1] * u[2] - axis[2] * u[1]
+    wy = axis[2] * u[0] - axis[0] * u[2]
+    wz = axis[0] * u[1] - axis[1] * u[0]
+    proj = tx * wx + ty * wy + tz * wz
+    random_draw = abs(proj) <= 1e-9
+    sign = 1.0
+    if random_draw:
+        if rng.random() < 0.5:
+            sign = -1.0
+    elif proj < 0.0:
+        sign = -1.0
+    v[0] = sign * wx
+    v[1] = sign * wy
+    v[2] = sign * wz
+    return random_draw
+
+
+@njit(cache=True)
+def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals, wall_offsets,
+                  cell_sizes, class_rmax, dims, head_start, head, next_in_cell, final, supports,
+                  counters):
+    """Move one sphere of radius r from (px, py, pz) to its final place.
+
+    Writes the final centre into final[:3] and its supports (contact ids, NO_SUPPORT when unused)
+    into supports[:3]; returns ON_BOTTOM, STUCK, RESTED or FAILED (event budget exhausted).
+    """
+    contacts = np.empty(4, dtype=np.int64)
+    n_contacts = 0
+    released = np.empty(4, dtype=np.int64)
+    n_released = 0
+    normals = np.empty((4, 3))
+    released_normals = np.empty((4, 3))
+    active = np.empty(3, dtype=np.int64)
+    forces = np.empty(3)
+    delta = np.empty(3)
+    kept = np.empty(3, dtype=np.int64)
+    Q = np.empty(3)
+    u = np.empty(3)
+    v = np.empty(3)
+    axis = np.zeros(3)
+    for k in range(3):
+        supports[k] = NO_SUPPORT
+    pending = -1  # a contact just touched, still to pass the adhesion test
+    for _ in range(MAX_EVENTS_PER_SPHERE):
+        counters[COUNT_EVENTS] += 1
+        if pending != -1:
+            _contact_normal(pending, px, py, pz, centers, wall_normals, normals[0])
+            k = adhesion_coefficient(r, pending, radii, adhesion)
+            if sticks(k, normals[0, 2]):
+                supports[0] = pending
+                n_sup = 1
+                for a in range(n_contacts):
+                    if contacts[a] != pending and n_sup < 3:
+                        supports[n_sup] = contacts[a]
+                        n_sup += 1
+                final[0], final[1], final[2] = px, py, pz
+                return STUCK
+            pending = -1
+        for a in range(n_contacts):
+            _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals[a])
+        m = solve_supports(normals, n_contacts, active, forces, delta)
+        if m < 0:
+            counters[COUNT_DEGENERATE_SOLVES] += 1
+            m = -1 - m
+        if m == REST:
+            for a in range(3):
+                supports[a] = contacts[a]
+            final[0], final[1], final[2] = px, py, pz
+            return RESTED
+        # Contacts that carry no load are released here; the rest stay active. A support released
+        # by the event that ended the last path is already in the list.
+        for a in range(n_released):
+            _contact_normal(released[a], px, py, pz, centers, wall_normals, released_normals[a])
+        for a in range(n_contacts):
+            if not _member(a, active, m):
+                released[n_released] = contacts[a]
+                released_normals[n_released, 0] = normals[a, 0]
+                released_normals[n_released, 1] = normals[a, 1]
+                released_normals[n_released, 2] = normals[a, 2]
+                n_released += 1
+        for a in range(m):
+            kept[a] = contacts[active[a]]
+            for q in range(3):
+                normals[a, q] = normals[active[a], q]
+        for a in range(m):
+            contacts[a] = kept[a]
+        n_contacts = m
+
+        if m == FREE_FALL:
+            t, hit = _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
+                                 class_rmax, dims, head_start, head, next_in_cell)
+            pz -= t
+            n_released = 0
+            if hit < 0:
+                final[0], final[1], final[2] = px, py, pz
+                return ON_BOTTOM
+            contacts[0] = hit
+            n_contacts = 1
+            pending = hit
+            continue
+
+        # Build the arc: a great circle of the single support, or the groove circle of two.
+        first = contacts[0]
+        if m == 1:
+            Q[0], Q[1], Q[2] = centers[first, 0], centers[first, 1], centers[first, 2]
+        else:
+            second = contacts[1]
+            if first >= 0 and second >= 0:
+                ox, oy, oz = centers[first, 0], centers[first, 1], centers[first, 2]
+                ax = centers[second, 0] - ox
+                ay = centers[second, 1] - oy
+                az = centers[second, 2] - oz
+            else:
+                sphere = first if first >= 0 else second
+                wall = second if first >= 0 else first
+                ox, oy, oz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
+                w = _wall_index(wall)
+                ax, ay, az = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+            an = math.sqrt(ax * ax + ay * ay + az * az)
+            axis[0], axis[1], axis[2] = ax / an, ay / an, az / an
+            t_axis = (px - ox) * axis[0] + (py - oy) * axis[1] + (pz - oz) * axis[2]
+            Q[0] = ox + t_axis * axis[0]
+            Q[1] = oy + t_axis * axis[1]
+            Q[2] = oz + t_axis * axis[2]
+        ux, uy, uz = px - Q[0], py - Q[1], pz - Q[2]
+        rho = math.sqrt(ux * ux + uy * uy + uz * uz)
+        u[0], u[1], u[2] = ux / rho, uy / rho, uz / rho
+        dnorm = math.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+        if dnorm <= DELTA_TOL:
+            if _tie_direction(m, u, axis, released_normals, n_released, rng, v):
+                counters[COUNT_RANDOM_TIES] += 1
+        elif m == 1:
+            dot = delta[0] * u[0] + delta[1] * u[1] + delta[2] * u[2]
+            vx, vy, vz = delta[0] - dot * u[0], delta[1] - dot * u[1], delta[2] - dot * u[2]
+            vn = math.sqrt(vx * vx + vy * vy + vz * vz)
+            v[0], v[1], v[2] = vx / vn, vy / vn, vz / vn
+        else:
+            wx = axis[1] * u[2] - axis[2] * u[1]
+            wy = axis[2] * u[0] - axis[0] * u[2]
+            wz = axis[0] * u[1] - axis[1] * u[0]
+            wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if wx * delta[0] + wy * delta[1] + wz * delta[2] < 0.0:
+                wn = -wn
+            v[0], v[1], v[2] = wx / wn, wy / wn, wz / wn
+
+        # Events along the arc, earliest wins.
+        best_s = lowest_point_angle(u[2], v[2])
+        kind = _EVENT_LOWEST
+        who = -1
+        s = entering_root(Q[2] - r, rho * u[2], rho * v[2], best_s, 1e-12 * r, 0.0)
+        if s < best_s:
+            best_s, kind = s, _EVENT_BOTTOM
+        for a in range(m):
+            D, A, B = _release_coefficients(a, 1 - a, m, Q, rho, u, v, px, py, pz, contacts,
+                                            centers, radii, r, normals)
+            s = entering_root(D, A, B, best_s, 1e-13, 0.0)
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_RELEASE, a
+        for wall in range(N_WALLS):
+            cid = _wall_id(wall)
+            if _member(cid, contacts, n_contacts):
+                continue
+            skip = RELEASE_SKIP if _member(cid, released, n_released) else 0.0
+            D, A, B = wall_arc_coefficients(wall_normals, wall_offsets, wall, Q, rho, u, v, r)
+            s = entering_root(D, A, B, best_s, 1e-12 * r, skip)
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_CONTACT, cid
+        s, hit = _arc_sphere_event(Q, rho, u, v, r, best_s, contacts, n_contacts, released,
+                                   n_released, centers, radii, cell_sizes, class_rmax, dims,
+                                   head_start, head, next_in_cell)
+        if hit >= 0 and s <= best_s:
+            best_s, kind, who = s, _EVENT_CONTACT, hit
+
+        cs, sn = math.cos(best_s), math.sin(best_s)
+        px = Q[0] + rho * (cs * u[0] + sn * v[0])
+        py = Q[1] + rho * (cs * u[1] + sn * v[1])
+        pz = Q[2] + rho * (cs * u[2] + sn * v[2])
+        if kind == _EVENT_BOTTOM:
+            pz = r
+            final[0], final[1], final[2] = px, py, pz
+            for a in range(n_contacts):
+                supports[a] = contacts[a]
+            return ON_BOTTOM
+        n_released = 0
+        if kind == _EVENT_CONTACT:
+            contacts[n_contacts] = who
+            n_contacts += 1
+            pending = who
+        elif kind == _EVENT_RELEASE:
+            released[0] = contacts[who]
+            n_released = 1
+            if who == 0 and m == 2:
+                contacts[0] = contacts[1]
+            n_contacts = m - 1
+    counters[COUNT_FAILED_SPHERE] += 1
+    final[0], final[1], final[2] = px, py, pz
+    return FAILED
+
+
+@njit(cache=True)
+def deposit(rng, n_start, n_stop, centers, radii, size_class, status, supports, size_mode,
+            size_cdf, size_values, class_edges, adhesion, box, wall_normals, wall_offsets,
+            cell_sizes, class_rmax, dims, head_start, column_start, head, column_top,
+            next_in_cell, solid_volume, max_solid_volume, counters):
+    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
+
+    The bed is full when a sphere would come to rest sticking out above the box height: that sphere
+    is not kept. solid_volume[0] accumulates the deposited volume (max_solid_volume <= 0: no limit).
+    Returns (number of spheres now in the bed, stop reason).
+    """
+    final = np.empty(3)
+    sup = np.empty(3, dtype=np.int64)
+    for i in range(n_start, n_stop):
+        r, c = draw_radius(rng, size_mode, size_cdf, size_values, class_edges)
+        px, py = entry_point(rng, r, box)
+        pz = _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top)
+        state = settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals,
+                              wall_offsets, cell_sizes, class_rmax, dims, head_start, head,
+                              next_in_cell, final, sup, counters)
+        if state == FAILED:
+            centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
+            radii[i] = r
+            return i, STOP_ERROR
+        if final[2] + r > box[2]:
+            return i, STOP_BED_FULL
+        centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
+        radii[i] = r
+        size_class[i] = c
+        status[i] = state
+        for k in range(3):
+            supports[i, k] = sup[k]
+        grid_insert(i, c, final[0], final[1], final[2], cell_sizes, dims, head_start,
+                    column_start, head, column_top, next_in_cell)
+        solid_volume[0] += 4.0 / 3.0 * math.pi * r * r * r
+        if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
+            return i + 1, STOP_SOLID_VOLUME
+    return n_stop, STOP_CHUNK_DONE

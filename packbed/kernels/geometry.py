@@ -1,0 +1,200 @@
+"""Analytic geometry of the deposition motion: sinusoid roots and the support (force) problem.
+
+Every path of a moving sphere is a vertical segment or an arc of a circle
+p(s) = Q + rho (cos s u + sin s v). Along an arc, the gap to a sphere, a wall or the floor, and the
+normal force on a support are all of the form h(s) = D + A cos s + B sin s, so each event is the
+first root of such a sinusoid, found in closed form (no time stepping).
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+TWO_PI = 2.0 * math.pi
+
+# Support-problem outcomes (number of load-carrying supports, or REST).
+FREE_FALL = 0
+ONE_SUPPORT = 1
+TWO_SUPPORTS = 2
+REST = 3
+
+# A normal force (in units of the weight) at or below this carries no load: the contact is
+# marginal and treated as released (see docs/model.md, "ties").
+FORCE_TOL = 1e-10
+# Separation rate (n . delta) below -SEPARATION_TOL means the motion would push into a contact.
+SEPARATION_TOL = 1e-11
+# Gram determinant below this: two normals are parallel, the pair cannot be a groove.
+GRAM_TOL = 1e-14
+# |delta| below this: gravity is balanced by the active supports (equilibrium); rounding
+# leaves |delta| near 1e-12 at such points, so the margin is wide.
+DELTA_TOL = 1e-9
+
+
+@njit(cache=True)
+def entering_root(D, A, B, s_max, h_tol, skip_below):
+    """First s in [0, s_max] where h(s) = D + A cos s + B sin s falls through zero, else inf.
+
+    A contact that is already closed to within h_tol and closing (h(0) <= h_tol, h'(0) < 0) is an
+    event at s = 0. Roots below skip_below are ignored: that is how a support released at s = 0
+    stays in the search without being found again at the point where it was left. A released
+    support that the new path clearly closes on at once (h'(0) < -1000 h_tol) is an event all the
+    same; one it merely grazes (rounding of a tangent path) is not, which bounds the drift into it
+    far below the overlap tolerance.
+    """
+    if D + A <= h_tol and B < 0.0 and (skip_below == 0.0 or B < -1000.0 * h_tol):
+        return 0.0
+    m2 = A * A + B * B
+    if D * D >= m2:
+        return np.inf  # h never changes sign
+    m = math.sqrt(m2)
+    c = -D / m
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    s = math.atan2(B, A) + math.acos(c)
+    if s < 0.0:
+        s += TWO_PI
+    elif s >= TWO_PI:
+        s -= TWO_PI
+    if s < skip_below:
+        s += TWO_PI
+    if s <= s_max:
+        return s
+    return np.inf
+
+
+@njit(cache=True)
+def lowest_point_angle(uz, vz):
+    """Angle of the lowest point of the circle Q + rho (cos s u + sin s v), in (0, 2 pi)."""
+    s = math.atan2(vz, uz) + math.pi
+    if s >= TWO_PI:
+        s -= TWO_PI
+    if s <= 0.0:
+        s += TWO_PI
+    return s
+
+
+@njit(cache=True)
+def _solve3(n, i, j, k, f):
+    """Solve f_i n_i + f_j n_j + f_k n_k = e_z by Cramer's rule; False if the normals are coplanar."""
+    a00, a10, a20 = n[i, 0], n[i, 1], n[i, 2]
+    a01, a11, a21 = n[j, 0], n[j, 1], n[j, 2]
+    a02, a12, a22 = n[k, 0], n[k, 1], n[k, 2]
+    det = (
+        a00 * (a11 * a22 - a12 * a21)
+        - a01 * (a10 * a22 - a12 * a20)
+        + a02 * (a10 * a21 - a11 * a20)
+    )
+    if abs(det) < GRAM_TOL:
+        return False
+    # right-hand side (0, 0, 1)
+    f[0] = (a01 * a12 - a02 * a11) / det
+    f[1] = -(a00 * a12 - a02 * a10) / det
+    f[2] = (a00 * a11 - a01 * a10) / det
+    return True
+
+
+@njit(cache=True)
+def _min_separation(n, count, in_set, dx, dy, dz):
+    """Smallest n_k . delta over contacts not in the load-carrying set (inf if there are none)."""
+    worst = np.inf
+    for k in range(count):
+        if not in_set[k]:
+            rate = n[k, 0] * dx + n[k, 1] * dy + n[k, 2] * dz
+            worst = min(worst, rate)
+    return worst
+
+
+@njit(cache=True)
+def solve_supports(n, count, active, forces, delta):
+    """Which contacts carry the sphere, and where gravity then moves it.
+
+    n[:count] are unit contact normals (support towards moving centre). The quasi-static motion is
+    the projection of gravity (-e_z) onto the cone of directions that do not push into a contact:
+    delta = -e_z + sum f_k n_k with f_k > 0 on the active set and n_k . delta >= 0 elsewhere.
+    Fills active[:m] with indices into n, forces[:m], delta[:3]; returns m, or REST when three
+    supports hold the sphere with strictly positive forces. Returns -1 if no subset satisfies the
+    conditions (numerically degenerate input), with the least violating one filled in.
+    """
+    in_set = np.zeros(count, dtype=np.bool_)
+    f3 = np.empty(3)
+    # Three supports: a stable rest when e_z lies strictly inside the cone of the normals.
+    if count == 3 and _solve3(n, 0, 1, 2, f3):
+        if f3[0] > FORCE_TOL and f3[1] > FORCE_TOL and f3[2] > FORCE_TOL:
+            for k in range(3):
+                active[k] = k
+                forces[k] = f3[k]
+            delta[0] = 0.0
+            delta[1] = 0.0
+            delta[2] = 0.0
+            return REST
+    best_m = -1
+    best_violation = -np.inf
+    # Free fall.
+    worst = _min_separation(n, count, in_set, 0.0, 0.0, -1.0)
+    if worst >= -SEPARATION_TOL:
+        delta[0] = 0.0
+        delta[1] = 0.0
+        delta[2] = -1.0
+        return FREE_FALL
+    best_violation = worst
+    best_m = 0
+    # One support: rolling on it.
+    for i in range(count):
+        fi = n[i, 2]
+        if fi <= FORCE_TOL:
+            continue
+        dx = fi * n[i, 0]
+        dy = fi * n[i, 1]
+        dz = -1.0 + fi * n[i, 2]
+        in_set[i] = True
+        worst = _min_separation(n, count, in_set, dx, dy, dz)
+        in_set[i] = False
+        if worst >= -SEPARATION_TOL or worst > best_violation:
+            active[0] = i
+            forces[0] = fi
+            delta[0] = dx
+            delta[1] = dy
+            delta[2] = dz
+            if worst >= -SEPARATION_TOL:
+                return ONE_SUPPORT
+            best_violation = worst
+            best_m = 1
+    # Two supports: rolling in their groove.
+    for i in range(count):
+        for j in range(i + 1, count):
+            c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
+            det = 1.0 - c * c
+            if det < GRAM_TOL:
+                continue
+            fi = (n[i, 2] - c * n[j, 2]) / det
+            fj = (n[j, 2] - c * n[i, 2]) / det
+            if fi <= FORCE_TOL or fj <= FORCE_TOL:
+                continue
+            dx = fi * n[i, 0] + fj * n[j, 0]
+            dy = fi * n[i, 1] + fj * n[j, 1]
+            dz = -1.0 + fi * n[i, 2] + fj * n[j, 2]
+            in_set[i] = True
+            in_set[j] = True
+            worst = _min_separation(n, count, in_set, dx, dy, dz)
+            in_set[i] = False
+            in_set[j] = False
+            if worst >= -SEPARATION_TOL or worst > best_violation:
+                active[0] = i
+                active[1] = j
+                forces[0] = fi
+                forces[1] = fj
+                delta[0] = dx
+                delta[1] = dy
+                delta[2] = dz
+                if worst >= -SEPARATION_TOL:
+                    return TWO_SUPPORTS
+                best_violation = worst
+                best_m = 2
+    if best_m == 0:
+        delta[0] = 0.0
+        delta[1] = 0.0
+        delta[2] = -1.0
+    return -1 - best_m

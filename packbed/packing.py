@@ -1,0 +1,385 @@
+"""Build one packing: validated inputs, the deposition kernel, and the resulting bed.
+
+All lengths are dimensionless (the paper scales by the container size: the default box is the unit
+cube). The kernel is handed plain arrays; everything that can be checked is checked here first.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from packbed.kernels import deposition as _dep
+from packbed.kernels.container import box_walls
+from packbed.kernels.grid import make_grids
+
+ON_BOTTOM = _dep.ON_BOTTOM
+STUCK = _dep.STUCK
+RESTED = _dep.RESTED
+STATUS_NAMES = {ON_BOTTOM: "bottom", STUCK: "stuck", RESTED: "rested"}
+
+# Volume fraction assumed to size the first allocation (grown when exceeded).
+_ALLOCATION_PACKING_FRACTION = 0.7
+_STOP_NAMES = {
+    _dep.STOP_BED_FULL: "bed_full",
+    _dep.STOP_SOLID_VOLUME: "max_solid_volume",
+}
+
+
+def _require(condition: bool, name: str, value, allowed: str) -> None:
+    if not condition:
+        raise ValueError(f"{name} = {value!r} is not allowed: {allowed}")
+
+
+def _finite_positive(name: str, value) -> float:
+    _require(isinstance(value, (int, float)) and not isinstance(value, bool), name, value,
+             "must be a number")
+    value = float(value)
+    _require(math.isfinite(value) and value > 0.0, name, value, "must be finite and > 0")
+    return value
+
+
+@dataclass(frozen=True)
+class Box:
+    """Rectangular container [0, lx] x [0, ly] with its floor at z = 0; filled up to height."""
+
+    lx: float = 1.0
+    ly: float = 1.0
+    height: float = 1.0
+
+    def __post_init__(self):
+        for name in ("lx", "ly", "height"):
+            object.__setattr__(self, name, _finite_positive(f"box.{name}", getattr(self, name)))
+
+    def as_array(self) -> np.ndarray:
+        """(lx, ly, height) as the float64 array the kernels take."""
+        return np.array([self.lx, self.ly, self.height], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class DiscreteSizes:
+    """Size fractions: radii and the solid volume fraction of each (summing to 1)."""
+
+    radii: tuple[float, ...] = (0.05,)
+    volume_fractions: tuple[float, ...] = (1.0,)
+
+    def __post_init__(self):
+        radii = tuple(_finite_positive(f"sizes.radii[{i}]", r) for i, r in enumerate(self.radii))
+        _require(len(radii) > 0, "sizes.radii", self.radii, "needs at least one radius")
+        fractions = tuple(float(f) for f in self.volume_fractions)
+        _require(len(fractions) == len(radii), "sizes.volume_fractions", self.volume_fractions,
+                 f"needs one fraction per radius ({len(radii)})")
+        for i, f in enumerate(fractions):
+            _require(math.isfinite(f) and 0.0 <= f <= 1.0, f"sizes.volume_fractions[{i}]", f,
+                     "must be in [0, 1]")
+        total = sum(fractions)
+        _require(abs(total - 1.0) <= 1e-9, "sizes.volume_fractions", fractions,
+                 f"must sum to 1 (they sum to {total:.12g})")
+        object.__setattr__(self, "radii", radii)
+        object.__setattr__(self, "volume_fractions", fractions)
+
+    @property
+    def max_radius(self) -> float:
+        return max(self.radii)
+
+    def number_probabilities(self) -> np.ndarray:
+        """Probability of drawing each fraction, so deposited volume fractions match on average."""
+        weights = np.asarray(self.volume_fractions) / np.asarray(self.radii) ** 3
+        return weights / weights.sum()
+
+    def mean_sphere_volume(self) -> float:
+        return float(self.number_probabilities() @ (4.0 / 3.0 * np.pi * np.asarray(self.radii) ** 3))
+
+
+def _normal_cdf(x: float) -> float:
+    return 0.5 * math.erfc(-x / math.sqrt(2.0))
+
+
+@dataclass(frozen=True)
+class LogNormalSizes:
+    """Continuous radii: a log-normal distribution by volume, truncated to [r_min, r_max].
+
+    median_radius is the volume-weighted (mass) median and sigma the standard deviation of ln r, as
+    sieve analyses report them. By number, the radii are then log-normal with median
+    median_radius * exp(-3 sigma^2), which is what is sampled.
+    """
+
+    median_radius: float
+    sigma: float
+    r_min: float
+    r_max: float
+
+    def __post_init__(self):
+        for name in ("median_radius", "sigma", "r_min", "r_max"):
+            object.__setattr__(self, name, _finite_positive(f"sizes.{name}", getattr(self, name)))
+        _require(self.r_min < self.r_max, "sizes.r_min", self.r_min,
+                 f"must be below sizes.r_max = {self.r_max}")
+
+    @property
+    def max_radius(self) -> float:
+        return self.r_max
+
+    def _number_mu(self) -> float:
+        return math.log(self.median_radius) - 3.0 * self.sigma**2
+
+    def inverse_cdf_table(self, points: int = 4097) -> tuple[np.ndarray, np.ndarray]:
+        """(cdf, ln r) of the truncated number distribution, for inverse-CDF sampling."""
+        log_r = np.linspace(math.log(self.r_min), math.log(self.r_max), points)
+        mu = self._number_mu()
+        phi = np.array([_normal_cdf((x - mu) / self.sigma) for x in log_r])
+        span = phi[-1] - phi[0]
+        _require(span > 1e-12, "sizes", self,
+                 "the truncation range holds (numerically) none of the distribution")
+        return (phi - phi[0]) / span, log_r
+
+    def class_edges(self) -> np.ndarray:
+        """Radius bins (a factor 2 wide) that each get their own search grid."""
+        n = max(1, math.ceil(math.log2(self.r_max / self.r_min) - 1e-12))
+        return self.r_min * (self.r_max / self.r_min) ** (np.arange(n + 1) / n)
+
+    def mean_sphere_volume(self) -> float:
+        cdf, log_r = self.inverse_cdf_table(1025)
+        mid = 0.5 * (log_r[1:] + log_r[:-1])
+        return float(np.sum(np.diff(cdf) * 4.0 / 3.0 * np.pi * np.exp(3.0 * mid)))
+
+
+@dataclass(frozen=True)
+class ConstantAdhesion:
+    """Adhesion coefficients K (sphere-sphere) and K_wall (sphere-wall), both in [0, 1]."""
+
+    k: float = 0.0
+    k_wall: float = 0.0
+
+    def __post_init__(self):
+        for name, label in (("k", "adhesion.K"), ("k_wall", "adhesion.K_wall")):
+            value = getattr(self, name)
+            _require(isinstance(value, (int, float)) and not isinstance(value, bool), label, value,
+                     "must be a number")
+            _require(math.isfinite(value) and 0.0 <= value <= 1.0, label, value,
+                     "must be in [0, 1]")
+            object.__setattr__(self, name, float(value))
+
+    def as_array(self, max_radius: float) -> np.ndarray:
+        return np.array([_dep.ADHESION_CONSTANT, self.k, self.k_wall, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class HamakerAdhesion:
+    """K from eq. (2): van der Waals adhesion F = A r* / (6 H0^2) against the weight m g.
+
+    Radii in the packing are multiplied by length_scale [m] to give physical radii; then for a pair
+    K = min(1, F(r*) / (m g)), so fine particles are more adhesive than coarse ones. wall: whether
+    the walls attract too (with r* = 2 r).
+    """
+
+    hamaker_constant: float  # J
+    separation: float  # m, intermolecular distance H0
+    density: float  # kg/m^3
+    length_scale: float  # m per unit of packing length
+    gravity: float = 9.81  # m/s^2
+    wall: bool = False
+
+    def __post_init__(self):
+        for name in ("hamaker_constant", "separation", "density", "length_scale", "gravity"):
+            object.__setattr__(self, name,
+                               _finite_positive(f"adhesion.hamaker.{name}", getattr(self, name)))
+        _require(isinstance(self.wall, bool), "adhesion.hamaker.wall", self.wall,
+                 "must be true or false")
+
+    @property
+    def beta(self) -> float:
+        """Dimensionless prefactor: K = min(1, beta r* / r^3) with r, r* in packing units."""
+        return self.hamaker_constant / (
+            6.0 * self.separation**2 * (4.0 / 3.0) * math.pi * self.density * self.gravity
+            * self.length_scale**2
+        )
+
+    def coefficient(self, r_moving: float, r_support: float | None) -> float:
+        """K for a moving sphere on a support of radius r_support (None: a wall)."""
+        if r_support is None:
+            if not self.wall:
+                return 0.0
+            r_star = 2.0 * r_moving
+        else:
+            r_star = 2.0 * r_moving * r_support / (r_moving + r_support)
+        return min(1.0, self.beta * r_star / r_moving**3)
+
+    def as_array(self, max_radius: float) -> np.ndarray:
+        return np.array([_dep.ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0])
+
+
+Sizes = DiscreteSizes | LogNormalSizes
+Adhesion = ConstantAdhesion | HamakerAdhesion
+
+
+@dataclass(frozen=True)
+class PackingSpec:
+    """Everything that defines a packing except the random stream."""
+
+    sizes: Sizes = field(default_factory=DiscreteSizes)
+    box: Box = field(default_factory=Box)
+    adhesion: Adhesion = field(default_factory=ConstantAdhesion)
+    max_spheres: int | None = None
+    max_solid_volume: float | None = None
+
+    def __post_init__(self):
+        _require(isinstance(self.sizes, (DiscreteSizes, LogNormalSizes)), "sizes", self.sizes,
+                 "must be DiscreteSizes or LogNormalSizes")
+        _require(isinstance(self.box, Box), "box", self.box, "must be a Box")
+        _require(isinstance(self.adhesion, (ConstantAdhesion, HamakerAdhesion)), "adhesion",
+                 self.adhesion, "must be ConstantAdhesion or HamakerAdhesion")
+        d = 2.0 * self.sizes.max_radius
+        limit = min(self.box.lx, self.box.ly, self.box.height)
+        _require(d <= limit, "sizes.radii", self.sizes.max_radius,
+                 f"the largest sphere (diameter {d:g}) must fit in the box (smallest side {limit:g})")
+        if self.max_spheres is not None:
+            _require(isinstance(self.max_spheres, (int, np.integer))
+                     and not isinstance(self.max_spheres, bool) and self.max_spheres > 0,
+                     "max_spheres", self.max_spheres, "must be a positive integer or None")
+        if self.max_solid_volume is not None:
+            object.__setattr__(self, "max_solid_volume",
+                               _finite_positive("max_solid_volume", self.max_solid_volume))
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """A finished bed: spheres in deposition order, how each came to rest, and run figures.
+
+    status: ON_BOTTOM, STUCK or RESTED. supports: up to three contact ids per sphere (sphere
+    indices, walls as negative ids -2 x=0, -3 x=lx, -4 y=0, -5 y=ly, -1 unused); a stuck sphere's
+    first support is the one it stuck to.
+    """
+
+    spec: PackingSpec
+    centers: np.ndarray
+    radii: np.ndarray
+    size_class: np.ndarray
+    status: np.ndarray
+    supports: np.ndarray
+    stop_reason: str
+    seconds: float
+    counters: dict
+
+    @property
+    def n_spheres(self) -> int:
+        return int(self.radii.size)
+
+    @property
+    def solid_volume(self) -> float:
+        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3))
+
+    def status_counts(self) -> dict:
+        """Number of spheres that lie on the bottom, stuck, or rested on three supports."""
+        return {name: int(np.count_nonzero(self.status == code))
+                for code, name in STATUS_NAMES.items()}
+
+
+class DepositionError(RuntimeError):
+    """The engine could not place a sphere (it reports which and where)."""
+
+
+def _size_arrays(sizes: Sizes):
+    """Arrays the kernel samples radii from, and the grid classes with their largest radius."""
+    if isinstance(sizes, DiscreteSizes):
+        cdf = np.cumsum(sizes.number_probabilities())
+        cdf[-1] = 1.0
+        radii = np.asarray(sizes.radii, dtype=np.float64)
+        return (_dep.SIZES_DISCRETE, cdf, radii, np.zeros(1), radii.copy())
+    cdf, log_r = sizes.inverse_cdf_table()
+    edges = sizes.class_edges()
+    return (_dep.SIZES_TABULATED, cdf, log_r, edges, edges[1:].copy())
+
+
+def _initial_capacity(spec: PackingSpec) -> int:
+    if spec.max_spheres is not None:
+        return int(spec.max_spheres)
+    volume = spec.box.lx * spec.box.ly * spec.box.height * _ALLOCATION_PACKING_FRACTION
+    if spec.max_solid_volume is not None:
+        volume = min(volume, spec.max_solid_volume * 1.05)
+    return int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
+
+
+def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
+                  progress: Callable[[int, float], None] | None = None,
+                  chunk: int = 100_000) -> Packing:
+    """Deposit spheres into spec.box with the random stream rng until a stop condition is met.
+
+    Filling stops when the next sphere would rest sticking out above box.height (that sphere is
+    dropped), or at max_spheres, or once max_solid_volume is reached. progress(n, seconds) is
+    called between chunks of spheres. The same spec and generator state give the same packing.
+    """
+    if not isinstance(spec, PackingSpec):
+        raise TypeError(f"spec must be a PackingSpec, not {type(spec).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator, not {type(rng).__name__}")
+    box = spec.box.as_array()
+    size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
+    cell_sizes = 2.0 * class_rmax
+    dims, head_start, column_start, head, column_top = make_grids(cell_sizes, box)
+    wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
+    adhesion = spec.adhesion.as_array(spec.sizes.max_radius)
+
+    capacity = _initial_capacity(spec)
+    centers = np.empty((capacity, 3))
+    radii = np.empty(capacity)
+    size_class = np.empty(capacity, dtype=np.int16)
+    status = np.empty(capacity, dtype=np.int8)
+    supports = np.empty((capacity, 3), dtype=np.int32)
+    next_in_cell = np.empty(capacity, dtype=np.int32)
+    solid_volume = np.zeros(1)
+    counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
+    max_volume = spec.max_solid_volume or 0.0
+    limit = spec.max_spheres
+
+    n = 0
+    reason = None
+    start = time.perf_counter()
+    while reason is None:
+        if n == capacity:
+            capacity = int(capacity * 1.5) + 1000
+            if limit is not None:
+                capacity = min(capacity, limit)
+            centers = np.resize(centers, (capacity, 3))
+            radii = np.resize(radii, capacity)
+            size_class = np.resize(size_class, capacity)
+            status = np.resize(status, capacity)
+            supports = np.resize(supports, (capacity, 3))
+            next_in_cell = np.resize(next_in_cell, capacity)
+        stop = min(n + chunk, capacity)
+        n, code = _dep.deposit(
+            rng, n, stop, centers, radii, size_class, status, supports, size_mode, size_cdf,
+            size_values, class_edges, adhesion, box, wall_normals, wall_offsets, cell_sizes,
+            class_rmax, dims, head_start, column_start, head, column_top, next_in_cell,
+            solid_volume, max_volume, counters,
+        )
+        if code == _dep.STOP_ERROR:
+            raise DepositionError(
+                f"sphere {n} (radius {radii[n]:g}) did not come to rest within "
+                f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {centers[n].tolist()}"
+            )
+        if code != _dep.STOP_CHUNK_DONE:
+            reason = _STOP_NAMES[code]
+        elif limit is not None and n >= limit:
+            reason = "max_spheres"
+        if progress is not None:
+            progress(n, time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    return Packing(
+        spec=spec,
+        centers=centers[:n].copy(),
+        radii=radii[:n].copy(),
+        size_class=size_class[:n].copy(),
+        status=status[:n].copy(),
+        supports=supports[:n].copy(),
+        stop_reason=reason,
+        seconds=seconds,
+        counters={
+            "events": int(counters[_dep.COUNT_EVENTS]),
+            "random_ties": int(counters[_dep.COUNT_RANDOM_TIES]),
+            "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
+        },
+    )
