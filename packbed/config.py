@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import hashlib
 import itertools
+import json
 import math
 import os
 import re
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 
@@ -178,9 +181,9 @@ def _param(default, doc: str, check, *, unit: str = "1", sweep: bool = True, vec
     return field(default=default, metadata=meta)
 
 
-def _block(cls, doc: str, *, variants: dict | None = None):
-    """A nested mapping of parameters; variants name alternative dataclasses (a one-of block)."""
-    return field(default_factory=cls, metadata={"doc": doc, "block": cls, "variants": variants or {}})
+def _block(cls, doc: str, *, variants: dict | None = None) -> dict:
+    """Field metadata of a nested mapping; variants name alternative dataclasses (a one-of)."""
+    return {"doc": doc, "block": cls, "variants": variants or {}}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -191,7 +194,7 @@ _REQUIRED = dataclasses.MISSING
 
 @dataclass(frozen=True)
 class ContainerConfig:
-    """Rectangular box [0, lx] x [0, ly] with its floor at z = 0, filled up to height."""
+    """Box [0, lx] x [0, ly] with its floor at z = 0, filled up to height."""
 
     lx: float = _param(1.0, "length along x, the profile axis", _number(0.0, lo_open=True),
                        unit="L")
@@ -214,7 +217,7 @@ class DiscreteSizesConfig:
 
 @dataclass(frozen=True)
 class LogNormalSizesConfig:
-    """Truncated log-normal radii by volume (the mass median and the standard deviation of ln r)."""
+    """Truncated log-normal radii by volume: mass median and standard deviation of ln r."""
 
     median_radius: float = _param(_REQUIRED, "volume-weighted median radius",
                                   _number(0.0, lo_open=True), unit="L", example=0.02)
@@ -228,7 +231,7 @@ class LogNormalSizesConfig:
 
 @dataclass(frozen=True)
 class ConstantAdhesionConfig:
-    """Adhesion coefficients (eq. 3 of the paper): 0 never sticks, 1 sticks at the first touch."""
+    """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = _param(0.0, "sphere-sphere adhesion coefficient", _number(0.0, 1.0))
     K_wall: float = _param(0.0, "sphere-wall adhesion coefficient", _number(0.0, 1.0))
@@ -236,7 +239,7 @@ class ConstantAdhesionConfig:
 
 @dataclass(frozen=True)
 class HamakerAdhesionConfig:
-    """K from eq. (2): van der Waals force A r* / (6 H0^2) against the weight of the sphere."""
+    """K from eq. (2): van der Waals force A r* / (6 H0^2) against the sphere's weight."""
 
     hamaker_constant: float = _param(_REQUIRED, "Hamaker constant A", _number(0.0, lo_open=True),
                                      unit="J", example=1.0e-19)
@@ -263,7 +266,7 @@ class StoppingConfig:
 
 @dataclass(frozen=True)
 class WindowConfig:
-    """Measuring window of the profiles (null: the profile module's default, away from floor/top)."""
+    """Measuring window (null: the profile module's default, clear of floor and top)."""
 
     y: tuple[float, float] | None = _param(None, "[lo, hi] range of y", _optional(_range_pair),
                                            unit="L", vector=True)
@@ -275,15 +278,16 @@ class WindowConfig:
 class AnalysisConfig:
     """Porosity profile along x: resolution, plane or slab average, window, folding."""
 
-    n_points: int | None = _param(1001, "profile points from x = 0 to lx (or give dx instead)",
-                                  _optional(_integer(2)))
+    n_points: int = _param(1001, "profile points from x = 0 to lx (or give dx instead)",
+                           _integer(2))
     dx: float | None = _param(None, "profile spacing (must divide lx; replaces n_points)",
                               _optional(_number(0.0, lo_open=True)), unit="L")
     kind: str = _param("plane", "plane: porosity of the plane x = const; slab: of a slab of "
                        "width bin_width", _choice("plane", "slab"))
     bin_width: float | None = _param(None, "slab width for kind: slab (null: the spacing)",
                                      _optional(_number(0.0, lo_open=True)), unit="L")
-    window: WindowConfig = _block(WindowConfig, "measuring window")
+    window: WindowConfig = field(default_factory=WindowConfig,
+                                 metadata=_block(WindowConfig, "measuring window"))
     fold: bool = _param(True, "also store the average of both walls vs distance from the nearer",
                         _boolean)
 
@@ -302,22 +306,30 @@ class CaseTemplate:
 
     name: str = _param("", "label of the case(s) in the output", _text, sweep=False)
     replicas: int = _param(1000, "independent packings per case", _integer(1), sweep=False)
-    container: ContainerConfig = _block(ContainerConfig, "container")
-    sizes: DiscreteSizesConfig | LogNormalSizesConfig = _block(
-        DiscreteSizesConfig, "sphere sizes", variants={"lognormal": LogNormalSizesConfig})
-    adhesion: ConstantAdhesionConfig | HamakerAdhesionConfig = _block(
-        ConstantAdhesionConfig, "adhesion", variants={"hamaker": HamakerAdhesionConfig})
-    stopping: StoppingConfig = _block(StoppingConfig, "stop conditions")
-    analysis: AnalysisConfig = _block(AnalysisConfig, "profiles")
+    container: ContainerConfig = field(default_factory=ContainerConfig,
+                                       metadata=_block(ContainerConfig, "container"))
+    sizes: DiscreteSizesConfig | LogNormalSizesConfig = field(
+        default_factory=DiscreteSizesConfig,
+        metadata=_block(DiscreteSizesConfig, "sphere sizes",
+                        variants={"lognormal": LogNormalSizesConfig}))
+    adhesion: ConstantAdhesionConfig | HamakerAdhesionConfig = field(
+        default_factory=ConstantAdhesionConfig,
+        metadata=_block(ConstantAdhesionConfig, "adhesion",
+                        variants={"hamaker": HamakerAdhesionConfig}))
+    stopping: StoppingConfig = field(default_factory=StoppingConfig,
+                                     metadata=_block(StoppingConfig, "stop conditions"))
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig,
+                                     metadata=_block(AnalysisConfig, "profiles"))
 
 
 @dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep: the seed, the output options and the case templates to expand."""
 
-    base_seed: int = _param(2016, "packing (case c, replica r) uses SeedSequence([base_seed, c, r])",
-                            _integer(0), sweep=False)
-    output: OutputConfig = _block(OutputConfig, "output")
+    base_seed: int = _param(2016, "packing (case c, replica r) is seeded by "
+                            "SeedSequence([base_seed, c, r])", _integer(0), sweep=False)
+    output: OutputConfig = field(default_factory=OutputConfig,
+                                 metadata=_block(OutputConfig, "output"))
     cases: tuple[CaseTemplate, ...] = field(default=(CaseTemplate(),))
     text: str = field(default="", compare=False, repr=False)
     source: str = field(default="<built-in default>", compare=False)
@@ -338,8 +350,6 @@ class Case:
 
     def positions(self):
         """Profile positions along x: n_points evenly spaced from 0 to lx inclusive."""
-        import numpy as np
-
         return np.linspace(0.0, self.params.container.lx, self.params.analysis.n_points)
 
     def packing_spec(self):
@@ -388,16 +398,14 @@ _Loader.add_implicit_resolver(
 )
 
 
-def _read_yaml(text: str, source: str) -> Any:
+def _read_yaml(text: str) -> Any:
     try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from None
+        return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{source}: invalid YAML{where}: {problem}") from None
+        raise ConfigError(f"invalid YAML{where}: {problem}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -438,7 +446,7 @@ def _parse_block(cls, raw: Any, path: str) -> dict:
     """Validate the keys and leaves of one mapping against cls; return only the keys given."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if not isinstance(raw, dict):
-        what = "the config" if not path else path
+        what = path or "the config"
         raise ConfigError(f"{what}: {_show(raw)} is not allowed: a mapping with the keys "
                           + ", ".join(fields))
     out: dict = {}
@@ -447,7 +455,7 @@ def _parse_block(cls, raw: Any, path: str) -> dict:
             raise _unknown_key(path, key, list(fields))
         f = fields[key]
         other = _EXCLUSIVE.get(key)
-        if other in raw:
+        if other in raw and raw[other] is not None and value is not None:
             raise ConfigError(f"{_join(path, key)}: give either {key} or {other}, not both")
         out[key] = (_parse_variant_block(f, value, _join(path, key)) if "block" in f.metadata
                     else _parse_leaf(f, value, _join(path, key)))
@@ -480,7 +488,7 @@ def _merge(base: dict, override: dict) -> dict:
             out[key] = _merge(out[key], value)
         else:
             out[key] = value
-        if key in _EXCLUSIVE:
+        if key in _EXCLUSIVE and value is not None:
             out.pop(_EXCLUSIVE[key], None)
     return out
 
@@ -506,15 +514,15 @@ def _build(cls, tree: dict, path: str):
 _TOP_ONLY = ("base_seed", "output", "cases")
 
 
-def _parse_top(raw: Any, source: str) -> SweepConfig:
+def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
     template_fields = {f.name for f in dataclasses.fields(CaseTemplate)}
     allowed = ["base_seed", *[f.name for f in dataclasses.fields(CaseTemplate)], "output",
                "cases"]
     if not isinstance(raw, dict):
-        raise ConfigError(f"{source}: {_show(raw)} is not allowed: the config must be a mapping "
-                          "with the keys " + ", ".join(allowed))
+        raise ConfigError(f"{_show(raw)} is not allowed: the config must be a mapping with the "
+                          "keys " + ", ".join(allowed))
     for key in raw:
         if key not in template_fields and key not in _TOP_ONLY:
             raise _unknown_key("", key, allowed)
@@ -537,3 +545,238 @@ def _parse_top(raw: Any, source: str) -> SweepConfig:
     if "base_seed" in top_tree:
         kwargs["base_seed"] = top_tree["base_seed"]
     return SweepConfig(**kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Expansion into cases, with the checks that involve several parameters.
+
+
+def _find_sweeps(obj, path: str = "") -> list[tuple[str, Sweep]]:
+    """Key paths and values of the Sweep leaves of obj, depth-first in field order."""
+    found = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, Sweep):
+            found.append((_join(path, f.name), value))
+        elif dataclasses.is_dataclass(value):
+            found.extend(_find_sweeps(value, _join(path, f.name)))
+    return found
+
+
+def _substitute(obj, values: dict[str, Any], path: str = ""):
+    """Copy of obj with the leaves at the given key paths replaced."""
+    changes = {}
+    for f in dataclasses.fields(obj):
+        p = _join(path, f.name)
+        value = getattr(obj, f.name)
+        if p in values:
+            changes[f.name] = values[p]
+        elif dataclasses.is_dataclass(value):
+            changes[f.name] = _substitute(value, values, p)
+    return dataclasses.replace(obj, **changes)
+
+
+def _resolve(params: CaseTemplate) -> CaseTemplate:
+    """Check what involves several parameters; turn dx into n_points."""
+    box, sizes, analysis = params.container, params.sizes, params.analysis
+    if isinstance(sizes, DiscreteSizesConfig):
+        if len(sizes.fractions) != len(sizes.radii):
+            raise _bad("sizes.fractions", list(sizes.fractions),
+                       f"one fraction per radius (radii has {len(sizes.radii)})")
+        total = math.fsum(sizes.fractions)
+        if abs(total - 1.0) > 1e-9:
+            raise _bad("sizes.fractions", list(sizes.fractions),
+                       f"fractions that sum to 1 (they sum to {total:.12g})")
+    if analysis.dx is not None:
+        steps = box.lx / analysis.dx
+        if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+            raise _bad("analysis.dx", analysis.dx,
+                       f"a spacing that divides container.lx = {box.lx:g} into whole steps")
+        analysis = dataclasses.replace(analysis, n_points=round(steps) + 1)
+    if analysis.bin_width is not None:
+        if analysis.kind != "slab":
+            raise _bad("analysis.bin_width", analysis.bin_width,
+                       "null unless analysis.kind is slab")
+        if analysis.bin_width > box.lx:
+            raise _bad("analysis.bin_width", analysis.bin_width,
+                       f"a width up to container.lx = {box.lx:g}")
+    for axis, limit, name in (("y", box.ly, "container.ly"), ("z", box.height, "container.height")):
+        window = getattr(analysis.window, axis)
+        if window is not None and window[1] > limit:
+            raise _bad(f"analysis.window.{axis}", list(window),
+                       f"a range inside [0, {name} = {limit:g}]")
+    return dataclasses.replace(params, analysis=analysis)
+
+
+def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:
+    parts = [f"{path.rsplit('.', 1)[-1]}={_show(list(v) if isinstance(v, tuple) else v)}"
+             for path, v in swept]
+    if name and parts:
+        return f"{name}: " + ", ".join(parts)
+    return name or ", ".join(parts) or f"case {index}"
+
+
+def expand_cases(cfg: SweepConfig) -> list[Case]:
+    """All cases of the sweep in order (their index is part of each packing's seed).
+
+    Each template expands into the Cartesian product of its lists, the first listed parameter
+    varying slowest. Every case is checked, including by the engine's own input validation.
+    """
+    cases: list[Case] = []
+    for template in cfg.cases:
+        sweeps = _find_sweeps(template)
+        paths = [p for p, _ in sweeps]
+        for combo in itertools.product(*(s.values for _, s in sweeps)):
+            index = len(cases)
+            swept = tuple(zip(paths, combo, strict=True))
+            label = _label(template.name, swept, index)
+            try:
+                params = _resolve(_substitute(template, dict(swept)))
+                case = Case(index=index, label=label, params=params, swept=swept)
+                case.packing_spec()
+            except (ConfigError, ValueError) as exc:
+                where = f"case {index}" if label == f"case {index}" else f"case {index} ({label})"
+                raise ConfigError(f"{where}: {exc}") from None
+            cases.append(case)
+    return cases
+
+
+# ---------------------------------------------------------------------------------------------
+# The built-in default, rendered from the dataclass defaults and their field docs.
+
+
+def _yaml_scalar(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        text = repr(value)
+        mantissa, _, exponent = text.partition("e")
+        if exponent and "." not in mantissa:
+            text = f"{mantissa}.0e{exponent}"
+        return text
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
+    if isinstance(value, str):
+        return f'"{value}"' if value == "" or not re.fullmatch(r"[A-Za-z][\w-]*", value) else value
+    return str(value)
+
+
+def _leaf_comment(f: dataclasses.Field) -> str:
+    unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] != "1" else ""
+    return f"{f.metadata['doc']}{unit}"
+
+
+def _render_block(obj_or_cls, indent: str) -> list[str]:
+    """YAML lines of a block: values with their doc as comments, alternatives commented out."""
+    lines = []
+    for f in dataclasses.fields(obj_or_cls):
+        if "block" in f.metadata:
+            value = getattr(obj_or_cls, f.name)
+            lines.append(f"{indent}{f.name}:  # {value.__doc__.splitlines()[0]}")
+            lines.extend(_render_block(value, indent + "  "))
+            for name, alternative in f.metadata["variants"].items():
+                lines.append(f"{indent}  # or, instead of the keys above:")
+                lines.append(f"{indent}  # {name}:  # {alternative.__doc__.splitlines()[0]}")
+                lines.extend(_render_block(alternative, indent + "  #   "))
+            continue
+        if isinstance(obj_or_cls, type):
+            value = f.default if f.default is not dataclasses.MISSING else f.metadata["example"]
+        else:
+            value = getattr(obj_or_cls, f.name)
+        lines.append(f"{indent}{f.name}: {_yaml_scalar(value)}  # {_leaf_comment(f)}")
+    return lines
+
+
+_HEADER = """\
+# packbed sweep configuration (print this with: python -m packbed.sweep --print-config).
+#
+# The built-in default is the paper's Fig. 2 case (Dyachenko & Dyachenko, Theor. Found. Chem. Eng.
+# 50 (2016)): monodisperse spheres of radius 0.05 in the unit cube, no adhesion (K = 0, K_wall = 0),
+# with enough replicas for a smooth mean profile in about a minute on 2 cores.
+#
+# Lengths are in the container's unit L (the paper scales by the container size: L = 1).
+# Any parameter of the case blocks may be a list (radii and fractions: a list of lists, window
+# ranges: a list of [lo, hi]): the cases are the Cartesian product of all lists, e.g.
+#   adhesion: {K: [0, 0.2, 0.6, 1]}
+# gives 4 cases. Keys left out take the values shown here; unknown keys are refused.
+"""
+
+_CASES_FOOTER = """\
+# Instead of a product, an explicit list of cases: each entry overrides keys of the case blocks
+# above (and may contain lists itself), e.g.
+# cases:
+#   - {name: mono, adhesion: {K: 0.3}}
+#   - {name: binary, sizes: {radii: [0.05, 0.005], fractions: [0.76, 0.24]}, adhesion: {K: 0.3}}
+"""
+
+
+def _render_default() -> str:
+    sweep, template = SweepConfig(), CaseTemplate()
+    seed_field = next(f for f in dataclasses.fields(SweepConfig) if f.name == "base_seed")
+    lines = [f"base_seed: {sweep.base_seed}  # {_leaf_comment(seed_field)}"]
+    lines += _render_block(template, "")
+    lines.append(f"output:  # {OutputConfig.__doc__.splitlines()[0]}")
+    lines += _render_block(sweep.output, "  ")
+    return _HEADER + "\n" + "\n".join(lines) + "\n\n" + _CASES_FOOTER
+
+
+DEFAULT_CONFIG_YAML = _render_default()
+
+
+def load_config(source: str | os.PathLike | None = None) -> SweepConfig:
+    """Read, validate and expand-check a sweep config.
+
+    source: a path (a PathLike, or a string ending in .yaml/.yml), YAML text, or None for the
+    built-in default. Raises ConfigError with a one-line message naming where the problem is.
+    """
+    if source is None:
+        text, name = DEFAULT_CONFIG_YAML, "<built-in default>"
+    elif isinstance(source, os.PathLike) or (
+            "\n" not in source and Path(source).suffix in (".yaml", ".yml")):
+        path = Path(source)
+        name = str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ConfigError(f"{name}: config file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{name}: cannot read the config file: {exc}") from None
+    else:
+        text, name = source, "<config text>"
+    try:
+        cfg = dataclasses.replace(_parse_top(_read_yaml(text)), text=text, source=name)
+        expand_cases(cfg)
+    except ConfigError as exc:
+        raise ConfigError(f"{name}: {exc}") from None
+    return cfg
+
+
+def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
+    """(key path, value, unit) of every parameter of a case, mirroring the YAML structure."""
+    out = []
+
+    def walk(obj, path: str) -> None:
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            p = _join(path, f.name)
+            if "block" in f.metadata:
+                variant = next((name for name, cls in f.metadata["variants"].items()
+                                if isinstance(value, cls)), None)
+                walk(value, _join(p, variant) if variant else p)
+            else:
+                out.append((p, value, f.metadata["unit"]))
+
+    walk(case.params, "")
+    return out
+
+
+def config_fingerprint(cfg: SweepConfig) -> str:
+    """SHA-256 of everything that determines the results (not comments or formatting), so a
+    resumed run can tell whether its checkpoints belong to the same sweep."""
+    cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)]]
+             for c in expand_cases(cfg)]
+    canonical = json.dumps({"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output),
+                            "cases": cases}, sort_keys=True)
+    return hashlib.sha256(canonical.encode()).hexdigest()

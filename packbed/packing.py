@@ -15,7 +15,7 @@ import numpy as np
 
 from packbed.kernels import deposition as _dep
 from packbed.kernels.container import box_walls
-from packbed.kernels.grid import make_grids
+from packbed.kernels.grid import grid_insert, make_grids
 
 ON_BOTTOM = _dep.ON_BOTTOM
 STUCK = _dep.STUCK
@@ -383,3 +383,55 @@ def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
         },
     )
+
+
+@dataclass(frozen=True)
+class Drop:
+    """Where one sphere dropped onto a fixed bed came to rest (see drop_sphere)."""
+
+    center: np.ndarray
+    status: int
+    supports: tuple[int, ...]
+
+
+def drop_sphere(centers, radii, radius: float, x: float, y: float, *, box: Box | None = None,
+                adhesion: Adhesion | None = None, rng: np.random.Generator | None = None) -> Drop:
+    """Drop one sphere of the given radius at (x, y) onto fixed spheres and return its rest.
+
+    For probing the engine on hand-made configurations (a sphere landing exactly on top of another,
+    centres in a wall plane, ...): the same kernel as build_packing, on a bed given explicitly.
+    rng breaks exact ties (default: a fixed seed).
+    """
+    box = box or Box()
+    adhesion = adhesion or ConstantAdhesion()
+    rng = rng if rng is not None else np.random.default_rng(0)
+    centers = np.ascontiguousarray(centers, dtype=np.float64).reshape(-1, 3)
+    radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
+    if centers.shape[0] != radii.size:
+        raise ValueError(f"centers has {centers.shape[0]} rows but radii has {radii.size} entries")
+    radius = _finite_positive("radius", radius)
+    for name, value, size in (("x", x, box.lx), ("y", y, box.ly)):
+        _require(radius <= value <= size - radius, name, value,
+                 f"must keep the sphere inside the walls: [{radius:g}, {size - radius:g}]")
+    class_radii = np.unique(np.append(radii, radius))
+    cell_sizes = 2.0 * class_radii
+    box_array = box.as_array()
+    dims, head_start, column_start, head, column_top = make_grids(cell_sizes, box_array)
+    next_in_cell = np.empty(max(1, radii.size), dtype=np.int32)
+    for i in range(radii.size):
+        c = int(np.searchsorted(class_radii, radii[i]))
+        grid_insert(i, c, centers[i, 0], centers[i, 1], centers[i, 2], cell_sizes, dims,
+                    head_start, column_start, head, column_top, next_in_cell)
+    wall_normals, wall_offsets = box_walls(box.lx, box.ly)
+    z = _dep._start_height(x, y, radius, cell_sizes, class_radii, dims, column_start, column_top)
+    final = np.empty(3)
+    sup = np.empty(3, dtype=np.int64)
+    counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
+    status = _dep.settle_sphere(
+        rng, radius, float(x), float(y), z, centers, radii, adhesion.as_array(radius), box_array,
+        wall_normals, wall_offsets, cell_sizes, class_radii, dims, head_start, head, next_in_cell,
+        final, sup, counters)
+    if status == _dep.FAILED:
+        raise DepositionError(f"the sphere dropped at ({x}, {y}) did not come to rest")
+    return Drop(center=final.copy(), status=int(status),
+                supports=tuple(int(s) for s in sup if s != _dep.NO_SUPPORT))

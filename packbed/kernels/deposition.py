@@ -150,6 +150,30 @@ def _member(cid, ids, count):
 
 
 @njit(cache=True)
+def _add_released(cid, released, count):
+    """Append a contact to the released list (once; the oldest entry goes when it is full)."""
+    if _member(cid, released, count):
+        return count
+    if count == released.size:
+        for k in range(count - 1):
+            released[k] = released[k + 1]
+        count -= 1
+    released[count] = cid
+    return count + 1
+
+
+@njit(cache=True)
+def _remove(cid, ids, count):
+    """Remove a contact id from a list; returns the new length."""
+    kept = 0
+    for k in range(count):
+        if ids[k] != cid:
+            ids[kept] = ids[k]
+            kept += 1
+    return kept
+
+
+@njit(cache=True)
 def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top):
     """A height above every settled sphere the falling sphere could touch (at least the floor)."""
     z = r
@@ -395,10 +419,13 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
     """
     contacts = np.empty(4, dtype=np.int64)
     n_contacts = 0
-    released = np.empty(4, dtype=np.int64)
+    # Contacts left (force zero) at the current point: kept until the sphere has moved away, so a
+    # root at the very point where one was left is not taken for a new touch, and so that ties
+    # are broken away from all of them.
+    released = np.empty(8, dtype=np.int64)
     n_released = 0
     normals = np.empty((4, 3))
-    released_normals = np.empty((4, 3))
+    released_normals = np.empty((8, 3))
     active = np.empty(3, dtype=np.int64)
     forces = np.empty(3)
     delta = np.empty(3)
@@ -436,17 +463,12 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
                 supports[a] = contacts[a]
             final[0], final[1], final[2] = px, py, pz
             return RESTED
-        # Contacts that carry no load are released here; the rest stay active. A support released
-        # by the event that ended the last path is already in the list.
-        for a in range(n_released):
-            _contact_normal(released[a], px, py, pz, centers, wall_normals, released_normals[a])
+        # Contacts that carry no load are released here; the rest stay active.
         for a in range(n_contacts):
             if not _member(a, active, m):
-                released[n_released] = contacts[a]
-                released_normals[n_released, 0] = normals[a, 0]
-                released_normals[n_released, 1] = normals[a, 1]
-                released_normals[n_released, 2] = normals[a, 2]
-                n_released += 1
+                n_released = _add_released(contacts[a], released, n_released)
+        for a in range(n_released):
+            _contact_normal(released[a], px, py, pz, centers, wall_normals, released_normals[a])
         for a in range(m):
             kept[a] = contacts[active[a]]
             for q in range(3):
@@ -459,12 +481,14 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
             t, hit = _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
                                  class_rmax, dims, head_start, head, next_in_cell)
             pz -= t
-            n_released = 0
+            if t > RELEASE_SKIP * r:
+                n_released = 0
             if hit < 0:
                 final[0], final[1], final[2] = px, py, pz
                 return ON_BOTTOM
             contacts[0] = hit
             n_contacts = 1
+            n_released = _remove(hit, released, n_released)
             pending = hit
             continue
 
@@ -550,14 +574,15 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
             for a in range(n_contacts):
                 supports[a] = contacts[a]
             return ON_BOTTOM
-        n_released = 0
+        if best_s > RELEASE_SKIP:
+            n_released = 0
         if kind == _EVENT_CONTACT:
             contacts[n_contacts] = who
             n_contacts += 1
+            n_released = _remove(who, released, n_released)
             pending = who
         elif kind == _EVENT_RELEASE:
-            released[0] = contacts[who]
-            n_released = 1
+            n_released = _add_released(contacts[who], released, n_released)
             if who == 0 and m == 2:
                 contacts[0] = contacts[1]
             n_contacts = m - 1

@@ -36,13 +36,16 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
     """First s in [0, s_max] where h(s) = D + A cos s + B sin s falls through zero, else inf.
 
     A contact that is already closed to within h_tol and closing (h(0) <= h_tol, h'(0) < 0) is an
-    event at s = 0. Roots below skip_below are ignored: that is how a support released at s = 0
-    stays in the search without being found again at the point where it was left. A released
-    support that the new path clearly closes on at once (h'(0) < -1000 h_tol) is an event all the
-    same; one it merely grazes (rounding of a tangent path) is not, which bounds the drift into it
-    far below the overlap tolerance.
+    event at s = 0. skip_below > 0 marks a support released at s = 0: while the new path leaves it
+    or only grazes it (h'(0) >= -1000 h_tol, rounding of a tangent path), roots below skip_below
+    are the release point itself and are ignored; a path that clearly closes on it again finds
+    it like any other contact. Grazing drift stays far below the overlap tolerance.
     """
-    if D + A <= h_tol and B < 0.0 and (skip_below == 0.0 or B < -1000.0 * h_tol):
+    if skip_below > 0.0:
+        closing = B < -1000.0 * h_tol
+    else:
+        closing = B < 0.0
+    if D + A <= h_tol and closing:
         return 0.0
     m2 = A * A + B * B
     if D * D >= m2:
@@ -58,7 +61,7 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
         s += TWO_PI
     elif s >= TWO_PI:
         s -= TWO_PI
-    if s < skip_below:
+    if s < skip_below and not closing:
         s += TWO_PI
     if s <= s_max:
         return s

@@ -1,0 +1,117 @@
+"""Degenerate geometry the engine must get right (issue 2): ties, wall planes, flat wedges."""
+
+import math
+
+import numpy as np
+import pytest
+
+from packbed.check import check
+from packbed.packing import (
+    ON_BOTTOM,
+    RESTED,
+    Box,
+    ConstantAdhesion,
+    DiscreteSizes,
+    Packing,
+    PackingSpec,
+    drop_sphere,
+)
+
+R = 0.05
+
+
+def _gap(a, b, ra=R, rb=R):
+    return np.linalg.norm(np.asarray(a) - np.asarray(b)) - ra - rb
+
+
+def test_landing_exactly_on_top_rolls_off_in_a_random_direction():
+    """An exact head-on landing is an unstable equilibrium: the sphere leaves it, direction drawn."""
+    bed = [[0.5, 0.5, R]]
+    ends = []
+    for seed in range(4):
+        drop = drop_sphere(bed, [R], R, 0.5, 0.5, rng=np.random.default_rng(seed))
+        assert drop.status == ON_BOTTOM
+        assert drop.center[2] == pytest.approx(R)
+        # It rolled down the sphere and left it at the equator: lands 2R away horizontally.
+        assert math.hypot(drop.center[0] - 0.5, drop.center[1] - 0.5) == pytest.approx(2 * R)
+        ends.append(tuple(np.round(drop.center, 12)))
+    assert len(set(ends)) == 4  # a random direction each time
+    again = drop_sphere(bed, [R], R, 0.5, 0.5, rng=np.random.default_rng(0))
+    assert tuple(np.round(again.center, 12)) == ends[0]  # and the same for the same seed
+
+
+def test_wall_plane_tie_rolls_away_from_the_wall():
+    """All three centres in the wall plane x = R: the wall carries no load, the sphere rolls off.
+
+    On two touching-the-wall spheres 1.2 diameters apart, a sphere dropped in the wall plane would
+    balance in 2-D, but the balance is unstable against leaving the wall (the wall cannot pull), so
+    it rolls in the groove of the two away from the wall down to the floor.
+    """
+    bed = [[R, 0.5 - 1.2 * R, R], [R, 0.5 + 1.2 * R, R]]
+    drop = drop_sphere(bed, [R, R], R, R, 0.5)
+    assert drop.status == ON_BOTTOM
+    assert drop.center[0] > R  # left the wall, never went through it
+    assert drop.center[2] == pytest.approx(R)
+    for b in bed:
+        assert _gap(drop.center, b) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_wall_plane_row_built_by_drops_stays_valid():
+    """Many spheres dropped exactly in a wall plane (ties at every contact) make a valid bed."""
+    rng = np.random.default_rng(3)
+    box = Box(0.3, 0.8, 0.5)
+    centers, status, supports = [], [], []
+    for _ in range(200):
+        y = R + (box.ly - 2 * R) * rng.random()
+        drop = drop_sphere(np.array(centers).reshape(-1, 3), np.full(len(centers), R), R, R, y,
+                           box=box, rng=rng)
+        if drop.center[2] + R > box.height:
+            break
+        centers.append(drop.center)
+        status.append(drop.status)
+        supports.append(list(drop.supports) + [-1] * (3 - len(drop.supports)))
+    n = len(centers)
+    assert n > 30
+    packing = Packing(spec=PackingSpec(sizes=DiscreteSizes((R,), (1.0,)), box=box),
+                      centers=np.array(centers), radii=np.full(n, R),
+                      size_class=np.zeros(n, np.int16), status=np.array(status, np.int8),
+                      supports=np.array(supports, np.int32), stop_reason="test", seconds=0.0,
+                      counters={})
+    report = check(packing)
+    assert report.ok, report.problems
+
+
+@pytest.mark.parametrize(("scale", "falls_through"), [(1 - 1e-7, False), (1 + 1e-7, True)])
+def test_near_coplanar_three_support_wedge(scale, falls_through):
+    """Three floor spheres whose pocket is just too narrow (rest, nearly flat wedge) or just wide
+    enough (the sphere drops through to the floor)."""
+    circum = 2 * R * scale  # distance from the pocket axis to each support centre
+    bed = [[0.5 + circum * math.cos(a), 0.5 + circum * math.sin(a), R]
+           for a in (0.1, 0.1 + 2 * math.pi / 3, 0.1 + 4 * math.pi / 3)]
+    drop = drop_sphere(bed, [R] * 3, R, 0.5 + 1e-4, 0.5 - 2e-4)
+    if falls_through:
+        assert drop.status == ON_BOTTOM
+        assert drop.center[2] == pytest.approx(R)
+    else:
+        assert drop.status == RESTED
+        assert sorted(drop.supports) == [0, 1, 2]
+        assert R < drop.center[2] < R + 1e-3
+    for b in bed:
+        assert _gap(drop.center, b) > -1e-12
+
+
+def test_sticks_at_first_touch_with_k_one():
+    """K = 1 is ballistic deposition: the sphere stays where it first touches."""
+    bed = [[0.5, 0.5, R]]
+    drop = drop_sphere(bed, [R], R, 0.5 + 1.5 * R, 0.5, adhesion=ConstantAdhesion(1.0))
+    assert drop.supports == (0,)
+    assert drop.center[0] == pytest.approx(0.5 + 1.5 * R)
+    assert _gap(drop.center, bed[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(("k", "offset", "stuck"), [(0.5, 0.9, True), (0.5, 1.1, False)])
+def test_adhesion_threshold_is_sin_theta_le_k(k, offset, stuck):
+    """First touch at horizontal offset o * R from a sphere of equal size: sin(theta) = o / 2."""
+    bed = [[0.5, 0.5, R]]
+    drop = drop_sphere(bed, [R], R, 0.5 + offset * R, 0.5, adhesion=ConstantAdhesion(k))
+    assert (drop.center[2] > R + 1e-9) == stuck

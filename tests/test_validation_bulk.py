@@ -1,0 +1,61 @@
+"""Bulk structure of sequential deposition against published figures (issue 2).
+
+Sources: Visscher & Bolsterli, Nature 239 (1972) 504 (K = 0: packing fraction about 0.58);
+Dyachenko & Dyachenko, Theor. Found. Chem. Eng. 50 (2016) (bulk porosity 0.42 at K = 0; looser
+beds at higher K); Jullien & Meakin, Europhys. Lett. 4 (1987) 1385 and Lubachevsky, Privman &
+Roy, arXiv cond-mat/9207014 (ballistic deposition, K = 1: about 0.146-0.15, contact number 2).
+"""
+
+import numpy as np
+import pytest
+from conftest import core_packing_fraction, make_packing
+
+from packbed.kernels.checks import contact_pairs, sweep_order
+from packbed.packing import ON_BOTTOM
+
+
+def _core(packing, diameters=3):
+    """Packing fraction at least `diameters` diameters from walls, floor and bed top."""
+    d = 2 * packing.radii.max()
+    top = float(np.max(packing.centers[:, 2] + packing.radii))
+    return core_packing_fraction(packing, diameters * d, diameters * d, top - diameters * d)
+
+
+def test_k0_monodisperse_bulk_is_visscher_bolsterli(mono_k0):
+    fractions = [_core(mono_k0)] + [_core(make_packing((0.02,), (1.0,), seed=s)) for s in (1, 2)]
+    mean = float(np.mean(fractions))
+    assert mean == pytest.approx(0.58, abs=0.015), fractions
+
+
+def _mean_contact_number(packing):
+    c, r = packing.centers, packing.radii
+    out_i = np.empty(4 * c.shape[0], dtype=np.int64)
+    out_j = np.empty_like(out_i)
+    pairs = contact_pairs(c, r, sweep_order(c, r), 1e-9, out_i, out_j)
+    floor = np.count_nonzero(packing.status == ON_BOTTOM)
+    return (2 * pairs + floor) / packing.n_spheres
+
+
+def test_k1_is_ballistic_deposition():
+    """K = 1 sticks at first touch: a loose bed, 0.15 +/- 0.02, two contacts per sphere.
+
+    Measured well above the floor (where the density is higher and falls off towards the bulk)
+    and well below the rough top.
+    """
+    packing = make_packing((0.01,), (1.0,), k=1.0, seed=4)
+    assert core_packing_fraction(packing, 0.06, 0.2, 0.6) == pytest.approx(0.15, abs=0.02)
+    assert _mean_contact_number(packing) == pytest.approx(2.0, abs=0.1)
+    # The density falls monotonically (in coarse slabs) from the floor towards the bulk value.
+    slabs = [core_packing_fraction(packing, 0.06, z, z + 0.1) for z in (0.0, 0.1, 0.2)]
+    assert slabs[0] > slabs[1] > slabs[2] - 0.005
+
+
+def test_bulk_porosity_increases_with_k():
+    """The paper's Fig. 3 trend: higher adhesion, looser bed (averaged over seeds)."""
+    ks = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    porosity = []
+    for k in ks:
+        fractions = [core_packing_fraction(make_packing((0.02,), (1.0,), k=k, seed=s),
+                                           0.12, 0.12, 0.6) for s in (21, 22)]
+        porosity.append(1.0 - float(np.mean(fractions)))
+    assert all(np.diff(porosity) > 0), dict(zip(ks, porosity, strict=True))
