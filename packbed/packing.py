@@ -24,6 +24,8 @@ STATUS_NAMES = {ON_BOTTOM: "bottom", STUCK: "stuck", RESTED: "rested"}
 
 # Volume fraction assumed to size the first allocation (grown when exceeded).
 _ALLOCATION_PACKING_FRACTION = 0.7
+# Cell edge of each class grid, in radii of its largest sphere.
+_CELL_FACTOR = 4.0
 _STOP_NAMES = {
     _dep.STOP_BED_FULL: "bed_full",
     _dep.STOP_SOLID_VOLUME: "max_solid_volume",
@@ -318,7 +320,7 @@ def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
         raise TypeError(f"rng must be a numpy.random.Generator, not {type(rng).__name__}")
     box = spec.box.as_array()
     size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
-    cell_sizes = 2.0 * class_rmax
+    cell_sizes = _CELL_FACTOR * class_rmax
     dims, head_start, column_start, head, column_top = make_grids(cell_sizes, box)
     wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
     adhesion = spec.adhesion.as_array(spec.sizes.max_radius)
@@ -430,7 +432,7 @@ def drop_sphere(centers, radii, radius: float, x: float, y: float, *, box: Box |
     status = _dep.settle_sphere(
         rng, radius, float(x), float(y), z, centers, radii, adhesion.as_array(radius), box_array,
         wall_normals, wall_offsets, cell_sizes, class_radii, dims, head_start, head, next_in_cell,
-        final, sup, counters)
+        final, sup, counters, _dep.make_workspace())
     if status == _dep.FAILED:
         raise DepositionError(f"the sphere dropped at ({x}, {y}) did not come to rest")
     return Drop(center=final.copy(), status=int(status),

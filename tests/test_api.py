@@ -132,3 +132,16 @@ def test_interpreted_kernels_give_the_same_packing():
         results.append(np.load(path))
         os.remove(path)
     np.testing.assert_array_equal(results[0], results[1])
+
+
+def test_grid_layout_leaves_no_trace(monkeypatch):
+    """The search grid is an accelerator only: another cell size gives the identical packing."""
+    import packbed.packing as packing_module
+
+    spec = PackingSpec(sizes=DiscreteSizes((0.05, 0.01), (0.6, 0.4)), box=Box(0.5, 0.5, 0.4),
+                       adhesion=ConstantAdhesion(0.2))
+    reference = build_packing(spec, np.random.default_rng(8))
+    monkeypatch.setattr(packing_module, "_CELL_FACTOR", 3.3)
+    coarse = build_packing(spec, np.random.default_rng(8))
+    np.testing.assert_array_equal(reference.centers, coarse.centers)
+    np.testing.assert_array_equal(reference.supports, coarse.supports)

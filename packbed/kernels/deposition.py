@@ -24,6 +24,7 @@ from packbed.kernels.geometry import (
     TWO_PI,
     entering_root,
     lowest_point_angle,
+    may_enter,
     solve_supports,
 )
 from packbed.kernels.grid import cell_index, grid_insert
@@ -197,8 +198,13 @@ def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_
 @njit(cache=True)
 def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes, class_rmax,
                 dims, head_start, head, next_in_cell):
-    """First event of a vertical fall from (px, py, pz): (drop distance, sphere hit or -1 = floor)."""
+    """First event of a vertical fall from (px, py, pz): (landing height, sphere hit or -1 = floor).
+
+    The landing height is computed from the sphere hit (or the floor) alone, not from pz, so that
+    where the fall started (which depends on the grid) leaves no trace in the result.
+    """
     best_t = pz - r
+    best_z = r
     best = -1
     skip = RELEASE_SKIP * r
     for c in range(cell_sizes.size):
@@ -223,43 +229,37 @@ def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
                         rr = r + radii[j]
                         h2 = rr * rr - dx * dx - dy * dy
                         if h2 > 0.0:
-                            t = pz - (centers[j, 2] + math.sqrt(h2))
+                            z_touch = centers[j, 2] + math.sqrt(h2)
+                            t = pz - z_touch
                             if _member(j, released, n_released):
                                 ok = t >= skip
                             else:
                                 ok = t >= -1e-12 * rr
-                            if ok:
-                                t = max(t, 0.0)
-                                if t < best_t:
-                                    best_t = t
-                                    best = j
+                            if ok and t < best_t:
+                                best_t = max(t, 0.0)
+                                best_z = min(z_touch, pz)
+                                best = j
                         j = next_in_cell[j]
             iz -= 1
-    return best_t, best
+    return best_z, best
 
 
 @njit(cache=True)
-def _angle_within(theta, s0, s1):
-    theta = theta % TWO_PI
-    return s0 <= theta <= s1
-
-
-@njit(cache=True)
-def _arc_box(Q, rho, u, v, s0, s1, lo, hi):
-    """Axis-aligned bounding box of the arc Q + rho (cos s u + sin s v), s in [s0, s1]."""
-    c0, n0 = math.cos(s0), math.sin(s0)
-    c1, n1 = math.cos(s1), math.sin(s1)
-    for k in range(3):
-        a = Q[k] + rho * (c0 * u[k] + n0 * v[k])
-        b = Q[k] + rho * (c1 * u[k] + n1 * v[k])
-        lo[k] = min(a, b)
-        hi[k] = max(a, b)
-        amp = math.sqrt(u[k] * u[k] + v[k] * v[k])
-        phase = math.atan2(v[k], u[k])
-        if _angle_within(phase, s0, s1):
-            hi[k] = Q[k] + rho * amp
-        if _angle_within(phase + math.pi, s0, s1):
-            lo[k] = Q[k] - rho * amp
+def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
+    """Range (lo, hi) of one coordinate q + rho (cos s uk + sin s vk) over an arc piece [s0, s1]
+    of at most half a turn, given the cosines and sines of its ends: an interior extreme exists
+    where the slope changes sign."""
+    a = q + rho * (c0 * uk + n0 * vk)
+    b = q + rho * (c1 * uk + n1 * vk)
+    lo = min(a, b)
+    hi = max(a, b)
+    slope0 = vk * c0 - uk * n0
+    slope1 = vk * c1 - uk * n1
+    if slope0 > 0.0 and slope1 < 0.0:
+        hi = q + rho * math.sqrt(uk * uk + vk * vk)
+    elif slope0 < 0.0 and slope1 > 0.0:
+        lo = q - rho * math.sqrt(uk * uk + vk * vk)
+    return lo, hi
 
 
 @njit(cache=True)
@@ -274,23 +274,29 @@ def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, 
     """
     best_s = s_limit
     best = -1
-    lo = np.empty(3)
-    hi = np.empty(3)
-    piece = max(2.0 * r / rho, 1e-3)
+    qx, qy, qz = Q[0], Q[1], Q[2]
+    ux, uy, uz = u[0], u[1], u[2]
+    vx, vy, vz = v[0], v[1], v[2]
+    piece = min(max(1.0 * r / rho, 1e-3), 1.0)
+    cos_end, sin_end = math.cos(best_s), math.sin(best_s)
     s0 = 0.0
     while s0 < best_s:
         s1 = min(s0 + piece, best_s)
-        _arc_box(Q, rho, u, v, s0, s1, lo, hi)
+        c0, n0 = math.cos(s0), math.sin(s0)
+        c1, n1 = math.cos(s1), math.sin(s1)
+        x_lo, x_hi = _arc_extent(qx, rho, ux, vx, c0, n0, c1, n1)
+        y_lo, y_hi = _arc_extent(qy, rho, uy, vy, c0, n0, c1, n1)
+        z_lo, z_hi = _arc_extent(qz, rho, uz, vz, c0, n0, c1, n1)
         for c in range(cell_sizes.size):
             h = cell_sizes[c]
             reach = r + class_rmax[c]
             nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
-            ix0 = cell_index(lo[0] - reach, h, nx)
-            ix1 = cell_index(hi[0] + reach, h, nx)
-            iy0 = cell_index(lo[1] - reach, h, ny)
-            iy1 = cell_index(hi[1] + reach, h, ny)
-            iz0 = cell_index(lo[2] - reach, h, nz)
-            iz1 = cell_index(hi[2] + reach, h, nz)
+            ix0 = cell_index(x_lo - reach, h, nx)
+            ix1 = cell_index(x_hi + reach, h, nx)
+            iy0 = cell_index(y_lo - reach, h, ny)
+            iy1 = cell_index(y_hi + reach, h, ny)
+            iz0 = cell_index(z_lo - reach, h, nz)
+            iz1 = cell_index(z_hi + reach, h, nz)
             for ix in range(ix0, ix1 + 1):
                 for iy in range(iy0, iy1 + 1):
                     base = head_start[c] + (ix * ny + iy) * nz
@@ -298,22 +304,28 @@ def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, 
                         j = head[base + iz]
                         while j >= 0:
                             if not _member(j, contacts, n_contacts):
-                                dx = Q[0] - centers[j, 0]
-                                dy = Q[1] - centers[j, 1]
-                                dz = Q[2] - centers[j, 2]
+                                dx = qx - centers[j, 0]
+                                dy = qy - centers[j, 1]
+                                dz = qz - centers[j, 2]
                                 rr = r + radii[j]
                                 D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
-                                A = 2.0 * rho * (u[0] * dx + u[1] * dy + u[2] * dz)
-                                B = 2.0 * rho * (v[0] * dx + v[1] * dy + v[2] * dz)
-                                # Cheap bound first: the gap never closes when D > |(A, B)|.
-                                if D <= 0.0 or D * D < A * A + B * B:
+                                A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
+                                B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+                                h_tol = 1e-12 * rr * rr
+                                # Cheap bounds first: the gap never closes when D > |(A, B)|,
+                                # nor (over at most half a turn) when no root is before best_s.
+                                if (D <= 0.0 or D * D < A * A + B * B) and (
+                                    best_s > math.pi
+                                    or may_enter(D, A, B, cos_end, sin_end, h_tol)
+                                ):
                                     skip = (
                                         RELEASE_SKIP if _member(j, released, n_released) else 0.0
                                     )
-                                    s = entering_root(D, A, B, best_s, 1e-12 * rr * rr, skip)
+                                    s = entering_root(D, A, B, best_s, h_tol, skip)
                                     if s < best_s:
                                         best_s = s
                                         best = j
+                                        cos_end, sin_end = math.cos(s), math.sin(s)
                             j = next_in_cell[j]
         if best >= 0 and best_s <= s1:
             break
@@ -409,31 +421,30 @@ def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
 
 
 @njit(cache=True)
+def make_workspace():
+    """Scratch arrays for settle_sphere, allocated once per deposition run (not per sphere)."""
+    return (np.empty(4, dtype=np.int64), np.empty(8, dtype=np.int64),
+            np.empty(3, dtype=np.int64), np.empty(3, dtype=np.int64), np.empty((4, 3)),
+            np.empty((8, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.zeros(3))
+
+
+@njit(cache=True)
 def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals, wall_offsets,
                   cell_sizes, class_rmax, dims, head_start, head, next_in_cell, final, supports,
-                  counters):
+                  counters, workspace):
     """Move one sphere of radius r from (px, py, pz) to its final place.
 
     Writes the final centre into final[:3] and its supports (contact ids, NO_SUPPORT when unused)
     into supports[:3]; returns ON_BOTTOM, STUCK, RESTED or FAILED (event budget exhausted).
+    workspace comes from make_workspace(). `released` holds the contacts left (force zero) at
+    the current point: kept until the sphere has moved away, so that a root at the very point where
+    one was left is not taken for a new touch, and so that ties are broken away from all of them.
     """
-    contacts = np.empty(4, dtype=np.int64)
+    (contacts, released, active, kept, normals, released_normals, forces, delta, Q, u, v,
+     axis) = workspace
     n_contacts = 0
-    # Contacts left (force zero) at the current point: kept until the sphere has moved away, so a
-    # root at the very point where one was left is not taken for a new touch, and so that ties
-    # are broken away from all of them.
-    released = np.empty(8, dtype=np.int64)
     n_released = 0
-    normals = np.empty((4, 3))
-    released_normals = np.empty((8, 3))
-    active = np.empty(3, dtype=np.int64)
-    forces = np.empty(3)
-    delta = np.empty(3)
-    kept = np.empty(3, dtype=np.int64)
-    Q = np.empty(3)
-    u = np.empty(3)
-    v = np.empty(3)
-    axis = np.zeros(3)
     for k in range(3):
         supports[k] = NO_SUPPORT
     pending = -1  # a contact just touched, still to pass the adhesion test
@@ -478,11 +489,12 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
         n_contacts = m
 
         if m == FREE_FALL:
-            t, hit = _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
-                                 class_rmax, dims, head_start, head, next_in_cell)
-            pz -= t
-            if t > RELEASE_SKIP * r:
+            z_land, hit = _fall_event(px, py, pz, r, released, n_released, centers, radii,
+                                      cell_sizes, class_rmax, dims, head_start, head,
+                                      next_in_cell)
+            if pz - z_land > RELEASE_SKIP * r:
                 n_released = 0
+            pz = z_land
             if hit < 0:
                 final[0], final[1], final[2] = px, py, pz
                 return ON_BOTTOM
@@ -604,13 +616,14 @@ def deposit(rng, n_start, n_stop, centers, radii, size_class, status, supports, 
     """
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
+    workspace = make_workspace()
     for i in range(n_start, n_stop):
         r, c = draw_radius(rng, size_mode, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
         pz = _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top)
         state = settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals,
                               wall_offsets, cell_sizes, class_rmax, dims, head_start, head,
-                              next_in_cell, final, sup, counters)
+                              next_in_cell, final, sup, counters, workspace)
         if state == FAILED:
             centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
             radii[i] = r

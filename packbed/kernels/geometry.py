@@ -69,6 +69,23 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
 
 
 @njit(cache=True)
+def may_enter(D, A, B, cos_end, sin_end, h_tol):
+    """False when h(s) = D + A cos s + B sin s stays above h_tol on [0, s_end], s_end <= pi.
+
+    A cheap rejection before entering_root (no trigonometric call): over at most half a turn the
+    slope of h changes sign at most once, so h can only reach zero at an end, or at an interior
+    minimum of value D - |(A, B)|, which exists only if h falls at 0 and rises at s_end.
+    """
+    if D + A <= h_tol:
+        return True
+    if D + A * cos_end + B * sin_end <= h_tol:
+        return True
+    if B < 0.0 and B * cos_end - A * sin_end > 0.0:
+        return D <= 0.0 or D * D <= A * A + B * B
+    return False
+
+
+@njit(cache=True)
 def lowest_point_angle(uz, vz):
     """Angle of the lowest point of the circle Q + rho (cos s u + sin s v), in (0, 2 pi)."""
     s = math.atan2(vz, uz) + math.pi
@@ -80,31 +97,30 @@ def lowest_point_angle(uz, vz):
 
 
 @njit(cache=True)
-def _solve3(n, i, j, k, f):
-    """Solve f_i n_i + f_j n_j + f_k n_k = e_z by Cramer's rule; False if the normals are coplanar."""
-    a00, a10, a20 = n[i, 0], n[i, 1], n[i, 2]
-    a01, a11, a21 = n[j, 0], n[j, 1], n[j, 2]
-    a02, a12, a22 = n[k, 0], n[k, 1], n[k, 2]
+def _solve3(n):
+    """Forces (f0, f1, f2) with f0 n0 + f1 n1 + f2 n2 = e_z, by Cramer's rule; ok False if the
+    three normals are coplanar."""
+    a00, a10, a20 = n[0, 0], n[0, 1], n[0, 2]
+    a01, a11, a21 = n[1, 0], n[1, 1], n[1, 2]
+    a02, a12, a22 = n[2, 0], n[2, 1], n[2, 2]
     det = (
         a00 * (a11 * a22 - a12 * a21)
         - a01 * (a10 * a22 - a12 * a20)
         + a02 * (a10 * a21 - a11 * a20)
     )
     if abs(det) < GRAM_TOL:
-        return False
+        return False, 0.0, 0.0, 0.0
     # right-hand side (0, 0, 1)
-    f[0] = (a01 * a12 - a02 * a11) / det
-    f[1] = -(a00 * a12 - a02 * a10) / det
-    f[2] = (a00 * a11 - a01 * a10) / det
-    return True
+    return (True, (a01 * a12 - a02 * a11) / det, -(a00 * a12 - a02 * a10) / det,
+            (a00 * a11 - a01 * a10) / det)
 
 
 @njit(cache=True)
-def _min_separation(n, count, in_set, dx, dy, dz):
-    """Smallest n_k . delta over contacts not in the load-carrying set (inf if there are none)."""
+def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
+    """Smallest n_k . delta over the contacts other than skip_a and skip_b (inf if none)."""
     worst = np.inf
     for k in range(count):
-        if not in_set[k]:
+        if k != skip_a and k != skip_b:
             rate = n[k, 0] * dx + n[k, 1] * dy + n[k, 2] * dz
             worst = min(worst, rate)
     return worst
@@ -121,14 +137,12 @@ def solve_supports(n, count, active, forces, delta):
     supports hold the sphere with strictly positive forces. Returns -1 if no subset satisfies the
     conditions (numerically degenerate input), with the least violating one filled in.
     """
-    in_set = np.zeros(count, dtype=np.bool_)
-    f3 = np.empty(3)
     # Three supports: a stable rest when e_z lies strictly inside the cone of the normals.
-    if count == 3 and _solve3(n, 0, 1, 2, f3):
-        if f3[0] > FORCE_TOL and f3[1] > FORCE_TOL and f3[2] > FORCE_TOL:
-            for k in range(3):
-                active[k] = k
-                forces[k] = f3[k]
+    if count == 3:
+        ok, f0, f1, f2 = _solve3(n)
+        if ok and f0 > FORCE_TOL and f1 > FORCE_TOL and f2 > FORCE_TOL:
+            active[0], active[1], active[2] = 0, 1, 2
+            forces[0], forces[1], forces[2] = f0, f1, f2
             delta[0] = 0.0
             delta[1] = 0.0
             delta[2] = 0.0
@@ -136,7 +150,7 @@ def solve_supports(n, count, active, forces, delta):
     best_m = -1
     best_violation = -np.inf
     # Free fall.
-    worst = _min_separation(n, count, in_set, 0.0, 0.0, -1.0)
+    worst = _min_separation(n, count, -1, -1, 0.0, 0.0, -1.0)
     if worst >= -SEPARATION_TOL:
         delta[0] = 0.0
         delta[1] = 0.0
@@ -152,9 +166,7 @@ def solve_supports(n, count, active, forces, delta):
         dx = fi * n[i, 0]
         dy = fi * n[i, 1]
         dz = -1.0 + fi * n[i, 2]
-        in_set[i] = True
-        worst = _min_separation(n, count, in_set, dx, dy, dz)
-        in_set[i] = False
+        worst = _min_separation(n, count, i, -1, dx, dy, dz)
         if worst >= -SEPARATION_TOL or worst > best_violation:
             active[0] = i
             forces[0] = fi
@@ -179,11 +191,7 @@ def solve_supports(n, count, active, forces, delta):
             dx = fi * n[i, 0] + fj * n[j, 0]
             dy = fi * n[i, 1] + fj * n[j, 1]
             dz = -1.0 + fi * n[i, 2] + fj * n[j, 2]
-            in_set[i] = True
-            in_set[j] = True
-            worst = _min_separation(n, count, in_set, dx, dy, dz)
-            in_set[i] = False
-            in_set[j] = False
+            worst = _min_separation(n, count, i, j, dx, dy, dz)
             if worst >= -SEPARATION_TOL or worst > best_violation:
                 active[0] = i
                 active[1] = j
