@@ -48,12 +48,14 @@ def _support_geometry(packing: Packing, support_ids: np.ndarray, index: np.ndarr
     dist = np.linalg.norm(d, axis=1)
     normals[is_sphere] = d / dist[:, None]
     gaps[is_sphere] = (dist - r[is_sphere] - packing.radii[s]) / np.minimum(
-        r[is_sphere], packing.radii[s])
+        r[is_sphere], packing.radii[s]
+    )
     is_wall = (support_ids <= -2) & (support_ids >= -5)
     w = -2 - support_ids[is_wall]
     normals[is_wall] = wall_normals[w]
-    gaps[is_wall] = (np.einsum("ij,ij->i", c[is_wall], wall_normals[w]) - wall_offsets[w]
-                     - r[is_wall]) / r[is_wall]
+    gaps[is_wall] = (
+        np.einsum("ij,ij->i", c[is_wall], wall_normals[w]) - wall_offsets[w] - r[is_wall]
+    ) / r[is_wall]
     bad = ~(is_sphere | is_wall)
     gaps[bad] = np.inf
     return normals, gaps
@@ -72,22 +74,30 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     report.figures["worst_overlap"] = float(worst)
     if count:
         report.problems.append(
-            f"{count} overlapping pairs; worst {worst:.3g} of the smaller radius (spheres {i}, {j})")
+            f"{count} overlapping pairs; worst {worst:.3g} of the smaller radius (spheres {i}, {j})"
+        )
 
     slack = tol * r
-    outside = ((c[:, 0] < r - slack) | (c[:, 0] > box.lx - r + slack)
-               | (c[:, 1] < r - slack) | (c[:, 1] > box.ly - r + slack)
-               | (c[:, 2] < r - slack) | (c[:, 2] > box.height - r + slack))
+    outside = (
+        (c[:, 0] < r - slack)
+        | (c[:, 0] > box.lx - r + slack)
+        | (c[:, 1] < r - slack)
+        | (c[:, 1] > box.ly - r + slack)
+        | (c[:, 2] < r - slack)
+        | (c[:, 2] > box.height - r + slack)
+    )
     if outside.any():
         report.problems.append(
-            f"{int(outside.sum())} spheres outside the container (first: {int(np.argmax(outside))})")
+            f"{int(outside.sum())} spheres outside the container (first: {int(np.argmax(outside))})"
+        )
 
     on_bottom = np.flatnonzero(packing.status == ON_BOTTOM)
     off_floor = np.abs(c[on_bottom, 2] - r[on_bottom]) > slack[on_bottom]
     if off_floor.any():
         report.problems.append(
             f"{int(off_floor.sum())} spheres marked 'bottom' not on the floor "
-            f"(first: {int(on_bottom[np.argmax(off_floor)])})")
+            f"(first: {int(on_bottom[np.argmax(off_floor)])})"
+        )
 
     stuck = np.flatnonzero(packing.status == STUCK)
     _, gaps = _support_geometry(packing, packing.supports[stuck, 0], stuck)
@@ -95,7 +105,8 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     if loose.any():
         report.problems.append(
             f"{int(loose.sum())} stuck spheres not touching the support they stuck to "
-            f"(first: {int(stuck[np.argmax(loose)])})")
+            f"(first: {int(stuck[np.argmax(loose)])})"
+        )
 
     rested = np.flatnonzero(packing.status == RESTED)
     normals = np.empty((rested.size, 3, 3))
@@ -108,7 +119,8 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     if untouched.any():
         report.problems.append(
             f"{int(untouched.sum())} rested spheres not touching all three supports "
-            f"(first: {int(rested[np.argmax(untouched)])})")
+            f"(first: {int(rested[np.argmax(untouched)])})"
+        )
     # Static equilibrium: gravity balanced by non-negative forces along the three normals.
     det = np.linalg.det(normals)
     solvable = np.abs(det) > 1e-14
@@ -121,7 +133,8 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     if unstable.any():
         report.problems.append(
             f"{int(unstable.sum())} rested spheres not statically stable on their supports "
-            f"(first: {int(rested[np.argmax(unstable)])})")
+            f"(first: {int(rested[np.argmax(unstable)])})"
+        )
 
     unknown = ~np.isin(packing.status, [ON_BOTTOM, STUCK, RESTED])
     if unknown.any():

@@ -22,8 +22,9 @@ STUCK = _dep.STUCK
 RESTED = _dep.RESTED
 STATUS_NAMES = {ON_BOTTOM: "bottom", STUCK: "stuck", RESTED: "rested"}
 
-# Volume fraction assumed to size the first allocation (grown when exceeded).
-_ALLOCATION_PACKING_FRACTION = 0.7
+# Solid fraction assumed to size the first allocation, for one size and for mixtures (which pack
+# denser); the arrays grow by a quarter when it is exceeded.
+_ALLOCATION_PACKING_FRACTION = (0.62, 0.8)
 # Cell edge of each class grid, in radii of its largest sphere.
 _CELL_FACTOR = 4.0
 _STOP_NAMES = {
@@ -38,8 +39,12 @@ def _require(condition: bool, name: str, value, allowed: str) -> None:
 
 
 def _finite_positive(name: str, value) -> float:
-    _require(isinstance(value, (int, float)) and not isinstance(value, bool), name, value,
-             "must be a number")
+    _require(
+        isinstance(value, (int, float)) and not isinstance(value, bool),
+        name,
+        value,
+        "must be a number",
+    )
     value = float(value)
     _require(math.isfinite(value) and value > 0.0, name, value, "must be finite and > 0")
     return value
@@ -73,14 +78,26 @@ class DiscreteSizes:
         radii = tuple(_finite_positive(f"sizes.radii[{i}]", r) for i, r in enumerate(self.radii))
         _require(len(radii) > 0, "sizes.radii", self.radii, "needs at least one radius")
         fractions = tuple(float(f) for f in self.volume_fractions)
-        _require(len(fractions) == len(radii), "sizes.volume_fractions", self.volume_fractions,
-                 f"needs one fraction per radius ({len(radii)})")
+        _require(
+            len(fractions) == len(radii),
+            "sizes.volume_fractions",
+            self.volume_fractions,
+            f"needs one fraction per radius ({len(radii)})",
+        )
         for i, f in enumerate(fractions):
-            _require(math.isfinite(f) and 0.0 <= f <= 1.0, f"sizes.volume_fractions[{i}]", f,
-                     "must be in [0, 1]")
+            _require(
+                math.isfinite(f) and 0.0 <= f <= 1.0,
+                f"sizes.volume_fractions[{i}]",
+                f,
+                "must be in [0, 1]",
+            )
         total = sum(fractions)
-        _require(abs(total - 1.0) <= 1e-9, "sizes.volume_fractions", fractions,
-                 f"must sum to 1 (they sum to {total:.12g})")
+        _require(
+            abs(total - 1.0) <= 1e-9,
+            "sizes.volume_fractions",
+            fractions,
+            f"must sum to 1 (they sum to {total:.12g})",
+        )
         object.__setattr__(self, "radii", radii)
         object.__setattr__(self, "volume_fractions", fractions)
 
@@ -94,7 +111,9 @@ class DiscreteSizes:
         return weights / weights.sum()
 
     def mean_sphere_volume(self) -> float:
-        return float(self.number_probabilities() @ (4.0 / 3.0 * np.pi * np.asarray(self.radii) ** 3))
+        return float(
+            self.number_probabilities() @ (4.0 / 3.0 * np.pi * np.asarray(self.radii) ** 3)
+        )
 
 
 def _normal_cdf(x: float) -> float:
@@ -118,8 +137,12 @@ class LogNormalSizes:
     def __post_init__(self):
         for name in ("median_radius", "sigma", "r_min", "r_max"):
             object.__setattr__(self, name, _finite_positive(f"sizes.{name}", getattr(self, name)))
-        _require(self.r_min < self.r_max, "sizes.r_min", self.r_min,
-                 f"must be below sizes.r_max = {self.r_max}")
+        _require(
+            self.r_min < self.r_max,
+            "sizes.r_min",
+            self.r_min,
+            f"must be below sizes.r_max = {self.r_max}",
+        )
 
     @property
     def max_radius(self) -> float:
@@ -134,8 +157,12 @@ class LogNormalSizes:
         mu = self._number_mu()
         phi = np.array([_normal_cdf((x - mu) / self.sigma) for x in log_r])
         span = phi[-1] - phi[0]
-        _require(span > 1e-12, "sizes", self,
-                 "the truncation range holds (numerically) none of the distribution")
+        _require(
+            span > 1e-12,
+            "sizes",
+            self,
+            "the truncation range holds (numerically) none of the distribution",
+        )
         return (phi - phi[0]) / span, log_r
 
     def class_edges(self) -> np.ndarray:
@@ -159,10 +186,15 @@ class ConstantAdhesion:
     def __post_init__(self):
         for name, label in (("k", "adhesion.K"), ("k_wall", "adhesion.K_wall")):
             value = getattr(self, name)
-            _require(isinstance(value, (int, float)) and not isinstance(value, bool), label, value,
-                     "must be a number")
-            _require(math.isfinite(value) and 0.0 <= value <= 1.0, label, value,
-                     "must be in [0, 1]")
+            _require(
+                isinstance(value, (int, float)) and not isinstance(value, bool),
+                label,
+                value,
+                "must be a number",
+            )
+            _require(
+                math.isfinite(value) and 0.0 <= value <= 1.0, label, value, "must be in [0, 1]"
+            )
             object.__setattr__(self, name, float(value))
 
     def as_array(self, max_radius: float) -> np.ndarray:
@@ -187,16 +219,23 @@ class HamakerAdhesion:
 
     def __post_init__(self):
         for name in ("hamaker_constant", "separation", "density", "length_scale", "gravity"):
-            object.__setattr__(self, name,
-                               _finite_positive(f"adhesion.hamaker.{name}", getattr(self, name)))
-        _require(isinstance(self.wall, bool), "adhesion.hamaker.wall", self.wall,
-                 "must be true or false")
+            object.__setattr__(
+                self, name, _finite_positive(f"adhesion.hamaker.{name}", getattr(self, name))
+            )
+        _require(
+            isinstance(self.wall, bool), "adhesion.hamaker.wall", self.wall, "must be true or false"
+        )
 
     @property
     def beta(self) -> float:
         """Dimensionless prefactor: K = min(1, beta r* / r^3) with r, r* in packing units."""
         return self.hamaker_constant / (
-            6.0 * self.separation**2 * (4.0 / 3.0) * math.pi * self.density * self.gravity
+            6.0
+            * self.separation**2
+            * (4.0 / 3.0)
+            * math.pi
+            * self.density
+            * self.gravity
             * self.length_scale**2
         )
 
@@ -229,22 +268,42 @@ class PackingSpec:
     max_solid_volume: float | None = None
 
     def __post_init__(self):
-        _require(isinstance(self.sizes, (DiscreteSizes, LogNormalSizes)), "sizes", self.sizes,
-                 "must be DiscreteSizes or LogNormalSizes")
+        _require(
+            isinstance(self.sizes, (DiscreteSizes, LogNormalSizes)),
+            "sizes",
+            self.sizes,
+            "must be DiscreteSizes or LogNormalSizes",
+        )
         _require(isinstance(self.box, Box), "box", self.box, "must be a Box")
-        _require(isinstance(self.adhesion, (ConstantAdhesion, HamakerAdhesion)), "adhesion",
-                 self.adhesion, "must be ConstantAdhesion or HamakerAdhesion")
+        _require(
+            isinstance(self.adhesion, (ConstantAdhesion, HamakerAdhesion)),
+            "adhesion",
+            self.adhesion,
+            "must be ConstantAdhesion or HamakerAdhesion",
+        )
         d = 2.0 * self.sizes.max_radius
         limit = min(self.box.lx, self.box.ly, self.box.height)
-        _require(d <= limit, "sizes.radii", self.sizes.max_radius,
-                 f"the largest sphere (diameter {d:g}) must fit in the box (smallest side {limit:g})")
+        _require(
+            d <= limit,
+            "sizes.radii",
+            self.sizes.max_radius,
+            f"the largest sphere (diameter {d:g}) must fit in the box (smallest side {limit:g})",
+        )
         if self.max_spheres is not None:
-            _require(isinstance(self.max_spheres, (int, np.integer))
-                     and not isinstance(self.max_spheres, bool) and self.max_spheres > 0,
-                     "max_spheres", self.max_spheres, "must be a positive integer or None")
+            _require(
+                isinstance(self.max_spheres, (int, np.integer))
+                and not isinstance(self.max_spheres, bool)
+                and self.max_spheres > 0,
+                "max_spheres",
+                self.max_spheres,
+                "must be a positive integer or None",
+            )
         if self.max_solid_volume is not None:
-            object.__setattr__(self, "max_solid_volume",
-                               _finite_positive("max_solid_volume", self.max_solid_volume))
+            object.__setattr__(
+                self,
+                "max_solid_volume",
+                _finite_positive("max_solid_volume", self.max_solid_volume),
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,8 +335,9 @@ class Packing:
 
     def status_counts(self) -> dict:
         """Number of spheres that lie on the bottom, stuck, or rested on three supports."""
-        return {name: int(np.count_nonzero(self.status == code))
-                for code, name in STATUS_NAMES.items()}
+        return {
+            name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()
+        }
 
 
 class DepositionError(RuntimeError):
@@ -299,15 +359,21 @@ def _size_arrays(sizes: Sizes):
 def _initial_capacity(spec: PackingSpec) -> int:
     if spec.max_spheres is not None:
         return int(spec.max_spheres)
-    volume = spec.box.lx * spec.box.ly * spec.box.height * _ALLOCATION_PACKING_FRACTION
+    mixture = not (isinstance(spec.sizes, DiscreteSizes) and len(spec.sizes.radii) == 1)
+    fraction = _ALLOCATION_PACKING_FRACTION[int(mixture)]
+    volume = spec.box.lx * spec.box.ly * spec.box.height * fraction
     if spec.max_solid_volume is not None:
         volume = min(volume, spec.max_solid_volume * 1.05)
     return int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
 
 
-def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
-                  progress: Callable[[int, float], None] | None = None,
-                  chunk: int = 100_000) -> Packing:
+def build_packing(
+    spec: PackingSpec,
+    rng: np.random.Generator,
+    *,
+    progress: Callable[[int, float], None] | None = None,
+    chunk: int = 100_000,
+) -> Packing:
     """Deposit spheres into spec.box with the random stream rng until a stop condition is met.
 
     Filling stops when the next sphere would rest sticking out above box.height (that sphere is
@@ -342,7 +408,7 @@ def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
     start = time.perf_counter()
     while reason is None:
         if n == capacity:
-            capacity = int(capacity * 1.5) + 1000
+            capacity = int(capacity * 1.25) + 1000
             if limit is not None:
                 capacity = min(capacity, limit)
             centers = np.resize(centers, (capacity, 3))
@@ -353,10 +419,33 @@ def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
             next_in_cell = np.resize(next_in_cell, capacity)
         stop = min(n + chunk, capacity)
         n, code = _dep.deposit(
-            rng, n, stop, centers, radii, size_class, status, supports, size_mode, size_cdf,
-            size_values, class_edges, adhesion, box, wall_normals, wall_offsets, cell_sizes,
-            class_rmax, dims, head_start, column_start, head, column_top, next_in_cell,
-            solid_volume, max_volume, counters,
+            rng,
+            n,
+            stop,
+            centers,
+            radii,
+            size_class,
+            status,
+            supports,
+            size_mode,
+            size_cdf,
+            size_values,
+            class_edges,
+            adhesion,
+            box,
+            wall_normals,
+            wall_offsets,
+            cell_sizes,
+            class_rmax,
+            dims,
+            head_start,
+            column_start,
+            head,
+            column_top,
+            next_in_cell,
+            solid_volume,
+            max_volume,
+            counters,
         )
         if code == _dep.STOP_ERROR:
             raise DepositionError(
@@ -370,13 +459,18 @@ def build_packing(spec: PackingSpec, rng: np.random.Generator, *,
         if progress is not None:
             progress(n, time.perf_counter() - start)
     seconds = time.perf_counter() - start
+
+    def trimmed(array):
+        # A view when little is over-allocated (no second copy of a large bed in memory).
+        return array[:n] if n >= 0.75 * capacity else array[:n].copy()
+
     return Packing(
         spec=spec,
-        centers=centers[:n].copy(),
-        radii=radii[:n].copy(),
-        size_class=size_class[:n].copy(),
-        status=status[:n].copy(),
-        supports=supports[:n].copy(),
+        centers=trimmed(centers),
+        radii=trimmed(radii),
+        size_class=trimmed(size_class),
+        status=trimmed(status),
+        supports=trimmed(supports),
         stop_reason=reason,
         seconds=seconds,
         counters={
@@ -396,8 +490,17 @@ class Drop:
     supports: tuple[int, ...]
 
 
-def drop_sphere(centers, radii, radius: float, x: float, y: float, *, box: Box | None = None,
-                adhesion: Adhesion | None = None, rng: np.random.Generator | None = None) -> Drop:
+def drop_sphere(
+    centers,
+    radii,
+    radius: float,
+    x: float,
+    y: float,
+    *,
+    box: Box | None = None,
+    adhesion: Adhesion | None = None,
+    rng: np.random.Generator | None = None,
+) -> Drop:
     """Drop one sphere of the given radius at (x, y) onto fixed spheres and return its rest.
 
     For probing the engine on hand-made configurations (a sphere landing exactly on top of another,
@@ -413,8 +516,12 @@ def drop_sphere(centers, radii, radius: float, x: float, y: float, *, box: Box |
         raise ValueError(f"centers has {centers.shape[0]} rows but radii has {radii.size} entries")
     radius = _finite_positive("radius", radius)
     for name, value, size in (("x", x, box.lx), ("y", y, box.ly)):
-        _require(radius <= value <= size - radius, name, value,
-                 f"must keep the sphere inside the walls: [{radius:g}, {size - radius:g}]")
+        _require(
+            radius <= value <= size - radius,
+            name,
+            value,
+            f"must keep the sphere inside the walls: [{radius:g}, {size - radius:g}]",
+        )
     class_radii = np.unique(np.append(radii, radius))
     cell_sizes = 2.0 * class_radii
     box_array = box.as_array()
@@ -422,18 +529,52 @@ def drop_sphere(centers, radii, radius: float, x: float, y: float, *, box: Box |
     next_in_cell = np.empty(max(1, radii.size), dtype=np.int32)
     for i in range(radii.size):
         c = int(np.searchsorted(class_radii, radii[i]))
-        grid_insert(i, c, centers[i, 0], centers[i, 1], centers[i, 2], cell_sizes, dims,
-                    head_start, column_start, head, column_top, next_in_cell)
+        grid_insert(
+            i,
+            c,
+            centers[i, 0],
+            centers[i, 1],
+            centers[i, 2],
+            cell_sizes,
+            dims,
+            head_start,
+            column_start,
+            head,
+            column_top,
+            next_in_cell,
+        )
     wall_normals, wall_offsets = box_walls(box.lx, box.ly)
     z = _dep._start_height(x, y, radius, cell_sizes, class_radii, dims, column_start, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
     status = _dep.settle_sphere(
-        rng, radius, float(x), float(y), z, centers, radii, adhesion.as_array(radius), box_array,
-        wall_normals, wall_offsets, cell_sizes, class_radii, dims, head_start, head, next_in_cell,
-        final, sup, counters, _dep.make_workspace())
+        rng,
+        radius,
+        float(x),
+        float(y),
+        z,
+        centers,
+        radii,
+        adhesion.as_array(radius),
+        box_array,
+        wall_normals,
+        wall_offsets,
+        cell_sizes,
+        class_radii,
+        dims,
+        head_start,
+        head,
+        next_in_cell,
+        final,
+        sup,
+        counters,
+        _dep.make_workspace(),
+    )
     if status == _dep.FAILED:
         raise DepositionError(f"the sphere dropped at ({x}, {y}) did not come to rest")
-    return Drop(center=final.copy(), status=int(status),
-                supports=tuple(int(s) for s in sup if s != _dep.NO_SUPPORT))
+    return Drop(
+        center=final.copy(),
+        status=int(status),
+        supports=tuple(int(s) for s in sup if s != _dep.NO_SUPPORT),
+    )

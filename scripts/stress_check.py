@@ -24,8 +24,10 @@ MIXTURES = {
     "mono": (DiscreteSizes((0.03,), (1.0,)), Box(0.4, 0.4, 0.4)),
     "binary-10": (DiscreteSizes((0.05, 0.005), (0.76, 0.24)), Box(0.3, 0.3, 0.2)),
     "binary-3": (DiscreteSizes((0.03, 0.01), (0.5, 0.5)), Box(0.3, 0.3, 0.3)),
-    "four-fraction": (DiscreteSizes((0.05, 0.005, 0.0025, 0.05 / 30), (0.25,) * 4),
-                      Box(0.15, 0.15, 0.11)),
+    "four-fraction": (
+        DiscreteSizes((0.05, 0.005, 0.0025, 0.05 / 30), (0.25,) * 4),
+        Box(0.15, 0.15, 0.11),
+    ),
 }
 
 

@@ -15,16 +15,26 @@ def core_packing_fraction(packing, margin, z_low, z_high):
     """
     c, r = packing.centers, packing.radii
     box = packing.spec.box
-    inside = ((c[:, 0] > margin) & (c[:, 0] < box.lx - margin) & (c[:, 1] > margin)
-              & (c[:, 1] < box.ly - margin) & (c[:, 2] > z_low) & (c[:, 2] < z_high))
+    inside = (
+        (c[:, 0] > margin)
+        & (c[:, 0] < box.lx - margin)
+        & (c[:, 1] > margin)
+        & (c[:, 1] < box.ly - margin)
+        & (c[:, 2] > z_low)
+        & (c[:, 2] < z_high)
+    )
     volume = (box.lx - 2 * margin) * (box.ly - 2 * margin) * (z_high - z_low)
     return float(np.sum(4.0 / 3.0 * np.pi * r[inside] ** 3) / volume)
 
 
 def make_packing(radii, fractions, k=0.0, box=(1.0, 1.0, 1.0), seed=0, **kwargs):
     """A packing of the given fractions in a box, from a fixed seed."""
-    spec = PackingSpec(sizes=DiscreteSizes(tuple(radii), tuple(fractions)),
-                       box=Box(*box), adhesion=ConstantAdhesion(k), **kwargs)
+    spec = PackingSpec(
+        sizes=DiscreteSizes(tuple(radii), tuple(fractions)),
+        box=Box(*box),
+        adhesion=ConstantAdhesion(k),
+        **kwargs,
+    )
     return build_packing(spec, np.random.default_rng(seed))
 
 

@@ -98,18 +98,21 @@ def test_lognormal_sizes():
 
 def test_hamaker_adhesion_makes_fines_stickier():
     # A 10 cm box: coarse spheres of 5 mm radius, fines of 0.5 mm.
-    adhesion = HamakerAdhesion(hamaker_constant=1e-19, separation=4e-10, density=2650.0,
-                               length_scale=0.1)
+    adhesion = HamakerAdhesion(
+        hamaker_constant=1e-19, separation=4e-10, density=2650.0, length_scale=0.1
+    )
     k_fine = adhesion.coefficient(0.005, 0.005)
     k_coarse = adhesion.coefficient(0.05, 0.05)
     assert 0 < k_coarse < k_fine <= 1
     assert adhesion.coefficient(0.05, None) == 0.0  # walls do not attract unless asked
     # Strong adhesion everywhere: ballistic deposition (every sphere sticks or lies on the floor).
-    strong = HamakerAdhesion(hamaker_constant=1e-17, separation=4e-10, density=1000.0,
-                             length_scale=1e-6)
+    strong = HamakerAdhesion(
+        hamaker_constant=1e-17, separation=4e-10, density=1000.0, length_scale=1e-6
+    )
     assert strong.coefficient(0.05, 0.05) == 1.0
-    packing = build_packing(PackingSpec(sizes=DiscreteSizes((0.05,), (1.0,)), adhesion=strong),
-                            np.random.default_rng(0))
+    packing = build_packing(
+        PackingSpec(sizes=DiscreteSizes((0.05,), (1.0,)), adhesion=strong), np.random.default_rng(0)
+    )
     assert np.all((packing.status == STUCK) | (packing.status == ON_BOTTOM))
     assert check(packing).ok
 
@@ -138,8 +141,11 @@ def test_grid_layout_leaves_no_trace(monkeypatch):
     """The search grid is an accelerator only: another cell size gives the identical packing."""
     import packbed.packing as packing_module
 
-    spec = PackingSpec(sizes=DiscreteSizes((0.05, 0.01), (0.6, 0.4)), box=Box(0.5, 0.5, 0.4),
-                       adhesion=ConstantAdhesion(0.2))
+    spec = PackingSpec(
+        sizes=DiscreteSizes((0.05, 0.01), (0.6, 0.4)),
+        box=Box(0.5, 0.5, 0.4),
+        adhesion=ConstantAdhesion(0.2),
+    )
     reference = build_packing(spec, np.random.default_rng(8))
     monkeypatch.setattr(packing_module, "_CELL_FACTOR", 3.3)
     coarse = build_packing(spec, np.random.default_rng(8))

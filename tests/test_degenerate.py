@@ -25,7 +25,7 @@ def _gap(a, b, ra=R, rb=R):
 
 
 def test_landing_exactly_on_top_rolls_off_in_a_random_direction():
-    """An exact head-on landing is an unstable equilibrium: the sphere leaves it, direction drawn."""
+    """An exact head-on landing is an unstable equilibrium: it is left in a random direction."""
     bed = [[0.5, 0.5, R]]
     ends = []
     for seed in range(4):
@@ -63,8 +63,9 @@ def test_wall_plane_row_built_by_drops_stays_valid():
     centers, status, supports = [], [], []
     for _ in range(200):
         y = R + (box.ly - 2 * R) * rng.random()
-        drop = drop_sphere(np.array(centers).reshape(-1, 3), np.full(len(centers), R), R, R, y,
-                           box=box, rng=rng)
+        drop = drop_sphere(
+            np.array(centers).reshape(-1, 3), np.full(len(centers), R), R, R, y, box=box, rng=rng
+        )
         if drop.center[2] + R > box.height:
             break
         centers.append(drop.center)
@@ -72,11 +73,17 @@ def test_wall_plane_row_built_by_drops_stays_valid():
         supports.append(list(drop.supports) + [-1] * (3 - len(drop.supports)))
     n = len(centers)
     assert n > 30
-    packing = Packing(spec=PackingSpec(sizes=DiscreteSizes((R,), (1.0,)), box=box),
-                      centers=np.array(centers), radii=np.full(n, R),
-                      size_class=np.zeros(n, np.int16), status=np.array(status, np.int8),
-                      supports=np.array(supports, np.int32), stop_reason="test", seconds=0.0,
-                      counters={})
+    packing = Packing(
+        spec=PackingSpec(sizes=DiscreteSizes((R,), (1.0,)), box=box),
+        centers=np.array(centers),
+        radii=np.full(n, R),
+        size_class=np.zeros(n, np.int16),
+        status=np.array(status, np.int8),
+        supports=np.array(supports, np.int32),
+        stop_reason="test",
+        seconds=0.0,
+        counters={},
+    )
     report = check(packing)
     assert report.ok, report.problems
 
@@ -86,8 +93,10 @@ def test_near_coplanar_three_support_wedge(scale, falls_through):
     """Three floor spheres whose pocket is just too narrow (rest, nearly flat wedge) or just wide
     enough (the sphere drops through to the floor)."""
     circum = 2 * R * scale  # distance from the pocket axis to each support centre
-    bed = [[0.5 + circum * math.cos(a), 0.5 + circum * math.sin(a), R]
-           for a in (0.1, 0.1 + 2 * math.pi / 3, 0.1 + 4 * math.pi / 3)]
+    bed = [
+        [0.5 + circum * math.cos(a), 0.5 + circum * math.sin(a), R]
+        for a in (0.1, 0.1 + 2 * math.pi / 3, 0.1 + 4 * math.pi / 3)
+    ]
     drop = drop_sphere(bed, [R] * 3, R, 0.5 + 1e-4, 0.5 - 2e-4)
     if falls_through:
         assert drop.status == ON_BOTTOM

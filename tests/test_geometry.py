@@ -84,7 +84,7 @@ def test_support_problem_cases(mode):
     m, *_ = _solve([[0.3, 0.0, -0.5]], mode)
     assert m == geometry.FREE_FALL
     # One contact from above-side: rolls on it, tangentially, with force n_z.
-    m, active, forces, delta = _solve([[0.6, 0.0, 0.8]], mode)
+    m, _active, forces, delta = _solve([[0.6, 0.0, 0.8]], mode)
     assert m == geometry.ONE_SUPPORT
     assert forces[0] == pytest.approx(0.8)
     assert abs(delta @ [0.6, 0.0, 0.8]) < 1e-15
@@ -107,7 +107,7 @@ def test_support_problem_cases(mode):
 def test_support_problem_wall_tie_is_not_a_rest(mode):
     """Centres in a wall plane: the wall carries no load, so the 'rest' is only marginal."""
     normals = [[1.0, 0.0, 0.0], [0.0, 0.6, 0.8], [0.0, -0.6, 0.8]]
-    m, _, forces, delta = _solve(normals, mode)
+    m, _, _forces, delta = _solve(normals, mode)
     assert m == geometry.TWO_SUPPORTS
     assert np.linalg.norm(delta) < geometry.DELTA_TOL
 

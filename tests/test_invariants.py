@@ -7,10 +7,13 @@ from conftest import make_packing
 from packbed.check import check
 
 CASES = {
-    "mono": dict(radii=(0.03,), fractions=(1.0,), box=(0.5, 0.5, 0.5)),
-    "binary-10": dict(radii=(0.05, 0.005), fractions=(0.76, 0.24), box=(0.4, 0.4, 0.25)),
-    "four-fraction": dict(radii=(0.05, 0.005, 0.0025, 0.05 / 30), fractions=(0.25,) * 4,
-                          box=(0.2, 0.2, 0.12)),
+    "mono": {"radii": (0.03,), "fractions": (1.0,), "box": (0.5, 0.5, 0.5)},
+    "binary-10": {"radii": (0.05, 0.005), "fractions": (0.76, 0.24), "box": (0.4, 0.4, 0.25)},
+    "four-fraction": {
+        "radii": (0.05, 0.005, 0.0025, 0.05 / 30),
+        "fractions": (0.25,) * 4,
+        "box": (0.2, 0.2, 0.12),
+    },
 }
 
 

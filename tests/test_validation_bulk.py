@@ -55,7 +55,9 @@ def test_bulk_porosity_increases_with_k():
     ks = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
     porosity = []
     for k in ks:
-        fractions = [core_packing_fraction(make_packing((0.02,), (1.0,), k=k, seed=s),
-                                           0.12, 0.12, 0.6) for s in (21, 22)]
+        fractions = [
+            core_packing_fraction(make_packing((0.02,), (1.0,), k=k, seed=s), 0.12, 0.12, 0.6)
+            for s in (21, 22)
+        ]
         porosity.append(1.0 - float(np.mean(fractions)))
     assert all(np.diff(porosity) > 0), dict(zip(ks, porosity, strict=True))

@@ -144,7 +144,7 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, out):
 
 @njit(cache=True)
 def _member(cid, ids, count):
-    for k in range(count):
+    for k in range(count):  # noqa: SIM110 (numba compiles no generator inside any())
         if ids[k] == cid:
             return True
     return False
@@ -196,8 +196,22 @@ def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_
 
 
 @njit(cache=True)
-def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes, class_rmax,
-                dims, head_start, head, next_in_cell):
+def _fall_event(
+    px,
+    py,
+    pz,
+    r,
+    released,
+    n_released,
+    centers,
+    radii,
+    cell_sizes,
+    class_rmax,
+    dims,
+    head_start,
+    head,
+    next_in_cell,
+):
     """First event of a vertical fall from (px, py, pz): (landing height, sphere hit or -1 = floor).
 
     The landing height is computed from the sphere hit (or the floor) alone, not from pz, so that
@@ -222,7 +236,7 @@ def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
                 break
             for ix in range(ix0, ix1 + 1):
                 for iy in range(iy0, iy1 + 1):
-                    j = head[head_start[c] + (ix * ny + iy) * nz + iz]
+                    j = head[head_start[c] + (iz * nx + ix) * ny + iy]
                     while j >= 0:
                         dx = px - centers[j, 0]
                         dy = py - centers[j, 1]
@@ -231,10 +245,7 @@ def _fall_event(px, py, pz, r, released, n_released, centers, radii, cell_sizes,
                         if h2 > 0.0:
                             z_touch = centers[j, 2] + math.sqrt(h2)
                             t = pz - z_touch
-                            if _member(j, released, n_released):
-                                ok = t >= skip
-                            else:
-                                ok = t >= -1e-12 * rr
+                            ok = t >= skip if _member(j, released, n_released) else t >= -1e-12 * rr
                             if ok and t < best_t:
                                 best_t = max(t, 0.0)
                                 best_z = min(z_touch, pz)
@@ -263,9 +274,26 @@ def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
 
 
 @njit(cache=True)
-def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, n_released,
-                      centers, radii, cell_sizes, class_rmax, dims, head_start, head,
-                      next_in_cell):
+def _arc_sphere_event(
+    Q,
+    rho,
+    u,
+    v,
+    r,
+    s_limit,
+    contacts,
+    n_contacts,
+    released,
+    n_released,
+    centers,
+    radii,
+    cell_sizes,
+    class_rmax,
+    dims,
+    head_start,
+    head,
+    next_in_cell,
+):
     """First new sphere contact along the arc before s_limit: (s, sphere) or (s_limit, -1).
 
     The arc is searched in pieces about one diameter of the moving sphere long, nearest first, so a
@@ -297,35 +325,35 @@ def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, 
             iy1 = cell_index(y_hi + reach, h, ny)
             iz0 = cell_index(z_lo - reach, h, nz)
             iz1 = cell_index(z_hi + reach, h, nz)
-            for ix in range(ix0, ix1 + 1):
-                for iy in range(iy0, iy1 + 1):
-                    base = head_start[c] + (ix * ny + iy) * nz
-                    for iz in range(iz0, iz1 + 1):
-                        j = head[base + iz]
+            for iz in range(iz0, iz1 + 1):
+                for ix in range(ix0, ix1 + 1):
+                    base = head_start[c] + (iz * nx + ix) * ny
+                    for iy in range(iy0, iy1 + 1):
+                        j = head[base + iy]
                         while j >= 0:
-                            if not _member(j, contacts, n_contacts):
-                                dx = qx - centers[j, 0]
-                                dy = qy - centers[j, 1]
-                                dz = qz - centers[j, 2]
-                                rr = r + radii[j]
-                                D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
-                                A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
-                                B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
-                                h_tol = 1e-12 * rr * rr
-                                # Cheap bounds first: the gap never closes when D > |(A, B)|,
-                                # nor (over at most half a turn) when no root is before best_s.
-                                if (D <= 0.0 or D * D < A * A + B * B) and (
-                                    best_s > math.pi
-                                    or may_enter(D, A, B, cos_end, sin_end, h_tol)
-                                ):
-                                    skip = (
-                                        RELEASE_SKIP if _member(j, released, n_released) else 0.0
-                                    )
-                                    s = entering_root(D, A, B, best_s, h_tol, skip)
-                                    if s < best_s:
-                                        best_s = s
-                                        best = j
-                                        cos_end, sin_end = math.cos(s), math.sin(s)
+                            dx = qx - centers[j, 0]
+                            dy = qy - centers[j, 1]
+                            dz = qz - centers[j, 2]
+                            rr = r + radii[j]
+                            D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
+                            A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
+                            B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+                            h_tol = 1e-12 * rr * rr
+                            # Cheap bounds first: the gap never closes when D > |(A, B)|,
+                            # nor (over at most half a turn) when no root is before best_s.
+                            if (
+                                (D <= 0.0 or D * D < A * A + B * B)
+                                and (
+                                    best_s > math.pi or may_enter(D, A, B, cos_end, sin_end, h_tol)
+                                )
+                                and not _member(j, contacts, n_contacts)
+                            ):
+                                skip = RELEASE_SKIP if _member(j, released, n_released) else 0.0
+                                s = entering_root(D, A, B, best_s, h_tol, skip)
+                                if s < best_s:
+                                    best_s = s
+                                    best = j
+                                    cos_end, sin_end = math.cos(s), math.sin(s)
                             j = next_in_cell[j]
         if best >= 0 and best_s <= s1:
             break
@@ -334,8 +362,9 @@ def _arc_sphere_event(Q, rho, u, v, r, s_limit, contacts, n_contacts, released, 
 
 
 @njit(cache=True)
-def _release_coefficients(k, other, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r,
-                          normals):
+def _release_coefficients(
+    k, other, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r, normals
+):
     """(D, A, B) of the normal force on active support k along the arc (up to a positive factor).
 
     One support: f = n_z. Two supports: f_k is proportional to n_k,z - cos(gamma) n_o,z, where
@@ -355,13 +384,15 @@ def _release_coefficients(k, other, m, Q, rho, u, v, px, py, pz, contacts, cente
     ck = contacts[k]
     co = contacts[other]
     if ck >= 0:
-        rk = math.sqrt((px - centers[ck, 0]) ** 2 + (py - centers[ck, 1]) ** 2
-                       + (pz - centers[ck, 2]) ** 2)
+        rk = math.sqrt(
+            (px - centers[ck, 0]) ** 2 + (py - centers[ck, 1]) ** 2 + (pz - centers[ck, 2]) ** 2
+        )
         alpha_k = (Q[2] - centers[ck, 2]) / rk
         beta_k = rho / rk
     if co >= 0:
-        ro = math.sqrt((px - centers[co, 0]) ** 2 + (py - centers[co, 1]) ** 2
-                       + (pz - centers[co, 2]) ** 2)
+        ro = math.sqrt(
+            (px - centers[co, 0]) ** 2 + (py - centers[co, 1]) ** 2 + (pz - centers[co, 2]) ** 2
+        )
         alpha_o = (Q[2] - centers[co, 2]) / ro
         beta_o = rho / ro
     b = beta_k - cos_gamma * beta_o
@@ -423,16 +454,46 @@ def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
 @njit(cache=True)
 def make_workspace():
     """Scratch arrays for settle_sphere, allocated once per deposition run (not per sphere)."""
-    return (np.empty(4, dtype=np.int64), np.empty(8, dtype=np.int64),
-            np.empty(3, dtype=np.int64), np.empty(3, dtype=np.int64), np.empty((4, 3)),
-            np.empty((8, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
-            np.zeros(3))
+    return (
+        np.empty(4, dtype=np.int64),
+        np.empty(8, dtype=np.int64),
+        np.empty(3, dtype=np.int64),
+        np.empty(3, dtype=np.int64),
+        np.empty((4, 3)),
+        np.empty((8, 3)),
+        np.empty(3),
+        np.empty(3),
+        np.empty(3),
+        np.empty(3),
+        np.empty(3),
+        np.zeros(3),
+    )
 
 
 @njit(cache=True)
-def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals, wall_offsets,
-                  cell_sizes, class_rmax, dims, head_start, head, next_in_cell, final, supports,
-                  counters, workspace):
+def settle_sphere(
+    rng,
+    r,
+    px,
+    py,
+    pz,
+    centers,
+    radii,
+    adhesion,
+    box,
+    wall_normals,
+    wall_offsets,
+    cell_sizes,
+    class_rmax,
+    dims,
+    head_start,
+    head,
+    next_in_cell,
+    final,
+    supports,
+    counters,
+    workspace,
+):
     """Move one sphere of radius r from (px, py, pz) to its final place.
 
     Writes the final centre into final[:3] and its supports (contact ids, NO_SUPPORT when unused)
@@ -441,8 +502,9 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
     the current point: kept until the sphere has moved away, so that a root at the very point where
     one was left is not taken for a new touch, and so that ties are broken away from all of them.
     """
-    (contacts, released, active, kept, normals, released_normals, forces, delta, Q, u, v,
-     axis) = workspace
+    (contacts, released, active, kept, normals, released_normals, forces, delta, Q, u, v, axis) = (
+        workspace
+    )
     n_contacts = 0
     n_released = 0
     for k in range(3):
@@ -489,9 +551,22 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
         n_contacts = m
 
         if m == FREE_FALL:
-            z_land, hit = _fall_event(px, py, pz, r, released, n_released, centers, radii,
-                                      cell_sizes, class_rmax, dims, head_start, head,
-                                      next_in_cell)
+            z_land, hit = _fall_event(
+                px,
+                py,
+                pz,
+                r,
+                released,
+                n_released,
+                centers,
+                radii,
+                cell_sizes,
+                class_rmax,
+                dims,
+                head_start,
+                head,
+                next_in_cell,
+            )
             if pz - z_land > RELEASE_SKIP * r:
                 n_released = 0
             pz = z_land
@@ -556,8 +631,9 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
         if s < best_s:
             best_s, kind = s, _EVENT_BOTTOM
         for a in range(m):
-            D, A, B = _release_coefficients(a, 1 - a, m, Q, rho, u, v, px, py, pz, contacts,
-                                            centers, radii, r, normals)
+            D, A, B = _release_coefficients(
+                a, 1 - a, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r, normals
+            )
             s = entering_root(D, A, B, best_s, 1e-13, 0.0)
             if s < best_s:
                 best_s, kind, who = s, _EVENT_RELEASE, a
@@ -570,9 +646,26 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
             s = entering_root(D, A, B, best_s, 1e-12 * r, skip)
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
-        s, hit = _arc_sphere_event(Q, rho, u, v, r, best_s, contacts, n_contacts, released,
-                                   n_released, centers, radii, cell_sizes, class_rmax, dims,
-                                   head_start, head, next_in_cell)
+        s, hit = _arc_sphere_event(
+            Q,
+            rho,
+            u,
+            v,
+            r,
+            best_s,
+            contacts,
+            n_contacts,
+            released,
+            n_released,
+            centers,
+            radii,
+            cell_sizes,
+            class_rmax,
+            dims,
+            head_start,
+            head,
+            next_in_cell,
+        )
         if hit >= 0 and s <= best_s:
             best_s, kind, who = s, _EVENT_CONTACT, hit
 
@@ -604,10 +697,35 @@ def settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normal
 
 
 @njit(cache=True)
-def deposit(rng, n_start, n_stop, centers, radii, size_class, status, supports, size_mode,
-            size_cdf, size_values, class_edges, adhesion, box, wall_normals, wall_offsets,
-            cell_sizes, class_rmax, dims, head_start, column_start, head, column_top,
-            next_in_cell, solid_volume, max_solid_volume, counters):
+def deposit(
+    rng,
+    n_start,
+    n_stop,
+    centers,
+    radii,
+    size_class,
+    status,
+    supports,
+    size_mode,
+    size_cdf,
+    size_values,
+    class_edges,
+    adhesion,
+    box,
+    wall_normals,
+    wall_offsets,
+    cell_sizes,
+    class_rmax,
+    dims,
+    head_start,
+    column_start,
+    head,
+    column_top,
+    next_in_cell,
+    solid_volume,
+    max_solid_volume,
+    counters,
+):
     """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
 
     The bed is full when a sphere would come to rest sticking out above the box height: that sphere
@@ -621,9 +739,29 @@ def deposit(rng, n_start, n_stop, centers, radii, size_class, status, supports, 
         r, c = draw_radius(rng, size_mode, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
         pz = _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top)
-        state = settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals,
-                              wall_offsets, cell_sizes, class_rmax, dims, head_start, head,
-                              next_in_cell, final, sup, counters, workspace)
+        state = settle_sphere(
+            rng,
+            r,
+            px,
+            py,
+            pz,
+            centers,
+            radii,
+            adhesion,
+            box,
+            wall_normals,
+            wall_offsets,
+            cell_sizes,
+            class_rmax,
+            dims,
+            head_start,
+            head,
+            next_in_cell,
+            final,
+            sup,
+            counters,
+            workspace,
+        )
         if state == FAILED:
             centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
             radii[i] = r
@@ -636,8 +774,20 @@ def deposit(rng, n_start, n_stop, centers, radii, size_class, status, supports, 
         status[i] = state
         for k in range(3):
             supports[i, k] = sup[k]
-        grid_insert(i, c, final[0], final[1], final[2], cell_sizes, dims, head_start,
-                    column_start, head, column_top, next_in_cell)
+        grid_insert(
+            i,
+            c,
+            final[0],
+            final[1],
+            final[2],
+            cell_sizes,
+            dims,
+            head_start,
+            column_start,
+            head,
+            column_top,
+            next_in_cell,
+        )
         solid_volume[0] += 4.0 / 3.0 * math.pi * r * r * r
         if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
             return i + 1, STOP_SOLID_VOLUME

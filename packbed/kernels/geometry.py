@@ -41,14 +41,11 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
     are the release point itself and are ignored; a path that clearly closes on it again finds
     it like any other contact. Grazing drift stays far below the overlap tolerance.
     """
-    if skip_below > 0.0:
-        closing = B < -1000.0 * h_tol
-    else:
-        closing = B < 0.0
-    if D + A <= h_tol and closing:
+    closing = -1000.0 * h_tol > B if skip_below > 0.0 else B < 0.0
+    if h_tol >= D + A and closing:
         return 0.0
     m2 = A * A + B * B
-    if D * D >= m2:
+    if m2 <= D * D:
         return np.inf  # h never changes sign
     m = math.sqrt(m2)
     c = -D / m
@@ -76,7 +73,7 @@ def may_enter(D, A, B, cos_end, sin_end, h_tol):
     slope of h changes sign at most once, so h can only reach zero at an end, or at an interior
     minimum of value D - |(A, B)|, which exists only if h falls at 0 and rises at s_end.
     """
-    if D + A <= h_tol:
+    if h_tol >= D + A:
         return True
     if D + A * cos_end + B * sin_end <= h_tol:
         return True
@@ -111,8 +108,12 @@ def _solve3(n):
     if abs(det) < GRAM_TOL:
         return False, 0.0, 0.0, 0.0
     # right-hand side (0, 0, 1)
-    return (True, (a01 * a12 - a02 * a11) / det, -(a00 * a12 - a02 * a10) / det,
-            (a00 * a11 - a01 * a10) / det)
+    return (
+        True,
+        (a01 * a12 - a02 * a11) / det,
+        -(a00 * a12 - a02 * a10) / det,
+        (a00 * a11 - a01 * a10) / det,
+    )
 
 
 @njit(cache=True)

@@ -1,0 +1,104 @@
+"""Deposition benchmark: one JSON line per case, JIT compile time left out.
+
+    python -m packbed.bench                 # the four cases of issue 2, each in its own process
+    python -m packbed.bench --case mono     # one case
+    python -m packbed.bench --scaling       # spheres/s from 1e4 to 1e7 spheres
+
+Each case runs in a fresh process so that peak_rss_mb is that case's own; bytes_per_sphere is the
+growth of the resident set over the warmed-up interpreter, divided by the number of spheres.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from packbed.packing import Box, ConstantAdhesion, DiscreteSizes, PackingSpec, build_packing
+
+_R1 = 0.05
+CASES = {
+    "mono": (DiscreteSizes((0.01,), (1.0,)), 0.0),
+    "mono-k0.3": (DiscreteSizes((0.01,), (1.0,)), 0.3),
+    "binary": (DiscreteSizes((_R1, _R1 / 10), (0.76, 0.24)), 0.0),
+    "four-fraction": (DiscreteSizes((_R1, _R1 / 10, _R1 / 20, _R1 / 30), (0.25,) * 4), 0.3),
+}
+# Monodisperse K = 0 beds of about 1e4 ... 1e7 spheres in the unit cube (N ~ 0.55 / (4/3 pi r^3)).
+SCALING = {
+    f"mono-1e{k}": (DiscreteSizes((0.01 * (10**k / 1.3e5) ** (-1 / 3),), (1.0,)), 0.0)
+    for k in (4, 5, 6, 7)
+}
+ALL = {**CASES, **SCALING}
+
+
+def _rss_mb() -> float:
+    """Peak resident set of this process so far, in MB (Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _current_rss_mb() -> float:
+    with open("/proc/self/statm") as statm:
+        pages = int(statm.read().split()[1])
+    return pages * resource.getpagesize() / 2**20
+
+
+def run_case(name: str, seed: int = 0) -> dict:
+    """Build the named case once after a small warm-up packing (which compiles the kernels)."""
+    sizes, k = ALL[name]
+    adhesion = ConstantAdhesion(k)
+    warm = PackingSpec(sizes=sizes, adhesion=adhesion, max_spheres=200)
+    build_packing(warm, np.random.default_rng(seed))
+    base_mb = _current_rss_mb()
+    spec = PackingSpec(sizes=sizes, box=Box(), adhesion=adhesion)
+    started = time.perf_counter()
+    packing = build_packing(spec, np.random.default_rng(seed))
+    wall = time.perf_counter() - started
+    peak_mb = _rss_mb()
+    return {
+        "case": name,
+        "n_spheres": packing.n_spheres,
+        "seconds": round(packing.seconds, 3),
+        "spheres_per_s": round(packing.n_spheres / packing.seconds),
+        "peak_rss_mb": round(peak_mb, 1),
+        "bytes_per_sphere": round((peak_mb - base_mb) * 2**20 / packing.n_spheres, 1),
+        "events_per_sphere": round(packing.counters["events"] / packing.n_spheres, 2),
+        "wall_seconds": round(wall, 3),
+        "K": k,
+        "radii": list(sizes.radii),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m packbed.bench", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument(
+        "--case",
+        choices=sorted(ALL),
+        action="append",
+        help="case to run (repeatable; default: the four issue-2 cases)",
+    )
+    parser.add_argument("--scaling", action="store_true", help="run the 1e4..1e7 series")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    names = args.case or (sorted(SCALING) if args.scaling else list(CASES))
+    if len(names) == 1:
+        print(json.dumps(run_case(names[0], args.seed)), flush=True)
+        return 0
+    for name in names:  # one process per case: each peak RSS is the case's own
+        done = subprocess.run(
+            [sys.executable, "-m", "packbed.bench", "--case", name, "--seed", str(args.seed)],
+            check=False,
+        )
+        if done.returncode:
+            return done.returncode
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
