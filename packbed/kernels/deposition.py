@@ -296,16 +296,17 @@ def _arc_sphere_event(
 ):
     """First new sphere contact along the arc before s_limit: (s, sphere) or (s_limit, -1).
 
-    The arc is searched in pieces about one diameter of the moving sphere long, nearest first, so a
-    long arc over a large support visits only the cells near its early part when a contact comes
-    soon, and each piece visits the cells of every size class near it.
+    The arc is searched in pieces of up to four diameters of the moving sphere (at most a radian),
+    nearest first, so a long arc over a large support visits only the cells near its early part
+    when a contact comes soon; each piece visits the cells of every size class within reach of it,
+    and spheres are first tested against a bounding sphere of the piece.
     """
     best_s = s_limit
     best = -1
     qx, qy, qz = Q[0], Q[1], Q[2]
     ux, uy, uz = u[0], u[1], u[2]
     vx, vy, vz = v[0], v[1], v[2]
-    piece = min(max(1.0 * r / rho, 1e-3), 1.0)
+    piece = min(max(8.0 * r / rho, 1e-3), 1.0)
     cos_end, sin_end = math.cos(best_s), math.sin(best_s)
     s0 = 0.0
     while s0 < best_s:
@@ -315,9 +316,18 @@ def _arc_sphere_event(
         x_lo, x_hi = _arc_extent(qx, rho, ux, vx, c0, n0, c1, n1)
         y_lo, y_hi = _arc_extent(qy, rho, uy, vy, c0, n0, c1, n1)
         z_lo, z_hi = _arc_extent(qz, rho, uz, vz, c0, n0, c1, n1)
+        # The piece lies within bound of its middle point (mx, my, mz): cells and spheres farther
+        # than bound + reach from it cannot be touched on this piece.
+        s_mid = 0.5 * (s0 + s1)
+        cm, nm = math.cos(s_mid), math.sin(s_mid)
+        mx = qx + rho * (cm * ux + nm * vx)
+        my = qy + rho * (cm * uy + nm * vy)
+        mz = qz + rho * (cm * uz + nm * vz)
+        bound = 2.0 * rho * math.sin(0.25 * (s1 - s0)) * (1.0 + 1e-12)
         for c in range(cell_sizes.size):
             h = cell_sizes[c]
             reach = r + class_rmax[c]
+            limit2 = (bound + reach) ** 2
             nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
             ix0 = cell_index(x_lo - reach, h, nx)
             ix1 = cell_index(x_hi + reach, h, nx)
@@ -326,15 +336,29 @@ def _arc_sphere_event(
             iz0 = cell_index(z_lo - reach, h, nz)
             iz1 = cell_index(z_hi + reach, h, nz)
             for iz in range(iz0, iz1 + 1):
+                gz = max(0.0, iz * h - mz, mz - (iz + 1) * h)
                 for ix in range(ix0, ix1 + 1):
+                    gx = max(0.0, ix * h - mx, mx - (ix + 1) * h)
+                    gxz = gx * gx + gz * gz
+                    if gxz > limit2:
+                        continue
                     base = head_start[c] + (iz * nx + ix) * ny
                     for iy in range(iy0, iy1 + 1):
+                        gy = max(0.0, iy * h - my, my - (iy + 1) * h)
+                        if gxz + gy * gy > limit2:
+                            continue
                         j = head[base + iy]
                         while j >= 0:
+                            ex = mx - centers[j, 0]
+                            ey = my - centers[j, 1]
+                            ez = mz - centers[j, 2]
+                            rr = r + radii[j]
+                            if ex * ex + ey * ey + ez * ez > (bound + rr) ** 2:
+                                j = next_in_cell[j]
+                                continue
                             dx = qx - centers[j, 0]
                             dy = qy - centers[j, 1]
                             dz = qz - centers[j, 2]
-                            rr = r + radii[j]
                             D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
                             A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
                             B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
