@@ -7,7 +7,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import make_packing
+from engine_helpers import make_packing
 
 from packbed.check import check
 from packbed.packing import (

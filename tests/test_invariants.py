@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import make_packing
+from engine_helpers import make_packing
 
 from packbed.check import check
 

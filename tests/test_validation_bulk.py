@@ -8,7 +8,7 @@ Roy, arXiv cond-mat/9207014 (ballistic deposition, K = 1: about 0.146-0.15, cont
 
 import numpy as np
 import pytest
-from conftest import core_packing_fraction, make_packing
+from engine_helpers import core_packing_fraction, make_packing
 
 from packbed.kernels.checks import contact_pairs, sweep_order
 from packbed.packing import ON_BOTTOM
