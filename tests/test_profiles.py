@@ -1,6 +1,11 @@
 """Porosity profiles, bulk porosity and structure figures on synthetic beds with known answers."""
 
+import json
+import os
+import subprocess
+import sys
 from math import pi, sqrt
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -8,6 +13,8 @@ import pytest
 
 from packbed import profiles as pr
 from packbed.kernels import sections as sec
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def rejection_packing(radii, box, rng, *, low=None, high=None, others=None, max_tries=200_000):
@@ -472,3 +479,39 @@ def test_packing_arrays_reads_engine_attributes():
     assert centers is c
     assert radii is r
     assert dims == box
+
+
+_NOJIT_CASE = """
+import numpy as np
+from packbed import profiles as pr
+
+
+def values():
+    rng = np.random.default_rng(4)
+    c = rng.uniform(0.1, 0.9, (40, 3))
+    r = rng.choice([0.08, 0.02], size=40)
+    box = (1.0, 1.0, 1.0)
+    w = pr.Window(y0=0.1, y1=0.8, z0=0.2, z1=0.9)
+    x = np.linspace(0.0, 1.0, 9)
+    plane = pr.porosity_profile(c, r, box, x, window=w)
+    slab = pr.porosity_profile(c, r, box, x, axis="y", window=w, kind="slab", bin_width=0.1)
+    pairs = pr.contact_pairs(c, r, tol=0.05)
+    return {"plane": plane.tolist(), "slab": slab.tolist(), "pairs": pairs.tolist()}
+"""
+
+
+def test_profiles_and_contacts_without_jit_agree():
+    """A small case with NUMBA_DISABLE_JIT=1 in a subprocess and compiled in this process."""
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
+    script = _NOJIT_CASE + "\nimport json\nprint(json.dumps(values()))\n"
+    res = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    )
+    plain = json.loads(res.stdout)
+    namespace = {}
+    exec(_NOJIT_CASE, namespace)
+    jitted = namespace["values"]()
+    np.testing.assert_allclose(plain["plane"], jitted["plane"], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(plain["slab"], jitted["slab"], rtol=0, atol=1e-14)
+    assert plain["pairs"] == jitted["pairs"]
+    assert len(jitted["pairs"]) > 0

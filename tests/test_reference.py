@@ -5,7 +5,8 @@ import pytest
 
 from packbed.reference import j0, mueller_parameters, mueller_porosity
 
-# J0 values and zeros to 17 digits (DLMF 10.21, Abramowitz & Stegun table 9.1, 9.5)
+# J0 values computed to 30 digits with mpmath.besselj (rounded to double); the zeros are
+# j_{0,1..3} of Abramowitz & Stegun table 9.5 (DLMF 10.21)
 J0_VALUES = [
     (0.0, 1.0),
     (1.0, 0.7651976865579666),
