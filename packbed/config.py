@@ -305,7 +305,7 @@ class CaseTemplate:
     """One case, or with Sweep leaves a family of cases: everything that defines its packings."""
 
     name: str = _param("", "label of the case(s) in the output", _text, sweep=False)
-    replicas: int = _param(1000, "independent packings per case", _integer(1), sweep=False)
+    replicas: int = _param(2000, "independent packings per case", _integer(1), sweep=False)
     container: ContainerConfig = field(default_factory=ContainerConfig,
                                        metadata=_block(ContainerConfig, "container"))
     sizes: DiscreteSizesConfig | LogNormalSizesConfig = field(
@@ -421,7 +421,8 @@ def _join(path: str, key: str) -> str:
 
 
 def _unknown_key(path: str, key: Any, allowed: list[str]) -> ConfigError:
-    close = difflib.get_close_matches(str(key), allowed, n=1)
+    same_letters = [name for name in allowed if name.lower() == str(key).lower()]
+    close = same_letters or difflib.get_close_matches(str(key), allowed, n=1)
     hint = f" (did you mean {close[0]}?)" if close else ""
     return ConfigError(f"{_join(path, str(key))}: unknown key{hint}; allowed keys: "
                        + ", ".join(allowed))
@@ -430,20 +431,20 @@ def _unknown_key(path: str, key: Any, allowed: list[str]) -> ConfigError:
 def _parse_leaf(f: dataclasses.Field, value: Any, path: str) -> Any:
     meta = f.metadata
     check = meta["check"]
-    if isinstance(value, list):
-        is_sweep = not meta["vector"] or any(isinstance(v, list) for v in value)
-        if is_sweep or not value:
-            if not meta["sweep"]:
-                raise _bad(path, value, f"{check.allowed} (this parameter cannot be a list)")
-            if not value:
-                raise _bad(path, value, "an empty list: give at least one value")
-            if is_sweep:
-                return Sweep(tuple(check(v, f"{path}[{i}]") for i, v in enumerate(value)))
+    if isinstance(value, list) and (not meta["vector"] or any(isinstance(v, list)
+                                                              for v in value)):
+        if not meta["sweep"]:
+            raise _bad(path, value, f"{check.allowed} (this parameter cannot be a list)")
+        if not value:
+            raise _bad(path, value, "a list of at least one value (each value gives a case)")
+        return Sweep(tuple(check(v, f"{path}[{i}]") for i, v in enumerate(value)))
     return check(value, path)
 
 
-def _parse_block(cls, raw: Any, path: str) -> dict:
-    """Validate the keys and leaves of one mapping against cls; return only the keys given."""
+def _parse_block(cls, raw: Any, path: str, variants: tuple[str, ...] = ()) -> dict:
+    """Validate the keys and leaves of one mapping against cls; return only the keys given.
+
+    variants: names of alternative blocks that may stand here instead (listed in errors)."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if not isinstance(raw, dict):
         what = path or "the config"
@@ -452,7 +453,7 @@ def _parse_block(cls, raw: Any, path: str) -> dict:
     out: dict = {}
     for key, value in raw.items():
         if key not in fields:
-            raise _unknown_key(path, key, list(fields))
+            raise _unknown_key(path, key, [*fields, *variants])
         f = fields[key]
         other = _EXCLUSIVE.get(key)
         if other in raw and raw[other] is not None and value is not None:
@@ -472,7 +473,7 @@ def _parse_variant_block(f: dataclasses.Field, raw: Any, path: str) -> dict:
                 others = ", ".join(str(k) for k in raw if k != name)
                 raise ConfigError(f"{path}: give either {name} or {others}, not both")
             return {_VARIANT: name, **_parse_block(variants[name], raw[name], _join(path, name))}
-    out = _parse_block(f.metadata["block"], raw, path)
+    out = _parse_block(f.metadata["block"], raw, path, tuple(variants))
     if variants:
         out[_VARIANT] = None
     return out
@@ -704,8 +705,8 @@ _HEADER = """\
 """
 
 _CASES_FOOTER = """\
-# Instead of a product, an explicit list of cases: each entry overrides keys of the case blocks
-# above (and may contain lists itself), e.g.
+# Instead of a product, an explicit list of cases (e.g. to pair radii with their fractions):
+# each entry overrides keys of the case blocks above (and may contain lists itself), e.g.
 # cases:
 #   - {name: mono, adhesion: {K: 0.3}}
 #   - {name: binary, sizes: {radii: [0.05, 0.005], fractions: [0.76, 0.24]}, adhesion: {K: 0.3}}

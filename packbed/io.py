@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import socket
+import zipfile
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -36,7 +37,7 @@ LENGTH_UNIT = "L"
 
 # Datasets of a results file that differ between runs of the same config (timings, which rank,
 # when): everything else is bit-identical whatever the rank count, order or interruptions.
-RUN_DEPENDENT = re.compile(r"^/run(/|$)|/timing/")
+RUN_DEPENDENT = re.compile(r"^/run($|[/@])|/timing($|[/@])")
 
 _PARTICLE_UNITS = {"centers": LENGTH_UNIT, "radii": LENGTH_UNIT, "size_class": "1",
                    "status": "1", "supports": "1"}
@@ -379,6 +380,29 @@ def read_results(path) -> dict[str, Any]:
     return out
 
 
+def result_differences(a, b) -> list[str]:
+    """Names of the datasets and attribute sets in which two results files differ, leaving out
+    the run-dependent ones (RUN_DEPENDENT): empty for two runs of one config."""
+    da, db = read_results(a), read_results(b)
+    differ = sorted(set(da) ^ set(db))
+    for key in sorted(set(da) & set(db)):
+        if RUN_DEPENDENT.search(key):
+            continue
+        va, vb = da[key], db[key]
+        if key.endswith("@attrs"):
+            same = va.keys() == vb.keys() and all(
+                np.array_equal(va[k], vb[k]) for k in va)
+        elif isinstance(va, np.ndarray) and va.dtype != object:
+            same = va.dtype == vb.dtype and va.shape == vb.shape and va.tobytes() == vb.tobytes()
+        elif isinstance(va, np.ndarray):
+            same = va.tolist() == vb.tolist()
+        else:
+            same = va == vb
+        if not same:
+            differ.append(key)
+    return differ
+
+
 # ---------------------------------------------------------------------------------------------
 # The checkpoint store: one .npz per finished packing in OUT.h5.partial/
 
@@ -458,7 +482,7 @@ class CheckpointStore:
     def load(self, case: int, replica: int, names: Iterable[str] | None = None
              ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """(meta, arrays) of one entry; names: only these arrays (default all)."""
-        with np.load(self._entry(case, replica), allow_pickle=False) as z:
+        with open(self._entry(case, replica), "rb") as fh, np.load(fh, allow_pickle=False) as z:
             meta = json.loads(str(z["__meta__"]))
             wanted = [n for n in z.files if n != "__meta__"] if names is None else list(names)
             return meta, {n: z[n] for n in wanted}
@@ -470,7 +494,7 @@ class CheckpointStore:
         for key in self.keys():
             try:
                 self.load(*key)
-            except (OSError, ValueError, KeyError, EOFError):
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
                 path = self._entry(*key)
                 os.replace(path, path.with_name(path.name + ".bad"))
                 bad.append(key)

@@ -62,6 +62,17 @@ class Context:
         """Rank 0's obj on every rank."""
         return obj if self.comm is None else self.comm.bcast(obj, root=0)
 
+    def bcast_int(self, value: int) -> int:
+        """Rank 0's integer on every rank; the others wait sleeping, not spinning (rank 0 may
+        take a while, e.g. writing the results file)."""
+        if self.comm is None:
+            return int(value)
+        buf = np.array([value], dtype=np.int64)
+        request = self.comm.Ibcast(buf, root=0)
+        while not request.Test():
+            time.sleep(_POLL_SECONDS)
+        return int(buf[0])
+
     def gather(self, obj: Any) -> list | None:
         """The list of every rank's obj on rank 0 (None elsewhere)."""
         return [obj] if self.comm is None else self.comm.gather(obj, root=0)

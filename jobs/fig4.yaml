@@ -1,0 +1,9 @@
+# Dyachenko & Dyachenko (2016), Fig. 4: binary mixture r1/r2 = 10 (r1 = 0.05, r2 = 0.005) with
+# 24 vol% fines, K = 0 and K = 0.3 (2 cases). The paper's bulk porosity: 0.25 at K = 0, 0.38 at
+# K = 0.3. About 350,000 spheres per packing (a few seconds each).
+name: fig4
+base_seed: 2016
+replicas: 200
+sizes: {radii: [0.05, 0.005], fractions: [0.76, 0.24]}
+adhesion: {K: [0.0, 0.3], K_wall: 0.0}
+analysis: {dx: 0.0005, kind: plane, fold: true}

@@ -1,0 +1,621 @@
+"""The sweep: many packings per case over MPI ranks, profiles gathered into one HDF5 file.
+
+    mpiexec -n N python -m packbed.sweep [CONFIG.yaml] [-o OUT.h5] [--resume] [--overwrite]
+                                         [--dry-run] [--print-config] [--quiet] [--verbose]
+
+Packing (case c, replica r) is built from SeedSequence([base_seed, c, r]) on whichever rank takes
+it, checked, analysed, and saved at once to the checkpoint store OUT.h5.partial/; rank 0 assembles
+the results file in (case, replica) order, so the file is the same whatever the number of ranks,
+the order of completion, or interruptions resumed with --resume.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import shlex
+import signal
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from packbed import __version__, parallel
+from packbed.check import check
+from packbed.config import (
+    DEFAULT_CONFIG_YAML,
+    Case,
+    ConfigError,
+    LogNormalSizesConfig,
+    SweepConfig,
+    case_parameters,
+    config_fingerprint,
+    expand_cases,
+    load_config,
+)
+from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
+from packbed.packing import build_packing
+from packbed.profiles import Window, bulk_porosity, default_window, fold, porosity_profile
+from packbed.stats import summarize
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_SIGINT = 130
+EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable (the SLURM scripts requeue)
+
+# For the --dry-run estimate only: spheres per second per rank, build + check + profile, measured
+# end to end on one core of the development machine (monodisperse, K = 0).
+NOMINAL_SPHERES_PER_SECOND = 70_000.0
+# Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
+_PHI_K0, _PHI_K1 = 0.58, 0.15
+_BYTES_PER_SPHERE = 8 * 3 + 8 + 2 + 1 + 4 * 3  # centers, radii, size_class, status, supports
+DEFAULT_OUTPUT_NAME = "packbed-default.h5"
+
+
+class SweepError(Exception):
+    """A problem that stops the sweep before it computes (output exists, foreign checkpoint)."""
+
+
+class TaskError(RuntimeError):
+    """A packing failed; the message names the case, the replica and the seed."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A second stop signal: drop the packing in hand and end the job at once."""
+
+
+# ---------------------------------------------------------------------------------------------
+# One packing: build, check, analyse
+
+
+def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
+    """The SeedSequence entropy of packing (case, replica): [base_seed, case index, replica]."""
+    return [cfg.base_seed, case.index, replica]
+
+
+def n_classes(case: Case) -> int:
+    """Number of size classes the engine reports in size_class for this case."""
+    if isinstance(case.params.sizes, LogNormalSizesConfig):
+        return len(case.packing_spec().sizes.class_edges()) - 1
+    return len(case.params.sizes.radii)
+
+
+def estimate_spheres(case: Case) -> int:
+    """Rough number of spheres of one packing of the case (for ordering tasks and estimates)."""
+    spec = case.packing_spec()
+    adhesion = spec.adhesion
+    if hasattr(adhesion, "k"):
+        k = adhesion.k
+    else:
+        k = adhesion.coefficient(spec.sizes.max_radius, spec.sizes.max_radius)
+    phi = _PHI_K0 + (_PHI_K1 - _PHI_K0) * k
+    volume = phi * spec.box.lx * spec.box.ly * spec.box.height
+    if spec.max_solid_volume is not None:
+        volume = min(volume, spec.max_solid_volume)
+    n = volume / spec.sizes.mean_sphere_volume()
+    if spec.max_spheres is not None:
+        n = min(n, spec.max_spheres)
+    return max(1, round(n))
+
+
+def _window(case: Case, centers, radii, box):
+    """The measuring window: the config's y/z ranges, else the profile module's defaults."""
+    w = case.params.analysis.window
+    if w.y is not None and w.z is not None:
+        return Window(y0=w.y[0], y1=w.y[1], z0=w.z[0], z1=w.z[1])
+    window = default_window(centers, radii, box)
+    if w.y is not None:
+        window = dataclasses.replace(window, y0=w.y[0], y1=w.y[1])
+    if w.z is not None:
+        window = dataclasses.replace(window, z0=w.z[0], z1=w.z[1])
+    return window
+
+
+# The arrays analyse() returns for each packing (stacked over replicas in the results file).
+RESULT_ARRAYS = ("porosity", "bulk_porosity", "window", "n_spheres", "n_by_class", "n_bottom",
+                 "n_stuck", "n_rested", "solid_volume")
+
+
+def analyse(case: Case, packing) -> dict[str, np.ndarray]:
+    """Per-packing results (RESULT_ARRAYS): porosity profile along x, bulk porosity, counts."""
+    p = case.params
+    c, r = packing.centers, packing.radii
+    box = (p.container.lx, p.container.ly, p.container.height)
+    window = _window(case, c, r, box)
+    bin_width = p.analysis.bin_width
+    if p.analysis.kind == "slab" and bin_width is None:
+        bin_width = p.container.lx / (p.analysis.n_points - 1)
+    profile = porosity_profile(c, r, box, case.positions(), axis="x", window=window,
+                               kind=p.analysis.kind, bin_width=bin_width)
+    counts = packing.status_counts()
+    by_class = np.bincount(packing.size_class, minlength=n_classes(case)).astype(np.int64)
+    return {
+        "porosity": profile,
+        "bulk_porosity": np.float64(bulk_porosity(c, r, box, window=window)),
+        "window": window.bounds(box),
+        "n_spheres": np.int64(packing.n_spheres),
+        "n_by_class": by_class,
+        **{f"n_{name}": np.int64(value) for name, value in counts.items()},
+        "solid_volume": np.float64(packing.solid_volume),
+    }
+
+
+def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
+    """Build packing (case, replica) from its own seed, check it, analyse it.
+
+    Returns (packing, arrays, meta); raises TaskError naming the task if anything fails,
+    including a packing that does not pass check().
+    """
+    entropy = seed_entropy(cfg, case, replica)
+    where = f"case {case.index} ({case.label}) replica {replica} (seed {entropy})"
+    try:
+        rng = np.random.default_rng(np.random.SeedSequence(entropy))
+        progress = None if poll is None else (lambda n, seconds: poll())
+        packing = build_packing(case.packing_spec(), rng, progress=progress)
+        report = check(packing)
+        if not report.ok:
+            raise TaskError("the packing failed check(): " + "; ".join(report.problems))
+        started = time.perf_counter()
+        arrays = analyse(case, packing)
+        analysis_seconds = time.perf_counter() - started
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:
+        raise TaskError(f"{where}: {type(exc).__name__}: {exc}") from exc
+    meta = {"case": case.index, "replica": replica, "stop_reason": packing.stop_reason,
+            "build_seconds": packing.seconds, "analysis_seconds": analysis_seconds}
+    return packing, arrays, meta
+
+
+# ---------------------------------------------------------------------------------------------
+# Assembling the results file on rank 0
+
+
+def _stack(rows: list[dict], name: str) -> np.ndarray:
+    return np.stack([np.asarray(row[name]) for row in rows])
+
+
+def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store):
+    """The io.CaseData of one case from its (meta, arrays) rows in replica order."""
+    metas = [m for m, _ in rows]
+    arrays = [a for _, a in rows]
+    x = case.positions()
+    per_packing = {name: _stack(arrays, name) for name in RESULT_ARRAYS}
+    per_packing["seed_entropy"] = np.array(
+        [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
+    per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
+    summaries = {}
+    for name in ("porosity", "bulk_porosity"):
+        s = summarize(per_packing[name])
+        summaries[name] = (s.mean, s.sem, s.n)
+    distance = None
+    if case.params.analysis.fold:
+        folded = fold(x, per_packing["porosity"], case.params.container.lx)
+        distance = folded.distance
+        per_packing["porosity_folded"] = folded.values
+        s = summarize(folded.values)
+        summaries["porosity_folded"] = (s.mean, s.sem, s.n)
+    timing = {
+        "build_seconds": np.array([m["build_seconds"] for m in metas]),
+        "analysis_seconds": np.array([m["analysis_seconds"] for m in metas]),
+        "rank": np.array([m["rank"] for m in metas], dtype=np.int64),
+        "session": np.array([m["session"] for m in metas], dtype=np.int64),
+    }
+    spec = case.packing_spec()
+    particles = None
+    if cfg.output.save_particles:
+        def particles(replica: int, index: int = case.index):
+            return store.load(index, replica, PARTICLE_ARRAYS)[1]
+    return CaseData(
+        index=case.index, label=case.label, parameters=case_parameters(case), x=x,
+        per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
+        particles=particles,
+        attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,
+               "swept": ", ".join(p for p, _ in case.swept)},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line, progress, signals
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that prints (help, usage errors) on rank 0 only."""
+
+    rank = 0
+
+    def _print_message(self, message, file=None):
+        if self.rank == 0:
+            super()._print_message(message, file)
+
+
+def build_parser(rank: int = 0) -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="python -m packbed.sweep",
+        description="Run an ensemble of sphere packings (under mpiexec: over all ranks) and "
+                    "write their porosity profiles, means and standard errors to one HDF5 file.",
+        epilog="Without CONFIG a small built-in default runs (the paper's Fig. 2 case); "
+               "--print-config shows it. Exit status: 0 done, 1 failed, 2 bad config or "
+               "arguments, 75 stopped by a signal (resume with --resume).")
+    parser.rank = rank
+    parser.add_argument("config", nargs="?", type=Path, help="sweep config (YAML)")
+    parser.add_argument("-o", "--output", type=Path,
+                        help=f"results file (default: CONFIG's name with .h5, or "
+                             f"{DEFAULT_OUTPUT_NAME})")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted run from OUTPUT.partial/ (starts afresh "
+                             "if there is none)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing results file (and discard checkpoints "
+                             "unless --resume)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the cases and tasks with size estimates; compute nothing")
+    parser.add_argument("--print-config", action="store_true",
+                        help="print the built-in default config (YAML with comments) and exit")
+    loud = parser.add_mutually_exclusive_group()
+    loud.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    loud.add_argument("-v", "--verbose", action="store_true",
+                      help="also print a line per finished packing (from each rank)")
+    return parser
+
+
+def _hms(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = round(seconds)
+    return f"{seconds // 3600:d}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+
+
+class Progress:
+    """Progress lines on rank 0: packings done / total, spheres per second, elapsed, ETA."""
+
+    def __init__(self, total: int, prior: int, total_cost: int, *, enabled: bool,
+                 interval: float):
+        self.total, self.prior, self.total_cost = total, prior, total_cost
+        self.enabled, self.interval = enabled, interval
+        self.start = time.perf_counter()
+        self.last = -math.inf
+        self.shown = -1
+
+    def __call__(self, done: int, work: int, cost: int, *, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not self.enabled or done == 0:
+            return
+        # A line per interval while packings finish, a heartbeat every 10 intervals otherwise.
+        wait = self.interval if done != self.shown else 10.0 * self.interval
+        if now - self.last < wait and not force:
+            return
+        self.last, self.shown = now, done
+        elapsed = now - self.start
+        rate = work / elapsed if elapsed > 0 else 0.0
+        eta = elapsed * (self.total_cost - cost) / cost if cost else math.inf
+        finished = self.prior + done
+        sys.stderr.write(f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%  "
+                         f"{rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  ETA {_hms(eta)}\n")
+        sys.stderr.flush()
+
+
+class StopSignals:
+    """SIGTERM/SIGUSR1: the first asks to stop after the packing in hand, a second drops it."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+
+    def __init__(self, rank: int, quiet: bool):
+        self.rank, self.quiet = rank, quiet
+        self.received: str | None = None
+
+    def __enter__(self) -> StopSignals:
+        self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def _handle(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
+        if self.received is not None:
+            raise Interrupted(f"second stop signal ({name}): dropped the packing in hand")
+        self.received = name
+        if self.rank == 0 and not self.quiet:
+            sys.stderr.write(f"{name} received: finishing the packings in hand, then saving "
+                             "and stopping (send it again to stop at once)\n")
+            sys.stderr.flush()
+
+    def __call__(self) -> bool:
+        return self.received is not None
+
+
+def _resume_command(ctx: parallel.Context, argv: list[str]) -> str:
+    args = [a for a in argv if a != "--resume"] + ["--resume"]
+    launcher = f"mpiexec -n {ctx.size} " if ctx.size > 1 else ""
+    return f"{launcher}python -m packbed.sweep {shlex.join(args)}"
+
+
+def _default_output(config: Path | None) -> Path:
+    return Path(config.stem + ".h5") if config is not None else Path(DEFAULT_OUTPUT_NAME)
+
+
+def _slurm_job_id() -> str:
+    if "SLURM_ARRAY_JOB_ID" in os.environ:
+        return f"{os.environ['SLURM_ARRAY_JOB_ID']}_{os.environ.get('SLURM_ARRAY_TASK_ID', '')}"
+    return os.environ.get("SLURM_JOB_ID", "")
+
+
+def _print_dry_run(cfg: SweepConfig, cases: list[Case], ctx: parallel.Context,
+                   verbose: bool) -> None:
+    estimates = [estimate_spheres(c) for c in cases]
+    n_packings = sum(c.replicas for c in cases)
+    spheres = sum(c.replicas * e for c, e in zip(cases, estimates, strict=True))
+    profile_bytes = sum(c.replicas * c.params.analysis.n_points * 8 * 1.5 for c in cases)
+    print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings, about {spheres:,} "
+          f"spheres in all (estimated)")
+    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  label")
+    for c, e in zip(cases, estimates, strict=True):
+        print(f"{c.index:>4}  {c.replicas:>8}  {e:>15,}  {c.label}")
+    core_seconds = spheres / NOMINAL_SPHERES_PER_SECOND
+    longest = max(estimates) / NOMINAL_SPHERES_PER_SECOND
+    wall = max(core_seconds / ctx.size, longest)
+    print(f"time: about {_hms(core_seconds)} of compute at a nominal "
+          f"{NOMINAL_SPHERES_PER_SECOND:,.0f} spheres/s per rank, so about {_hms(wall)} "
+          f"on {ctx.size} rank(s) (the longest packing: {_hms(longest)})")
+    size = f"results file: about {profile_bytes / 1e6:,.1f} MB"
+    if cfg.output.save_particles:
+        size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
+    print(size)
+    order = sorted(((e, c.index, c) for c, e in zip(cases, estimates, strict=True)),
+                   key=lambda t: (-t[0], t[1]))
+    print("tasks in hand-out order (largest first):")
+    for _, _, c in order:
+        if verbose:
+            for r in range(c.replicas):
+                print(f"  case {c.index} replica {r}  seed {seed_entropy(cfg, c, r)}")
+        else:
+            print(f"  case {c.index} replicas 0..{c.replicas - 1}  seeds "
+                  f"[{cfg.base_seed}, {c.index}, 0..{c.replicas - 1}]")
+
+
+# ---------------------------------------------------------------------------------------------
+# The run
+
+
+@dataclasses.dataclass
+class _Prepared:
+    """What rank 0 found about the output and the checkpoints, shared with every rank."""
+
+    session: int = 0
+    done: list = dataclasses.field(default_factory=list)
+    notes: list = dataclasses.field(default_factory=list)
+    complete: bool = False
+    problem: str | None = None
+
+
+def _same_results(out: Path, fingerprint: str) -> bool:
+    try:
+        return read_results(out).get("/@attrs", {}).get("config_fingerprint") == fingerprint
+    except OSError:  # not a results file
+        return False
+
+
+def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Context,
+                   n_tasks: int) -> _Prepared:
+    """On rank 0: check the output, then open (--resume) or create the checkpoint store."""
+    out = args.output
+    store = CheckpointStore.for_output(out)
+    if out.exists() and not args.overwrite:
+        if args.resume and not store.exists() and _same_results(out, fingerprint):
+            return _Prepared(notes=[f"{out} is complete: nothing to do"], complete=True)
+        raise SweepError(f"{out} exists: use --overwrite to replace it, or another -o")
+    session_info = {"started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                    "n_ranks": ctx.size, "slurm_job_id": _slurm_job_id()}
+    if store.exists() and args.resume:
+        try:
+            manifest = store.read_manifest()
+        except (OSError, ValueError) as exc:
+            raise SweepError(f"{store.directory}: unreadable manifest ({exc}): use "
+                             "--overwrite to discard it and start afresh") from None
+        if manifest.get("config_fingerprint") != fingerprint:
+            raise SweepError(f"{store.directory} holds checkpoints of a different config: "
+                             "use --overwrite to discard them and start afresh")
+        if manifest.get("packbed_version") != __version__:
+            raise SweepError(f"{store.directory} was written by packbed "
+                             f"{manifest.get('packbed_version')}, this is {__version__}: "
+                             "use --overwrite to discard it and start afresh")
+        notes = [f"unreadable checkpoint of case {c} replica {r} set aside (computed again)"
+                 for c, r in store.discard_unreadable()]
+        manifest["sessions"].append(session_info)
+        store.write_manifest(manifest)
+        done = store.keys()
+        notes.append(f"resuming: {len(done)} of {n_tasks} packings found in {store.directory}")
+        return _Prepared(session=len(manifest["sessions"]) - 1, done=done, notes=notes)
+    if store.exists():
+        if not args.overwrite:
+            raise SweepError(f"{store.directory} holds an unfinished run: add --resume to "
+                             "continue it, or --overwrite to discard it and start afresh")
+        store.remove()
+    store.create({"packbed_version": __version__, "config_fingerprint": fingerprint,
+                  "config_source": cfg.source, "n_packings": n_tasks,
+                  "sessions": [session_info]})
+    return _Prepared(notes=["nothing to resume: starting afresh"] if args.resume else [])
+
+
+def _run(ctx: parallel.Context, argv: list[str]) -> int:
+    args = build_parser(ctx.rank).parse_args(argv)
+    say = (lambda *a: print(*a, file=sys.stderr, flush=True)) if (
+        ctx.is_root and not args.quiet) else (lambda *a: None)
+    if args.print_config:
+        if ctx.is_root:
+            sys.stdout.write(DEFAULT_CONFIG_YAML)
+        return EXIT_OK
+
+    # Every rank validates the config before the first collective call.
+    error = None
+    try:
+        cfg = load_config(args.config)
+        cases = expand_cases(cfg)
+    except ConfigError as exc:
+        error = str(exc)
+    errors = ctx.gather(error)
+    if not ctx.all_true(error is None):
+        if ctx.is_root:
+            rank, message = next((k, e) for k, e in enumerate(errors) if e is not None)
+            where = f" (on rank {rank})" if rank else ""
+            sys.stderr.write(f"packbed.sweep: error{where}: {message}\n")
+        return EXIT_USAGE
+    if args.dry_run:
+        if ctx.is_root:
+            _print_dry_run(cfg, cases, ctx, args.verbose)
+        return EXIT_OK
+
+    args.output = args.output or _default_output(args.config)
+    fingerprint = config_fingerprint(cfg)
+    tasks = [(case, r) for case in cases for r in range(case.replicas)]
+    prepared = None
+    if ctx.is_root:
+        try:
+            prepared = _prepare_store(args, cfg, fingerprint, ctx, len(tasks))
+        except (SweepError, OSError) as exc:
+            prepared = _Prepared(problem=str(exc))
+    prepared = ctx.bcast(prepared)
+    if prepared.problem is not None:
+        if ctx.is_root:
+            sys.stderr.write(f"packbed.sweep: error: {prepared.problem}\n")
+        return EXIT_USAGE
+    for note in prepared.notes:
+        say(note)
+    if prepared.complete:
+        return EXIT_OK
+    store = CheckpointStore.for_output(args.output)
+    if not ctx.all_true(store.exists()):
+        if ctx.is_root:
+            sys.stderr.write(f"packbed.sweep: error: some ranks cannot see {store.directory}: "
+                             "the output must be on a file system shared by all nodes\n")
+        return EXIT_FAILED
+
+    done_set = set(map(tuple, prepared.done))
+    todo = [(case, r) for case, r in tasks if (case.index, r) not in done_set]
+    costs = [estimate_spheres(case) for case, _ in todo]
+    say(f"packbed.sweep: {len(cases)} case(s), {len(tasks)} packings, {len(todo)} to compute "
+        f"on {ctx.size} rank(s); output {args.output}")
+    progress = Progress(len(tasks), len(done_set), sum(costs), enabled=not args.quiet,
+                        interval=1.0 if sys.stderr.isatty() else 10.0)
+    save_particles = cfg.output.save_particles
+
+    def compute(task: int, poll) -> parallel.TaskResult:
+        case, replica = todo[task]
+        packing, arrays, meta = build_and_analyse(cfg, case, replica, poll)
+        meta.update(rank=ctx.rank, session=prepared.session)
+        extra = {n: getattr(packing, n) for n in PARTICLE_ARRAYS} if save_particles else {}
+        store.save(case.index, replica, meta, {**arrays, **extra})
+        if args.verbose:
+            sys.stderr.write(f"rank {ctx.rank}: case {case.index} replica {replica}: "
+                             f"{packing.n_spheres} spheres in {packing.seconds:.2f} s\n")
+        return parallel.TaskResult(meta=meta, arrays=arrays, work=packing.n_spheres)
+
+    started = time.perf_counter()
+    # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
+    with StopSignals(ctx.rank, args.quiet) as stop:
+        outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
+                                     on_progress=progress)
+        wall = time.perf_counter() - started
+        code = EXIT_OK
+        if ctx.is_root:
+            code = _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress,
+                           wall)
+        return ctx.bcast_int(code)
+
+
+def _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress, wall) -> int:
+    """On rank 0 after the tasks: write the results file, or say how to resume."""
+    if outcome.results:
+        progress(len(outcome.results), sum(r.work for r in outcome.results.values()),
+                 sum(costs[t] for t in outcome.results), force=True)
+    missing = len(todo) - len(outcome.results)
+    total = sum(c.replicas for c in cases)
+    if missing:
+        sys.stderr.write(
+            f"packbed.sweep: stopped by a signal with {total - missing} of {total} packings "
+            f"saved in {store.directory}; resume with:\n  {_resume_command(ctx, argv)}\n")
+        return EXIT_INTERRUPTED
+    _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall)
+    store.remove()
+    if not args.quiet:
+        _print_summary(args.output, cases, outcome, wall)
+    return EXIT_OK
+
+
+def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> None:
+    """Assemble every case's rows (this run's from the gather, earlier ones from the store)."""
+    fresh = {(todo[t][0].index, todo[t][1]): (r.meta, r.arrays)
+             for t, r in outcome.results.items()}
+    manifest = store.read_manifest()
+
+    def rows(case: Case) -> list:
+        return [fresh.get((case.index, r)) or store.load(case.index, r, RESULT_ARRAYS)
+                for r in range(case.replicas)]
+
+    data = (case_data(cfg, case, rows(case), store) for case in cases)
+    timings = outcome.timings
+    write_results(
+        args.output,
+        config_text=cfg.text,
+        root_attrs={"base_seed": cfg.base_seed, "n_cases": len(cases),
+                    "n_packings": sum(c.replicas for c in cases),
+                    "save_particles": cfg.output.save_particles,
+                    "config_fingerprint": config_fingerprint(cfg)},
+        run_attrs={"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                   "command": shlex.join(["python", "-m", "packbed.sweep", *argv]),
+                   "n_ranks": ctx.size, "slurm_job_id": _slurm_job_id(),
+                   "config_source": cfg.source, "wall_seconds": wall,
+                   "n_sessions": len(manifest["sessions"]),
+                   "n_packings_this_session": len(outcome.results)},
+        run_datasets={"rank_busy_seconds": [t.busy for t in timings],
+                      "rank_wall_seconds": [t.wall for t in timings],
+                      "rank_idle_seconds": [t.idle for t in timings],
+                      "rank_packings": [t.tasks for t in timings]},
+        cases=data,
+        overwrite=args.overwrite,
+    )
+
+
+def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> None:
+    data = read_results(output)
+    print(f"wrote {output} in {_hms(wall)}")
+    for case in cases:
+        g = f"/case_{case.index:03d}"
+        mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
+        print(f"  case {case.index} ({case.label}): bulk porosity {float(mean):.4f} "
+              f"+/- {float(se):.4f} over {case.replicas} packings")
+    for rank, t in enumerate(outcome.timings):
+        print(f"  rank {rank}: {t.tasks} packings, busy {t.busy:.1f} s, idle {t.idle:.1f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; every exception on any rank ends the whole job with a message."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ctx = parallel.start()
+    try:
+        return _run(ctx, argv)
+    except SystemExit:
+        raise
+    except BrokenPipeError:  # output piped into e.g. head: not an error of the sweep
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        message = str(exc) or "interrupted"
+        ctx.abort(f"packbed.sweep: {message}; finished packings are kept: resume with "
+                  f"{_resume_command(ctx, argv)}")
+        return EXIT_SIGINT
+    except BaseException as exc:
+        first_line = (str(exc).splitlines() or [type(exc).__name__])[0]
+        ctx.abort(f"packbed.sweep: error: {first_line}", exc)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,252 @@
+"""The sweep on one process: seeds, the results file, refusals, signals and resume, errors."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from packbed import parallel, sweep
+from packbed.check import CheckReport
+from packbed.config import DEFAULT_CONFIG_YAML, expand_cases, load_config
+from packbed.io import CheckpointStore, read_results, result_differences
+from packbed.packing import build_packing
+
+CONFIG = """\
+name: t
+replicas: 4
+adhesion: {K: [0.0, 0.5]}
+analysis: {n_points: 21}
+"""
+
+
+@pytest.fixture
+def config(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text(CONFIG)
+    return path
+
+
+def run(*argv):
+    return sweep.main([str(a) for a in argv])
+
+
+def test_the_serial_context_is_used_without_a_launcher(monkeypatch):
+    for name in parallel.LAUNCHER_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    ctx = parallel.start()
+    assert (ctx.rank, ctx.size, ctx.comm) == (0, 1, None)
+    assert parallel.start(use_mpi=False).comm is None
+
+
+def test_each_packing_has_its_own_seed():
+    cfg = load_config(CONFIG)
+    case0, case1 = expand_cases(cfg)
+    a = sweep.build_and_analyse(cfg, case0, 1)
+    b = sweep.build_and_analyse(cfg, case0, 1)
+    c = sweep.build_and_analyse(cfg, case0, 2)
+    np.testing.assert_array_equal(a[0].centers, b[0].centers)
+    assert a[1]["porosity"].tobytes() == b[1]["porosity"].tobytes()
+    assert a[0].n_spheres != c[0].n_spheres or not np.array_equal(a[0].centers, c[0].centers)
+    rng = np.random.default_rng(np.random.SeedSequence([2016, 1, 3]))
+    direct = build_packing(case1.packing_spec(), rng)
+    np.testing.assert_array_equal(sweep.build_and_analyse(cfg, case1, 3)[0].centers,
+                                  direct.centers)
+
+
+def test_cost_estimates_rank_bigger_and_denser_beds_first():
+    def estimate(text):
+        return sweep.estimate_spheres(expand_cases(load_config(text))[0])
+
+    mono = estimate("sizes: {radii: [0.05]}")
+    assert 800 < mono < 1500  # about 0.58 / (4/3 pi 0.05^3) = 1108
+    assert estimate("sizes: {radii: [0.025]}") == pytest.approx(8 * mono, rel=1e-3)
+    assert estimate("adhesion: {K: 1}") < 0.3 * mono
+    assert estimate("stopping: {max_spheres: 100}") == 100
+    assert estimate("sizes: {radii: [0.05, 0.005], fractions: [0.76, 0.24]}") > 100 * mono
+
+
+def test_a_serial_run_writes_a_complete_self_describing_file(tmp_path, config, capsys):
+    out = tmp_path / "t.h5"
+    assert run(config, "-o", out) == sweep.EXIT_OK
+    assert not (tmp_path / "t.h5.partial").exists()
+    assert "bulk porosity" in capsys.readouterr().out
+    d = read_results(out)
+    assert d["/@attrs"]["schema"] == "packbed.sweep"
+    assert d["/config_yaml"] == CONFIG
+    assert d["/run@attrs"]["n_ranks"] == 1
+    assert d["/run@attrs"]["command"].startswith("python -m packbed.sweep ")
+    for index, k in enumerate((0.0, 0.5)):
+        g = f"/case_{index:03d}"
+        assert d[f"{g}/parameters/adhesion/K"] == k
+        assert d[f"{g}@attrs"]["label"] == f"t: K={k}"
+        por = d[f"{g}/porosity"]
+        assert por.shape == (4, 21)
+        np.testing.assert_allclose(por[:, 0], 1.0, atol=1e-12)  # the wall plane only touches
+        np.testing.assert_array_equal(d[f"{g}/x"], np.linspace(0.0, 1.0, 21))
+        np.testing.assert_array_equal(d[f"{g}/distance"], np.linspace(0.0, 0.5, 11))
+        np.testing.assert_allclose(d[f"{g}/porosity_folded"],
+                                   0.5 * (por[:, :11] + por[:, ::-1][:, :11]))
+        bulk = d[f"{g}/bulk_porosity"]
+        assert d[f"{g}/bulk_porosity_mean"] == pytest.approx(bulk.mean(), rel=1e-14)
+        assert d[f"{g}/bulk_porosity_se"] == pytest.approx(bulk.std(ddof=1) / 2.0, rel=1e-12)
+        assert d[f"{g}/bulk_porosity_n"] == 4
+        assert d[f"{g}/seed_entropy"].tolist() == [[2016, index, r] for r in range(4)]
+        n = d[f"{g}/n_spheres"]
+        np.testing.assert_array_equal(d[f"{g}/n_by_class"][:, 0], n)
+        np.testing.assert_array_equal(d[f"{g}/n_bottom"] + d[f"{g}/n_stuck"]
+                                      + d[f"{g}/n_rested"], n)
+        assert (d[f"{g}/n_stuck"] > 0).all() == (k > 0)
+        assert d[f"{g}/timing/build_seconds"].shape == (4,)
+    assert 0.38 < d["/case_000/bulk_porosity_mean"] < 0.46  # the paper's 0.42 (4 packings)
+
+
+def test_existing_output_is_refused_and_overwrite_replaces_it(tmp_path, config, capsys):
+    out = tmp_path / "t.h5"
+    out.write_text("precious")
+    assert run(config, "-o", out, "-q") == sweep.EXIT_USAGE
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "t.h5 exists: use --overwrite" in err
+    assert out.read_text() == "precious"
+    assert run(config, "-o", out, "-q", "--overwrite") == sweep.EXIT_OK
+    assert "/case_001/porosity" in read_results(out)
+
+
+def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, config, capsys):
+    out = tmp_path / "t.h5"
+    store = CheckpointStore.for_output(out)
+    store.create({"config_fingerprint": "from another sweep", "packbed_version": "0",
+                  "sessions": []})
+    assert run(config, "-o", out, "-q") == sweep.EXIT_USAGE
+    assert "holds an unfinished run: add --resume" in capsys.readouterr().err
+    assert run(config, "-o", out, "-q", "--resume") == sweep.EXIT_USAGE
+    assert "checkpoints of a different config" in capsys.readouterr().err
+    assert run(config, "-o", out, "-q", "--overwrite") == sweep.EXIT_OK
+    assert out.exists()
+
+
+def _signal_self_during(monkeypatch, calls: set[int], times: int = 1):
+    """Make analyse() send SIGTERM to this process (times times) on the given call numbers."""
+    real = sweep.analyse
+    count = [0]
+
+    def analyse(case, packing):
+        count[0] += 1
+        if count[0] in calls:
+            for _ in range(times):
+                os.kill(os.getpid(), signal.SIGTERM)
+        return real(case, packing)
+
+    monkeypatch.setattr(sweep, "analyse", analyse)
+
+
+def test_sigterm_stops_cleanly_and_resume_gives_the_uninterrupted_file(
+        tmp_path, config, capsys, monkeypatch):
+    reference = tmp_path / "ref.h5"
+    assert run(config, "-o", reference, "-q") == sweep.EXIT_OK
+    out = tmp_path / "t.h5"
+    with monkeypatch.context() as m:
+        _signal_self_during(m, {3})
+        assert run(config, "-o", out) == sweep.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "SIGTERM received: finishing the packings in hand" in err
+    assert "stopped by a signal with 3 of 8 packings saved" in err
+    assert "--resume" in err.splitlines()[-1]
+    assert not out.exists()
+    assert len(CheckpointStore.for_output(out).keys()) == 3  # the one in hand was finished
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
+    assert run(config, "-o", out, "--resume", "-q") == sweep.EXIT_OK
+    assert result_differences(reference, out) == []
+    sessions = read_results(out)["/case_001/timing/session"]
+    assert sessions.tolist() == [1, 1, 1, 1]  # case 0 replicas 0-2 were in session 0
+    assert read_results(out)["/case_000/timing/session"].tolist() == [0, 0, 0, 1]
+    assert run(config, "-o", out, "--resume") == sweep.EXIT_OK
+    assert "is complete: nothing to do" in capsys.readouterr().err
+
+
+def test_a_second_signal_drops_the_packing_in_hand(tmp_path, config, capsys, monkeypatch):
+    out = tmp_path / "t.h5"
+    _signal_self_during(monkeypatch, {2}, times=2)
+    assert run(config, "-o", out) == sweep.EXIT_SIGINT
+    err = capsys.readouterr().err
+    assert "second stop signal (SIGTERM): dropped the packing in hand" in err
+    assert "resume with" in err
+    assert CheckpointStore.for_output(out).keys() == [(0, 0)]
+
+
+def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,
+                                                                 monkeypatch):
+    monkeypatch.setattr(sweep, "check", lambda packing: CheckReport(problems=["2 overlaps"]))
+    assert run(config, "-o", tmp_path / "t.h5") == sweep.EXIT_FAILED
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last == ("packbed.sweep: error: case 0 (t: K=0.0) replica 0 (seed [2016, 0, 0]): "
+                    "TaskError: the packing failed check(): 2 overlaps")
+    assert not (tmp_path / "t.h5").exists()
+
+
+def test_print_config_and_dry_run_compute_nothing(tmp_path, config, capsys):
+    assert run("--print-config") == sweep.EXIT_OK
+    assert capsys.readouterr().out == DEFAULT_CONFIG_YAML
+    assert run(config, "-o", tmp_path / "t.h5", "--dry-run") == sweep.EXIT_OK
+    out = capsys.readouterr().out
+    assert "2 case(s), 8 packings" in out
+    assert "case 1 replicas 0..3  seeds [2016, 1, 0..3]" in out
+    assert list(tmp_path.iterdir()) == [config]
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("adhesion: {k: 0.3}\n", "adhesion.k: unknown key"),
+    ("adhesion: {K: 1.5}\n", "adhesion.K: 1.5 is not allowed: a number in [0, 1]"),
+])
+def test_a_bad_config_is_one_line_and_exit_2(tmp_path, capsys, text, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert run(path) == sweep.EXIT_USAGE
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"packbed.sweep: error: {path}: {expected}")
+    assert captured.err.count("\n") == 1
+    assert captured.out == ""
+    assert run(tmp_path / "missing.yaml") == sweep.EXIT_USAGE
+    assert "missing.yaml: config file not found" in capsys.readouterr().err
+
+
+def test_particles_window_and_slab_options(tmp_path, capsys):
+    path = tmp_path / "p.yaml"
+    path.write_text("""\
+replicas: 2
+analysis: {kind: slab, n_points: 11, window: {y: [0.2, 0.8], z: [0.3, 0.6]}}
+output: {save_particles: true}
+""")
+    out = tmp_path / "p.h5"
+    assert run(path, "-o", out, "-q") == sweep.EXIT_OK
+    d = read_results(out)
+    cfg = load_config(path)
+    (case,) = expand_cases(cfg)
+    for replica in range(2):
+        packing, arrays, _ = sweep.build_and_analyse(cfg, case, replica)
+        g = f"/case_000/particles/r{replica:06d}"
+        np.testing.assert_array_equal(d[f"{g}/centers"], packing.centers)
+        np.testing.assert_array_equal(d[f"{g}/supports"], packing.supports)
+        np.testing.assert_array_equal(d["/case_000/porosity"][replica], arrays["porosity"])
+    np.testing.assert_array_equal(d["/case_000/window"][0], [[0, 1], [0.2, 0.8], [0.3, 0.6]])
+    assert d["/case_000/parameters/analysis/kind"] == "slab"
+
+
+def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, monkeypatch):
+    reference = tmp_path / "ref.h5"
+    assert run(config, "-o", reference, "-q") == sweep.EXIT_OK
+    out = tmp_path / "t.h5"
+
+    def failing_write(*args, **kwargs):
+        raise OSError("disk full")
+
+    with monkeypatch.context() as m:
+        m.setattr(sweep, "write_results", failing_write)
+        assert run(config, "-o", out, "-q") == sweep.EXIT_FAILED
+    assert "packbed.sweep: error: disk full" in capsys.readouterr().err
+    assert not out.exists()
+    assert len(CheckpointStore.for_output(out).keys()) == 8
+    assert run(config, "-o", out, "--resume") == sweep.EXIT_OK  # nothing left to compute
+    assert "resuming: 8 of 8 packings found" in capsys.readouterr().err
+    assert result_differences(reference, out) == []
