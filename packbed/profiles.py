@@ -108,24 +108,27 @@ def bed_top(centers, radii) -> float:
 
 
 def default_window(centers, radii, box, *, n_diameters: float = DEFAULT_MARGIN_DIAMETERS) -> Window:
-    """Full x and y range; z from n largest diameters above the floor to n below the bed top.
+    """n largest diameters clear of the side walls, the floor and the bed top.
 
-    Excludes the floor layers (ordered by the flat floor) and the rough top. Raises ValueError
-    when the bed is too shallow to leave anything between the two.
+    A profile along x then sees the x walls only: near the y walls the bed is looser, and a
+    plane x = const spanning them would level off above the bulk porosity. Raises ValueError when
+    the box or the bed is too small to leave anything inside the margins.
     """
-    _box(box)
+    dims = _box(box)
     c, r = _spheres(centers, radii)
     if r.size == 0:
         raise ValueError("an empty bed has no default window")
     margin = n_diameters * 2.0 * float(r.max())
-    z0 = margin
-    z1 = bed_top(c, r) - margin
-    if not z1 > z0:
-        raise ValueError(
-            f"bed too shallow for a window {n_diameters} diameters from floor and top: "
-            f"z range [{z0}, {z1}]"
-        )
-    return Window(z0=z0, z1=z1)
+    ranges = [(margin, dims[0] - margin), (margin, dims[1] - margin),
+              (margin, bed_top(c, r) - margin)]
+    for axis, (lo, hi) in zip(AXES, ranges, strict=True):
+        if not hi > lo:
+            raise ValueError(
+                f"bed too small for a window {n_diameters} largest diameters ({margin}) from "
+                f"its walls, floor and top: {axis} range [{lo}, {hi}]; give a window explicitly"
+            )
+    (x0, x1), (y0, y1), (z0, z1) = ranges
+    return Window(y0=y0, y1=y1, z0=z0, z1=z1, x0=x0, x1=x1)
 
 
 @dataclass(frozen=True)

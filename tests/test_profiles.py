@@ -316,14 +316,15 @@ def test_other_axes_are_permutations(random_bed):
 
 
 def test_default_window_rule():
-    c, r, box = cubic_lattice(0.1, (5, 5, 12))
+    c, r, box = cubic_lattice(0.1, (8, 8, 12))
     w = pr.default_window(c, r, box)
-    assert (w.x0, w.x1, w.y0, w.y1) == (None, None, None, None)
-    # three largest diameters above the floor and below the bed top max(z + r) = 1.2
+    # three largest diameters from the side walls, the floor and the bed top max(z + r) = 1.2
+    assert (w.x0, w.x1, w.y0, w.y1) == (pytest.approx(0.3), pytest.approx(0.5)) * 2
     assert (w.z0, w.z1) == (pytest.approx(0.3), pytest.approx(0.9))
     w2 = pr.default_window(c, r, box, n_diameters=1.0)
+    assert (w2.x0, w2.x1, w2.y0, w2.y1) == (pytest.approx(0.1), pytest.approx(0.7)) * 2
     assert (w2.z0, w2.z1) == (pytest.approx(0.1), pytest.approx(1.1))
-    with pytest.raises(ValueError, match="too shallow"):
+    with pytest.raises(ValueError, match=r"too small.*z range"):
         pr.default_window(c[c[:, 2] < 0.5], r[c[:, 2] < 0.5], box)
 
 
@@ -436,16 +437,18 @@ def test_contact_pairs_against_brute_force():
 
 
 def test_coordination_of_cubic_lattice():
-    c, r, box = cubic_lattice(0.1, (6, 5, 13))
+    c, r, box = cubic_lattice(0.1, (8, 7, 13))
     counts = pr.coordination_numbers(c, r, box, walls=False)
     interior = np.all((c > 0.1) & (c < np.array(box) - 0.1), axis=1)
     assert np.all(counts[interior] == 6)
-    assert len(pr.contact_pairs(c, r)) == (5 * 5 * 13 + 6 * 4 * 13 + 6 * 5 * 12)
+    assert len(pr.contact_pairs(c, r)) == (7 * 7 * 13 + 8 * 6 * 13 + 8 * 7 * 12)
     # every sphere has six contacts when walls and floor count (the top layer has five)
     with_walls = pr.coordination_numbers(c, r, box)
     assert np.all(with_walls[c[:, 2] < 1.2] == 6)
     assert pr.mean_coordination(c, r, box) == 6.0
-    assert pr.mean_coordination(c, r, box, walls=False) < 6.0
+    # the default window keeps clear of the walls; the whole box has wall spheres with five
+    assert pr.mean_coordination(c, r, box, walls=False) == 6.0
+    assert pr.mean_coordination(c, r, box, window=pr.Window(), walls=False) < 6.0
     density = pr.wall_contact_density(c, r, box)
     assert density == pytest.approx(dict.fromkeys(pr.SIDE_WALLS, 100.0))
 
