@@ -1,8 +1,9 @@
 """Verify a packing independently of the engine: no overlaps, inside the box, every sphere held.
 
 The checks use only the final centres, radii, statuses and recorded supports, so they catch engine
-errors rather than repeat them: overlaps by a sweep along x, containment by comparison with the
-walls, and static equilibrium by solving the force balance on the recorded supports.
+errors rather than repeat them: overlaps from the analysis layer's cell lists (not the engine's
+grids), containment by comparison with the walls, and static equilibrium by solving the force
+balance on the recorded supports.
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from packbed.kernels.checks import sweep_order, worst_overlaps
 from packbed.kernels.container import box_walls
 from packbed.packing import ON_BOTTOM, RESTED, STUCK, Packing
+from packbed.profiles import contact_pairs
 
 # Default tolerance, relative to the smaller radius (issue 2: 1e-9).
 RELATIVE_TOL = 1e-9
@@ -61,6 +62,17 @@ def _support_geometry(packing: Packing, support_ids: np.ndarray, index: np.ndarr
     return normals, gaps
 
 
+def _overlaps(c: np.ndarray, r: np.ndarray, tol: float) -> tuple[int, float, int, int]:
+    """Pairs overlapping by more than tol of the smaller radius: (count, worst, i, j of worst)."""
+    pairs = contact_pairs(c, r, tol=0.0)
+    if pairs.size == 0:
+        return 0, 0.0, -1, -1
+    i, j = pairs[:, 0], pairs[:, 1]
+    depth = (r[i] + r[j] - np.linalg.norm(c[i] - c[j], axis=1)) / np.minimum(r[i], r[j])
+    k = int(np.argmax(depth))
+    return int(np.count_nonzero(depth > tol)), max(float(depth[k]), 0.0), int(i[k]), int(j[k])
+
+
 def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     """Check the invariants of issue 2 on a packing and report every violation found."""
     report = CheckReport()
@@ -69,9 +81,8 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     if n == 0:
         return report
 
-    order = sweep_order(c, r)
-    count, worst, i, j = worst_overlaps(c, r, order, tol)
-    report.figures["worst_overlap"] = float(worst)
+    count, worst, i, j = _overlaps(c, r, tol)
+    report.figures["worst_overlap"] = worst
     if count:
         report.problems.append(
             f"{count} overlapping pairs; worst {worst:.3g} of the smaller radius (spheres {i}, {j})"

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from engine_helpers import core_packing_fraction, make_packing
 
-from packbed.kernels.checks import contact_pairs, sweep_order
 from packbed.packing import ON_BOTTOM
+from packbed.profiles import contact_pairs
 
 
 def _core(packing, diameters=3):
@@ -28,10 +28,7 @@ def test_k0_monodisperse_bulk_is_visscher_bolsterli(mono_k0):
 
 
 def _mean_contact_number(packing):
-    c, r = packing.centers, packing.radii
-    out_i = np.empty(4 * c.shape[0], dtype=np.int64)
-    out_j = np.empty_like(out_i)
-    pairs = contact_pairs(c, r, sweep_order(c, r), 1e-9, out_i, out_j)
+    pairs = len(contact_pairs(packing.centers, packing.radii))
     floor = np.count_nonzero(packing.status == ON_BOTTOM)
     return (2 * pairs + floor) / packing.n_spheres
 
