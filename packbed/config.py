@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
+
 
 class ConfigError(Exception):
     """A configuration that cannot be run; the message is one line and names the key path."""
@@ -609,6 +611,18 @@ def _resolve(params: CaseTemplate) -> CaseTemplate:
     return dataclasses.replace(params, analysis=analysis)
 
 
+def _check_measurable(params: CaseTemplate) -> None:
+    """The default window must leave a core: every side longer than twice its margin."""
+    box, sizes = params.container, params.sizes
+    r_max = max(sizes.radii) if isinstance(sizes, DiscreteSizesConfig) else sizes.r_max
+    margin = DEFAULT_MARGIN_DIAMETERS * 2.0 * r_max
+    if min(box.lx, box.ly, box.height) <= 2.0 * margin:
+        raise _bad("container", {"lx": box.lx, "ly": box.ly, "height": box.height},
+                   f"every side longer than {2.0 * margin:g}: the bulk porosity is measured "
+                   f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of every "
+                   "wall, the floor and the top (or use smaller spheres)")
+
+
 def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:
     parts = [f"{path.rsplit('.', 1)[-1]}={_show(list(v) if isinstance(v, tuple) else v)}"
              for path, v in swept]
@@ -635,6 +649,7 @@ def expand_cases(cfg: SweepConfig) -> list[Case]:
                 params = _resolve(_substitute(template, dict(swept)))
                 case = Case(index=index, label=label, params=params, swept=swept)
                 case.packing_spec()
+                _check_measurable(params)
             except (ConfigError, ValueError) as exc:
                 where = f"case {index}" if label == f"case {index}" else f"case {index} ({label})"
                 raise ConfigError(f"{where}: {exc}") from None

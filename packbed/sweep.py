@@ -39,7 +39,7 @@ from packbed.config import (
 )
 from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
 from packbed.packing import build_packing
-from packbed.profiles import Window, bulk_porosity, default_window, fold, porosity_profile
+from packbed.profiles import bulk_porosity, default_window, fold, porosity_profile
 from packbed.stats import summarize
 
 EXIT_OK = 0
@@ -104,10 +104,8 @@ def estimate_spheres(case: Case) -> int:
 
 
 def _window(case: Case, centers, radii, box):
-    """The measuring window: the config's y/z ranges, else the profile module's defaults."""
+    """The measuring window: the profile module's default, with the config's y/z ranges if given."""
     w = case.params.analysis.window
-    if w.y is not None and w.z is not None:
-        return Window(y0=w.y[0], y1=w.y[1], z0=w.z[0], z1=w.z[1])
     window = default_window(centers, radii, box)
     if w.y is not None:
         window = dataclasses.replace(window, y0=w.y[0], y1=w.y[1])

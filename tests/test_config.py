@@ -68,12 +68,12 @@ sizes:
 """)
     cfg = load_config("""
 adhesion: {K: [0, 0.2, 0.6]}
-container: {ly: [1.0, 0.5]}
+container: {ly: [1.0, 0.7]}
 """)
     cases = expand_cases(cfg)
     assert [c.index for c in cases] == list(range(6))
     assert [(c.params.container.ly, c.params.adhesion.K) for c in cases] == [
-        (1.0, 0.0), (1.0, 0.2), (1.0, 0.6), (0.5, 0.0), (0.5, 0.2), (0.5, 0.6)]
+        (1.0, 0.0), (1.0, 0.2), (1.0, 0.6), (0.7, 0.0), (0.7, 0.2), (0.7, 0.6)]
     assert cases[1].label == "ly=1.0, K=0.2"
     assert cases[1].swept == (("container.ly", 1.0), ("adhesion.K", 0.2))
 
@@ -169,6 +169,7 @@ BAD_CONFIGS = [
     ("sizes: {radii: [0.05, 0.005], fractions: [0.7, 0.2]}",
      ["case 0", "sizes.fractions", "sum to 1", "0.9"]),
     ("sizes: {radii: [0.6]}", ["case 0", "sizes.radii", "0.6", "fit in the box"]),
+    ("sizes: {radii: [0.1]}", ["case 0", "container", "lx: 1.0", "longer than 1.2"]),
     ("sizes: {radii: [0.05], lognormal: {}}", ["sizes", "either lognormal or radii"]),
     ("adhesion: {hamaker: {hamaker_constant: 1e-19}}",
      ["adhesion.hamaker.separation", "missing"]),

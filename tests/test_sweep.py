@@ -229,7 +229,9 @@ output: {save_particles: true}
         np.testing.assert_array_equal(d[f"{g}/centers"], packing.centers)
         np.testing.assert_array_equal(d[f"{g}/supports"], packing.supports)
         np.testing.assert_array_equal(d["/case_000/porosity"][replica], arrays["porosity"])
-    np.testing.assert_array_equal(d["/case_000/window"][0], [[0, 1], [0.2, 0.8], [0.3, 0.6]])
+    # x: the default window's 3 diameters clear of the x walls (not used by an x profile)
+    np.testing.assert_allclose(d["/case_000/window"][0], [[0.3, 0.7], [0.2, 0.8], [0.3, 0.6]],
+                               rtol=0, atol=1e-15)
     assert d["/case_000/parameters/analysis/kind"] == "slab"
 
 

@@ -1,0 +1,446 @@
+"""Pictures of packbed files: near-wall porosity profiles, height profiles, cross-sections.
+
+    python -m packbed.plot RESULTS.h5 -o profile.png [--reference] [--xmax 5] [--fraction 0]
+    python -m packbed.plot RESULTS.h5 -o height.pdf --height
+    python -m packbed.plot BED.h5 -o section.png --section [--y 0.5]
+
+matplotlib is an optional extra (pip install 'packbed[plot]'): it is imported only when a picture
+is drawn, with the Figure class directly (no pyplot, no GUI backend), so importing this module
+has no side effects. Every problem the user can fix is a PlotError with a one-line message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from packbed.io import PACKING_SCHEMA, RESULTS_SCHEMA, read_results
+from packbed.profiles import Window, fold, fraction_diameter, porosity_profile
+from packbed.reference import mueller_porosity
+from packbed.stats import summarize
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+FORMATS = (".png", ".pdf")
+PNG_DPI = 150
+DEFAULT_XMAX = 5.0  # wall-profile x range, in diameters
+MATPLOTLIB_MISSING = "matplotlib is needed: pip install 'packbed[plot]'"
+POROSITY_LABEL = r"porosity $\varepsilon$ [-]"
+# Points of the Mueller curve over the plotted range (it oscillates about once per diameter).
+_REFERENCE_POINTS = 1001
+_BAND_ALPHA = 0.25
+
+
+class PlotError(Exception):
+    """A picture that cannot be drawn from these inputs; the message is one line."""
+
+
+def _new_figure(size: tuple[float, float]) -> Figure:
+    """A pyplot-free Figure with constrained layout (savefig picks the Agg/PDF canvas itself)."""
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise PlotError(MATPLOTLIB_MISSING) from None
+    return Figure(figsize=size, layout="constrained")
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading
+
+
+def _read(path) -> tuple[Path, dict[str, Any]]:
+    """(path, everything in it) of a packbed HDF5 file, with one-line errors for bad inputs."""
+    path = Path(path)
+    if not path.is_file():
+        raise PlotError(f"{path}: no such file")
+    try:
+        data = read_results(path)
+    except OSError:
+        raise PlotError(f"{path} is not an HDF5 file") from None
+    schema = data["/@attrs"].get("schema")
+    if schema not in (RESULTS_SCHEMA, PACKING_SCHEMA):
+        raise PlotError(f"{path} is not a packbed results or packing file (schema {schema!r})")
+    return path, data
+
+
+def _read_results(path) -> tuple[Path, dict[str, Any]]:
+    path, data = _read(path)
+    if data["/@attrs"]["schema"] != RESULTS_SCHEMA:
+        raise PlotError(f"{path} is a packing file, not sweep results: draw it with --section")
+    return path, data
+
+
+def _case_groups(data: dict[str, Any], cases) -> list[str]:
+    """HDF5 group names of the chosen case indices (default all), refusing unknown ones."""
+    n_cases = int(data["/@attrs"]["n_cases"])
+    chosen = range(n_cases) if cases is None else [int(i) for i in cases]
+    for index in chosen:
+        if not 0 <= index < n_cases:
+            raise PlotError(f"unknown case {index}: the file has cases 0..{n_cases - 1}")
+    return [f"/case_{index:03d}" for index in chosen]
+
+
+def _label(data: dict[str, Any], group: str) -> str:
+    return str(data[f"{group}@attrs"]["label"])
+
+
+def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
+    """Diameter of size fraction ``fraction`` of a case (0 the largest)."""
+    radii = data.get(f"{group}/parameters/sizes/radii")
+    if radii is None:  # log-normal sizes: one continuous distribution, scaled by r_max
+        if fraction != 0:
+            raise PlotError(f"fraction {fraction}: case {_label(data, group)} has log-normal "
+                            "sizes, only fraction 0 (the largest radius)")
+        return float(data[f"{group}@attrs"]["diameter"])
+    count = np.unique(radii).size
+    if not 0 <= fraction < count:
+        raise PlotError(f"fraction {fraction}: case {_label(data, group)} has size fractions "
+                        f"0..{count - 1} (0 the largest)")
+    return fraction_diameter(radii, fraction)
+
+
+def _box(data: dict[str, Any], group: str) -> tuple[float, float, float]:
+    container = f"{group}/parameters/container"
+    return tuple(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height"))
+
+
+def _require_particles(path: Path, data: dict[str, Any], group: str) -> None:
+    if f"{group}/particles@attrs" not in data:
+        raise PlotError(f"{path} holds no particles: rerun the sweep with "
+                        "output: {save_particles: true}")
+
+
+def _particles(data: dict[str, Any], group: str, replica: int) -> dict[str, Any]:
+    """Saved spheres (centers, radii, size_class) of one packing of a case."""
+    replicas = int(data[f"{group}@attrs"]["replicas"])
+    if not 0 <= replica < replicas:
+        raise PlotError(f"unknown replica {replica}: case {_label(data, group)} has replicas "
+                        f"0..{replicas - 1}")
+    prefix = f"{group}/particles/r{replica:06d}"
+    return {name: data[f"{prefix}/{name}"] for name in ("centers", "radii", "size_class")}
+
+
+def _wall_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(distance from the nearer wall [L], mean, SE) of a case's folded porosity profile.
+
+    The stored folded profile when the sweep had fold: true, else the stored profiles folded
+    here with the same statistics.
+    """
+    if f"{group}/porosity_folded_mean" in data:
+        return (data[f"{group}/distance"], data[f"{group}/porosity_folded_mean"],
+                data[f"{group}/porosity_folded_se"])
+    lx = _box(data, group)[0]
+    folded = fold(data[f"{group}/x"], data[f"{group}/porosity"], lx)
+    summary = summarize(folded.values)
+    return folded.distance, summary.mean, summary.sem
+
+
+def _height_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(z [L], mean, SE) of a case's porosity along z, from its saved particles.
+
+    Each packing is cut over its measuring window's x-y rectangle, at the spacing of its x
+    profile, from the floor to the container height (the sweep stores no z profile).
+    """
+    box = _box(data, group)
+    x = data[f"{group}/x"]
+    n_points = max(2, round(box[2] / (x[1] - x[0])) + 1)
+    z = np.linspace(0.0, box[2], n_points)
+    profiles = []
+    for replica, bounds in enumerate(data[f"{group}/window"]):
+        spheres = _particles(data, group, replica)
+        window = Window(x0=bounds[0, 0], x1=bounds[0, 1], y0=bounds[1, 0], y1=bounds[1, 1])
+        profiles.append(porosity_profile(spheres["centers"], spheres["radii"], box, z, axis="z",
+                                         window=window))
+    summary = summarize(np.stack(profiles))
+    return z, summary.mean, summary.sem
+
+
+# ---------------------------------------------------------------------------------------------
+# Drawing
+
+
+def _mean_with_band(ax: Axes, position, mean, se, label: str, bulk: float):
+    """A case's mean curve, its +/-1 SE band and its dashed bulk line, in one colour.
+
+    Returns the legend handle (curve over band). The bulk line's label starts with '_', so it
+    stays out of the legend (one proxy entry explains the dashes).
+    """
+    (line,) = ax.plot(position, mean, lw=1.3, label=label)
+    band = ax.fill_between(position, mean - se, mean + se, color=line.get_color(),
+                           alpha=_BAND_ALPHA, lw=0)
+    ax.axhline(bulk, color=line.get_color(), ls="--", lw=0.9, label=f"_bulk {label}")
+    return line, band
+
+
+def _legend(ax: Axes, handles: list, labels: list[str]) -> None:
+    from matplotlib.lines import Line2D
+
+    handles = [*handles, Line2D([], [], color="0.35", ls="--", lw=0.9)]
+    ax.legend(handles, [*labels, "bulk porosity (dashed)"], loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), fontsize="small")
+
+
+def _diameter_label(diameters: list[float], fraction: int) -> str:
+    which = "largest" if fraction == 0 else f"fraction {fraction}"
+    if np.allclose(diameters, diameters[0], rtol=1e-12, atol=0.0):
+        return f"d = {diameters[0]:.4g} L, {which} spheres"
+    return f"d of each case's {which} spheres"
+
+
+def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFAULT_XMAX,
+                   reference: bool = False, reference_bulk: bool = False) -> Figure:
+    """Porosity against distance from the wall (in diameters), one curve +/- SE per case.
+
+    Each case is folded over its two walls x = 0 and x = lx, with its bulk porosity dashed;
+    ``reference`` adds Mueller's (1992) flat-wall correlation, ``reference_bulk`` one Mueller
+    curve per case rescaled to the case's simulated bulk porosity.
+    """
+    if not xmax > 0.0:
+        raise PlotError(f"xmax must be a positive number of diameters, got {xmax}")
+    path, data = _read_results(results)
+    groups = _case_groups(data, cases)
+    fig = _new_figure((9.0, 4.5))
+    ax = fig.add_subplot()
+    handles, labels, diameters = [], [], []
+    for group in groups:
+        label = _label(data, group)
+        diameter = _diameter(data, group, fraction)
+        distance, mean, se = _wall_profile(data, group)
+        s = distance / diameter
+        # up to the first point past xmax, so the curve reaches the edge of the axes
+        end = min(int(np.searchsorted(s, xmax, side="right")) + 1, s.size)
+        bulk = float(data[f"{group}/bulk_porosity_mean"])
+        handles.append(_mean_with_band(ax, s[:end], mean[:end], se[:end], label, bulk))
+        labels.append(f"{label} ({data[f'{group}@attrs']['replicas']} packings)")
+        diameters.append(diameter)
+        if reference_bulk:
+            s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
+            (line,) = ax.plot(s_ref, mueller_porosity(s_ref, bulk=bulk), ls=":", lw=1.0,
+                              color=handles[-1][0].get_color(),
+                              label=f"Mueller (1992) at the bulk of {label}")
+            handles.append(line)
+            labels.append(line.get_label())
+    if reference:
+        s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
+        (line,) = ax.plot(s_ref, mueller_porosity(s_ref), color="k", ls=":", lw=1.0,
+                          label="Mueller (1992), flat wall")
+        handles.append(line)
+        labels.append(line.get_label())
+    ax.set_xlim(0.0, xmax)
+    ax.set_xlabel(f"distance from the wall $s/d$ [diameters; "
+                  f"{_diameter_label(diameters, fraction)}]")
+    ax.set_ylabel(POROSITY_LABEL)
+    ax.set_title(f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
+                 fontsize="medium")
+    _legend(ax, handles, labels)
+    return fig
+
+
+def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
+    """Porosity against height above the floor (in diameters), one curve +/- SE per case.
+
+    Computed from the saved particles (the sweep stores profiles along x only); shows the
+    ordered floor layers and the rough top that the default window leaves out.
+    """
+    path, data = _read_results(results)
+    groups = _case_groups(data, cases)
+    for group in groups:  # fail before any computing when particles are missing
+        _require_particles(path, data, group)
+    fig = _new_figure((9.0, 4.5))
+    ax = fig.add_subplot()
+    handles, labels, diameters, tops = [], [], [], []
+    for group in groups:
+        label = _label(data, group)
+        diameter = _diameter(data, group, fraction)
+        z, mean, se = _height_profile(data, group)
+        tops.append(z[-1] / diameter)
+        bulk = float(data[f"{group}/bulk_porosity_mean"])
+        handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
+        labels.append(f"{label} ({data[f'{group}@attrs']['replicas']} packings)")
+        diameters.append(diameter)
+    ax.set_xlim(0.0, max(tops))
+    ax.set_xlabel(f"height above the floor $z/d$ [diameters; "
+                  f"{_diameter_label(diameters, fraction)}]")
+    ax.set_ylabel(POROSITY_LABEL)
+    ax.set_title(f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",
+                 fontsize="medium")
+    _legend(ax, handles, labels)
+    return fig
+
+
+def section_circles(centers, radii, y) -> tuple[np.ndarray, np.ndarray]:
+    """(indices, section radii) of the spheres the plane y = const cuts: |y_c - y| < r."""
+    c = np.asarray(centers, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    offset = c[:, 1] - y
+    cut = np.flatnonzero(np.abs(offset) < r)
+    return cut, np.sqrt(r[cut] ** 2 - offset[cut] ** 2)
+
+
+def _class_label(radii: np.ndarray) -> str:
+    lo, hi = float(radii.min()), float(radii.max())
+    return f"r = {hi:.3g} L" if lo == hi else f"r = {lo:.3g}..{hi:.3g} L"
+
+
+def section_figure(path, *, y: float | None = None, case: int | None = None,
+                   replica: int | None = None) -> Figure:
+    """The discs a plane y = const cuts from one packing, coloured by size class, with walls.
+
+    ``path``: a packing file (python -m packbed.pack) or a results file with saved particles,
+    where ``case`` and ``replica`` (default 0 each) choose the packing. ``y`` defaults to the
+    middle, ly / 2.
+    """
+    path, data = _read(path)
+    if data["/@attrs"]["schema"] == PACKING_SCHEMA:
+        if case is not None or replica is not None:
+            raise PlotError(f"{path} is a packing file: case and replica apply to results files")
+        attrs = data["/@attrs"]
+        box = tuple(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height"))
+        spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
+        title = path.name
+    else:
+        case, replica = case or 0, replica or 0
+        (group,) = _case_groups(data, [case])
+        _require_particles(path, data, group)
+        box = _box(data, group)
+        spheres = _particles(data, group, replica)
+        title = f"{path.name}, {_label(data, group)}, replica {replica}"
+    lx, ly, height = box
+    y = 0.5 * ly if y is None else float(y)
+    if not 0.0 <= y <= ly:
+        raise PlotError(f"y = {y} lies outside the container's [0, ly = {ly:g}]")
+    from matplotlib.collections import EllipseCollection
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Patch
+
+    size_class = np.asarray(spheres["size_class"], dtype=np.int64)
+    classes = np.unique(size_class)
+    legend_width = 2.0 if classes.size > 1 else 0.0
+    fig = _new_figure((6.0 + legend_width, float(np.clip(5.5 * height / lx + 0.8, 3.0, 10.0))))
+    ax = fig.add_subplot()
+    cut, rho = section_circles(spheres["centers"], spheres["radii"], y)
+    palette = np.array([to_rgba(f"C{k % 10}") for k in range(classes.max() + 1)])
+    ax.add_collection(EllipseCollection(
+        2.0 * rho, 2.0 * rho, np.zeros_like(rho), units="xy",
+        offsets=spheres["centers"][cut][:, [0, 2]], offset_transform=ax.transData,
+        facecolors=palette[size_class[cut]], edgecolors="0.15", linewidths=0.2))
+    ax.plot([0.0, 0.0, lx, lx], [height, 0.0, 0.0, height], color="k", lw=1.5)
+    pad = 0.02 * max(lx, height)
+    ax.set_xlim(-pad, lx + pad)
+    ax.set_ylim(-pad, height + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [L]")
+    ax.set_ylabel("z [L]")
+    ax.set_title(f"{title}: plane y = {y:.4g} L cuts {cut.size} of {size_class.size} spheres",
+                 fontsize="medium")
+    if classes.size > 1:
+        ax.legend([Patch(facecolor=palette[k], edgecolor="0.15") for k in classes],
+                  [f"class {k}: {_class_label(spheres['radii'][size_class == k])}"
+                   for k in classes], loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  fontsize="small")
+    return fig
+
+
+def save_figure(fig: Figure, output, *, overwrite: bool = False) -> Path:
+    """Write fig to output (.png or .pdf, from the suffix); an existing file needs overwrite."""
+    output = _checked_output(output, overwrite)
+    fig.savefig(output, format=output.suffix[1:], dpi=PNG_DPI)
+    return output
+
+
+def _checked_output(output, overwrite: bool) -> Path:
+    output = Path(output)
+    if output.suffix.lower() not in FORMATS:
+        raise PlotError(f"{output}: the output must end in {' or '.join(FORMATS)}")
+    if output.exists() and not overwrite:
+        raise PlotError(f"{output} exists (use --overwrite to replace it)")
+    return output
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+
+
+# Options that only some pictures use: option -> the pictures that take it.
+_OPTION_PICTURES = {"xmax": ("profile",), "reference": ("profile",),
+                    "reference_bulk": ("profile",), "fraction": ("profile", "height"),
+                    "y": ("section",), "replica": ("section",)}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m packbed.plot",
+        description="Draw a packbed results file (porosity against distance from the wall, or "
+                    "against height) or one packing's cross-section, as PNG or PDF.",
+        epilog="Exit status: 0 written, 2 bad arguments or input file.")
+    parser.add_argument("input", type=Path,
+                        help="results file of python -m packbed.sweep (or, with --section, a "
+                             "packing file of python -m packbed.pack)")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="FIG.png|FIG.pdf",
+                        help="the picture; its suffix sets the format")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing picture")
+    picture = parser.add_mutually_exclusive_group()
+    picture.add_argument("--height", action="store_true",
+                         help="porosity against height z (needs save_particles: true)")
+    picture.add_argument("--section", action="store_true",
+                         help="the spheres cut by a plane y = const, coloured by size class")
+    parser.add_argument("--case", type=int, nargs="+", metavar="I",
+                        help="cases to draw (default all; --section: one, default 0)")
+    parser.add_argument("--fraction", type=int, metavar="I",
+                        help="distances in diameters of size fraction I (default 0, the largest)")
+    parser.add_argument("--xmax", type=float, metavar="S",
+                        help=f"largest distance from the wall, in diameters (default "
+                             f"{DEFAULT_XMAX:g})")
+    parser.add_argument("--reference", action="store_true",
+                        help="add Mueller's (1992) flat-wall correlation")
+    parser.add_argument("--reference-bulk", action="store_true",
+                        help="add Mueller's correlation rescaled to each case's bulk porosity")
+    parser.add_argument("--y", type=float, metavar="Y",
+                        help="--section: the plane's y [L] (default the middle, ly/2)")
+    parser.add_argument("--replica", type=int, metavar="R",
+                        help="--section of a results file: which packing (default 0)")
+    return parser
+
+
+def _figure(args: argparse.Namespace) -> Figure:
+    picture = "section" if args.section else "height" if args.height else "profile"
+    for option, pictures in _OPTION_PICTURES.items():
+        if getattr(args, option) not in (None, False) and picture not in pictures:
+            flag = "--" + option.replace("_", "-")
+            raise PlotError(f"{flag} applies to {' and '.join(pictures)} pictures only")
+    fraction = args.fraction or 0
+    if picture == "profile":
+        return profile_figure(args.input, cases=args.case, fraction=fraction,
+                              xmax=DEFAULT_XMAX if args.xmax is None else args.xmax,
+                              reference=args.reference, reference_bulk=args.reference_bulk)
+    if picture == "height":
+        return height_figure(args.input, cases=args.case, fraction=fraction)
+    if args.case is not None and len(args.case) > 1:
+        raise PlotError("--section draws one packing: give one --case")
+    case = None if args.case is None else args.case[0]
+    return section_figure(args.input, y=args.y, case=case, replica=args.replica)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the arguments, draw the picture and write it; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        _checked_output(args.output, args.overwrite)
+        output = save_figure(_figure(args), args.output, overwrite=args.overwrite)
+    except PlotError as exc:
+        print(f"packbed.plot: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"wrote {output}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
