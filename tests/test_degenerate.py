@@ -14,6 +14,7 @@ from packbed.packing import (
     DiscreteSizes,
     Packing,
     PackingSpec,
+    build_packing,
     drop_sphere,
 )
 
@@ -124,3 +125,31 @@ def test_adhesion_threshold_is_sin_theta_le_k(k, offset, stuck):
     bed = [[0.5, 0.5, R]]
     drop = drop_sphere(bed, [R], R, 0.5 + offset * R, 0.5, adhesion=ConstantAdhesion(k))
     assert (drop.center[2] > R + 1e-9) == stuck
+
+
+def test_marginal_wall_load_rolls_in_the_groove():
+    """A sphere nearly on top of a support and touching a side wall with a load of 1e-10 weights.
+
+    Rolling on the sphere alone pushes into the wall (rate 7.8e-11, beyond SEPARATION_TOL) and the
+    wall's force is below FORCE_TOL: the groove must still be chosen, or the sphere cannot move
+    (seen in the binary bed below, sphere 210783, at the wall y = 0).
+    """
+    from packbed.kernels.geometry import SEPARATION_TOL, TWO_SUPPORTS, solve_supports
+
+    sphere = np.array([-0.062505839745, -7.8e-11, 0.998044598201])
+    normals = np.array([sphere / np.linalg.norm(sphere), [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    active = np.zeros(3, dtype=np.int64)
+    forces = np.zeros(3)
+    delta = np.zeros(3)
+    assert solve_supports(normals, 2, active, forces, delta) == TWO_SUPPORTS
+    assert np.all(forces[:2] > 0.0)
+    assert np.all(normals[:2] @ delta >= -SEPARATION_TOL)
+
+
+def test_binary_bed_with_a_marginal_wall_contact_completes():
+    """Binary r1/r2 = 10, 24 % fines, K = 0, seed 3 once stalled at a side wall (10,000 events)."""
+    spec = PackingSpec(sizes=DiscreteSizes((0.05, 0.005), (0.76, 0.24)), box=Box(),
+                       adhesion=ConstantAdhesion(0.0), max_spheres=211_000)
+    packing = build_packing(spec, np.random.default_rng(3))
+    assert packing.n_spheres == 211_000
+    check(packing).raise_if_failed()

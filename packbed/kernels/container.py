@@ -24,26 +24,26 @@ def box_walls(lx, ly):
     return normals, offsets
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_id(w):
     """Contact id of wall number w."""
     return WALL_ID_BASE - w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_index(contact_id):
     """Wall number of a (negative) wall contact id."""
     return WALL_ID_BASE - contact_id
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
     """Distance between a sphere's surface and wall w (negative when it crosses the wall)."""
     n = wall_normals[w]
     return n[0] * px + n[1] * py + n[2] * pz - wall_offsets[w] - r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_arc_coefficients(wall_normals, wall_offsets, w, Q, rho, u, v, r):
     """(D, A, B) of the wall gap along the arc Q + rho (cos s u + sin s v)."""
     n = wall_normals[w]
@@ -53,7 +53,7 @@ def wall_arc_coefficients(wall_normals, wall_offsets, w, Q, rho, u, v, r):
     return D, A, B
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def entry_point(rng, r, box):
     """Uniformly random (x, y) of a sphere entering at the top, inside the side walls."""
     x = r + (box[0] - 2.0 * r) * rng.random()

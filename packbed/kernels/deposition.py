@@ -68,7 +68,7 @@ _EVENT_CONTACT = 2
 _EVENT_RELEASE = 3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def draw_radius(rng, size_mode, size_cdf, size_values, class_edges):
     """Radius and grid class of the next sphere.
 
@@ -90,7 +90,7 @@ def draw_radius(rng, size_mode, size_cdf, size_values, class_edges):
     return r, c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def adhesion_coefficient(r_moving, support, radii, adhesion):
     """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
 
@@ -109,7 +109,7 @@ def adhesion_coefficient(r_moving, support, radii, adhesion):
     return min(1.0, adhesion[3] * r_star / (r_moving * r_moving * r_moving))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sticks(k, nz):
     """Adhesion test of eq. (3): the contact holds if sin(theta) <= K.
 
@@ -124,7 +124,7 @@ def sticks(k, nz):
     return math.sqrt(max(0.0, 1.0 - nz * nz)) <= k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _contact_normal(cid, px, py, pz, centers, wall_normals, out):
     """Unit normal of contact cid, pointing from the support to the moving centre."""
     if cid >= 0:
@@ -142,7 +142,7 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, out):
         out[2] = wall_normals[w, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _member(cid, ids, count):
     for k in range(count):  # noqa: SIM110 (numba compiles no generator inside any())
         if ids[k] == cid:
@@ -150,7 +150,7 @@ def _member(cid, ids, count):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_released(cid, released, count):
     """Append a contact to the released list (once; the oldest entry goes when it is full)."""
     if _member(cid, released, count):
@@ -163,7 +163,7 @@ def _add_released(cid, released, count):
     return count + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _remove(cid, ids, count):
     """Remove a contact id from a list; returns the new length."""
     kept = 0
@@ -174,7 +174,7 @@ def _remove(cid, ids, count):
     return kept
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top):
     """A height above every settled sphere the falling sphere could touch (at least the floor)."""
     z = r
@@ -195,7 +195,7 @@ def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_
     return z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _fall_event(
     px,
     py,
@@ -255,7 +255,7 @@ def _fall_event(
     return best_z, best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
     """Range (lo, hi) of one coordinate q + rho (cos s uk + sin s vk) over an arc piece [s0, s1]
     of at most half a turn, given the cosines and sines of its ends: an interior extreme exists
@@ -273,7 +273,7 @@ def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _arc_sphere_event(
     Q,
     rho,
@@ -385,7 +385,7 @@ def _arc_sphere_event(
     return best_s, best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _release_coefficients(
     k, other, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r, normals
 ):
@@ -423,7 +423,7 @@ def _release_coefficients(
     return alpha_k - cos_gamma * alpha_o, b * u[2], b * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
     """Direction out of an unstable equilibrium (gravity balanced by one or two supports).
 
@@ -475,7 +475,7 @@ def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
     return random_draw
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def make_workspace():
     """Scratch arrays for settle_sphere, allocated once per deposition run (not per sphere)."""
     return (
@@ -494,7 +494,7 @@ def make_workspace():
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def settle_sphere(
     rng,
     r,
@@ -720,7 +720,7 @@ def settle_sphere(
     return FAILED
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def deposit(
     rng,
     n_start,

@@ -31,7 +31,7 @@ GRAM_TOL = 1e-14
 DELTA_TOL = 1e-9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def entering_root(D, A, B, s_max, h_tol, skip_below):
     """First s in [0, s_max] where h(s) = D + A cos s + B sin s falls through zero, else inf.
 
@@ -65,7 +65,7 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
     return np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def may_enter(D, A, B, cos_end, sin_end, h_tol):
     """False when h(s) = D + A cos s + B sin s stays above h_tol on [0, s_end], s_end <= pi.
 
@@ -82,7 +82,7 @@ def may_enter(D, A, B, cos_end, sin_end, h_tol):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lowest_point_angle(uz, vz):
     """Angle of the lowest point of the circle Q + rho (cos s u + sin s v), in (0, 2 pi)."""
     s = math.atan2(vz, uz) + math.pi
@@ -93,7 +93,7 @@ def lowest_point_angle(uz, vz):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve3(n):
     """Forces (f0, f1, f2) with f0 n0 + f1 n1 + f2 n2 = e_z, by Cramer's rule; ok False if the
     three normals are coplanar."""
@@ -116,7 +116,7 @@ def _solve3(n):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
     """Smallest n_k . delta over the contacts other than skip_a and skip_b (inf if none)."""
     worst = np.inf
@@ -127,7 +127,7 @@ def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def solve_supports(n, count, active, forces, delta):
     """Which contacts carry the sphere, and where gravity then moves it.
 
@@ -187,7 +187,10 @@ def solve_supports(n, count, active, forces, delta):
                 continue
             fi = (n[i, 2] - c * n[j, 2]) / det
             fj = (n[j, 2] - c * n[i, 2]) / det
-            if fi <= FORCE_TOL or fj <= FORCE_TOL:
+            # Any positive pair of forces will do here: rolling on i alone pushes into j at the
+            # rate fj * det, so with 0 < fj <= FORCE_TOL and that rate beyond SEPARATION_TOL no
+            # other subset is admissible, and only the groove lets the sphere move on.
+            if fi <= 0.0 or fj <= 0.0:
                 continue
             dx = fi * n[i, 0] + fj * n[j, 0]
             dy = fi * n[i, 1] + fj * n[j, 1]

@@ -37,7 +37,7 @@ def make_grids(cell_sizes, box):
     return dims, head_start, column_start, head, column_top
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cell_index(x, h, n):
     """Cell coordinate of position x along an axis of n cells of edge h (clamped to the grid)."""
     i = math.floor(x / h)
@@ -48,7 +48,7 @@ def cell_index(x, h, n):
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def grid_insert(
     i, c, x, y, z, cell_sizes, dims, head_start, column_start, head, column_top, next_in_cell
 ):
