@@ -234,14 +234,20 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
                           label="Mueller (1992), flat wall")
         handles.append(line)
         labels.append(line.get_label())
-    ax.set_xlim(0.0, xmax)
-    ax.set_xlabel(f"distance from the wall $s/d$ [diameters; "
-                  f"{_diameter_label(diameters, fraction)}]")
-    ax.set_ylabel(POROSITY_LABEL)
-    ax.set_title(f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
-                 fontsize="medium")
-    _legend(ax, handles, labels)
+    _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
+                 f"{_diameter_label(diameters, fraction)}]",
+                 f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
+                 handles, labels)
     return fig
+
+
+def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels) -> None:
+    """Range, labels, title and legend shared by the profile pictures."""
+    ax.set_xlim(0.0, xmax)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(POROSITY_LABEL)
+    ax.set_title(title, fontsize="medium")
+    _legend(ax, handles, labels)
 
 
 def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
@@ -266,13 +272,10 @@ def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
         handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
         labels.append(f"{label} ({data[f'{group}@attrs']['replicas']} packings)")
         diameters.append(diameter)
-    ax.set_xlim(0.0, max(tops))
-    ax.set_xlabel(f"height above the floor $z/d$ [diameters; "
-                  f"{_diameter_label(diameters, fraction)}]")
-    ax.set_ylabel(POROSITY_LABEL)
-    ax.set_title(f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",
-                 fontsize="medium")
-    _legend(ax, handles, labels)
+    _finish_axes(ax, max(tops), f"height above the floor $z/d$ [diameters; "
+                 f"{_diameter_label(diameters, fraction)}]",
+                 f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",
+                 handles, labels)
     return fig
 
 
