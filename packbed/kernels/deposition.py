@@ -275,14 +275,20 @@ def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _arc_sphere_event(
-    Q,
+    qx,
+    qy,
+    qz,
     rho,
-    u,
-    v,
+    ux,
+    uy,
+    uz,
+    vx,
+    vy,
+    vz,
     r,
     s_limit,
-    contacts,
-    n_contacts,
+    contact0,
+    contact1,
     released,
     n_released,
     centers,
@@ -296,6 +302,10 @@ def _arc_sphere_event(
 ):
     """First new sphere contact along the arc before s_limit: (s, sphere) or (s_limit, -1).
 
+    The arc is Q + rho (cos s u + sin s v) and its one or two supports are contact0 and contact1
+    (NO_SUPPORT when unused), all given as scalars: arrays crossing this hot call cost two atomic
+    reference-count updates each.
+
     The arc is searched in pieces of up to four diameters of the moving sphere (at most a radian),
     nearest first, so a long arc over a large support visits only the cells near its early part
     when a contact comes soon; each piece visits the cells of every size class within reach of it,
@@ -303,9 +313,6 @@ def _arc_sphere_event(
     """
     best_s = s_limit
     best = -1
-    qx, qy, qz = Q[0], Q[1], Q[2]
-    ux, uy, uz = u[0], u[1], u[2]
-    vx, vy, vz = v[0], v[1], v[2]
     piece = min(max(8.0 * r / rho, 1e-3), 1.0)
     cos_end, sin_end = math.cos(best_s), math.sin(best_s)
     s0 = 0.0
@@ -370,7 +377,8 @@ def _arc_sphere_event(
                                 and (
                                     best_s > math.pi or may_enter(D, A, B, cos_end, sin_end, h_tol)
                                 )
-                                and not _member(j, contacts, n_contacts)
+                                and j != contact0
+                                and j != contact1
                             ):
                                 skip = RELEASE_SKIP if _member(j, released, n_released) else 0.0
                                 s = entering_root(D, A, B, best_s, h_tol, skip)
@@ -386,41 +394,33 @@ def _arc_sphere_event(
 
 
 @njit(cache=True, error_model="numpy")
-def _release_coefficients(
-    k, other, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r, normals
-):
-    """(D, A, B) of the normal force on active support k along the arc (up to a positive factor).
+def _release_coefficients(cos_gamma, qz, rho, uz, vz, px, py, pz, ck, co, centers):
+    """(D, A, B) of the normal force on active support ck of a groove with co along the arc.
 
-    One support: f = n_z. Two supports: f_k is proportional to n_k,z - cos(gamma) n_o,z, where
-    cos(gamma) = n_k . n_o is constant on the groove circle; n_z is affine in the arc's height.
+    The force is proportional (by a positive factor) to n_k,z - cos(gamma) n_o,z, with
+    cos(gamma) = n_k . n_o constant on the groove circle; n_z is affine in the arc's height. A
+    single support (co == NO_SUPPORT) has f = n_z. Scalars in: no array crosses this hot call.
     """
-    if m == 1:
-        return 0.0, u[2], v[2]
-    cos_gamma = (
-        normals[k, 0] * normals[other, 0]
-        + normals[k, 1] * normals[other, 1]
-        + normals[k, 2] * normals[other, 2]
-    )
+    if co == NO_SUPPORT:
+        return 0.0, uz, vz
     alpha_k = 0.0
     beta_k = 0.0
     alpha_o = 0.0
     beta_o = 0.0
-    ck = contacts[k]
-    co = contacts[other]
     if ck >= 0:
         rk = math.sqrt(
             (px - centers[ck, 0]) ** 2 + (py - centers[ck, 1]) ** 2 + (pz - centers[ck, 2]) ** 2
         )
-        alpha_k = (Q[2] - centers[ck, 2]) / rk
+        alpha_k = (qz - centers[ck, 2]) / rk
         beta_k = rho / rk
     if co >= 0:
         ro = math.sqrt(
             (px - centers[co, 0]) ** 2 + (py - centers[co, 1]) ** 2 + (pz - centers[co, 2]) ** 2
         )
-        alpha_o = (Q[2] - centers[co, 2]) / ro
+        alpha_o = (qz - centers[co, 2]) / ro
         beta_o = rho / ro
     b = beta_k - cos_gamma * beta_o
-    return alpha_k - cos_gamma * alpha_o, b * u[2], b * v[2]
+    return alpha_k - cos_gamma * alpha_o, b * uz, b * vz
 
 
 @njit(cache=True, error_model="numpy")
@@ -654,9 +654,17 @@ def settle_sphere(
         s = entering_root(Q[2] - r, rho * u[2], rho * v[2], best_s, 1e-12 * r, 0.0)
         if s < best_s:
             best_s, kind = s, _EVENT_BOTTOM
+        cos_gamma = 0.0
+        if m == 2:
+            cos_gamma = (
+                normals[0, 0] * normals[1, 0]
+                + normals[0, 1] * normals[1, 1]
+                + normals[0, 2] * normals[1, 2]
+            )
         for a in range(m):
+            other = contacts[1 - a] if m == 2 else NO_SUPPORT
             D, A, B = _release_coefficients(
-                a, 1 - a, m, Q, rho, u, v, px, py, pz, contacts, centers, radii, r, normals
+                cos_gamma, Q[2], rho, u[2], v[2], px, py, pz, contacts[a], other, centers
             )
             s = entering_root(D, A, B, best_s, 1e-13, 0.0)
             if s < best_s:
@@ -671,14 +679,20 @@ def settle_sphere(
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
         s, hit = _arc_sphere_event(
-            Q,
+            Q[0],
+            Q[1],
+            Q[2],
             rho,
-            u,
-            v,
+            u[0],
+            u[1],
+            u[2],
+            v[0],
+            v[1],
+            v[2],
             r,
             best_s,
-            contacts,
-            n_contacts,
+            contacts[0],
+            contacts[1] if n_contacts == 2 else NO_SUPPORT,
             released,
             n_released,
             centers,
