@@ -5,7 +5,10 @@
     python -m packbed.bench --scaling       # spheres/s from 1e4 to 1e7 spheres
 
 Each case runs in a fresh process so that peak_rss_mb is that case's own; bytes_per_sphere is the
-growth of the resident set over the warmed-up interpreter, divided by the number of spheres.
+growth of the resident set over the warmed-up interpreter, divided by the number of spheres. The
+timed build is repeated (--repeat, default 3, 1 for the two largest cases) with the same seed:
+spheres_per_s is from the median time, spheres_per_s_best from the shortest, since a shared
+machine makes single timings vary by 10 % or more.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ SCALING = {
     for k in (4, 5, 6, 7)
 }
 ALL = {**CASES, **SCALING}
+# Cases that take a minute or more: timed once unless --repeat says otherwise.
+LARGE = {"four-fraction", "mono-1e7"}
 
 
 def _rss_mb() -> float:
@@ -47,27 +52,36 @@ def _current_rss_mb() -> float:
     return pages * resource.getpagesize() / 2**20
 
 
-def run_case(name: str, seed: int = 0) -> dict:
-    """Build the named case once after a small warm-up packing (which compiles the kernels)."""
+def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
+    """Build the named case after a small warm-up packing (which compiles the kernels)."""
     sizes, k = ALL[name]
+    repeat = repeat or (1 if name in LARGE else 3)
     adhesion = ConstantAdhesion(k)
     warm = PackingSpec(sizes=sizes, adhesion=adhesion, max_spheres=200)
     build_packing(warm, np.random.default_rng(seed))
     base_mb = _current_rss_mb()
     spec = PackingSpec(sizes=sizes, box=Box(), adhesion=adhesion)
-    started = time.perf_counter()
-    packing = build_packing(spec, np.random.default_rng(seed))
-    wall = time.perf_counter() - started
+    seconds, walls = [], []
+    packing = None
+    for _ in range(repeat):
+        del packing  # one packing alive at a time, so the peak is one packing's
+        started = time.perf_counter()
+        packing = build_packing(spec, np.random.default_rng(seed))
+        walls.append(time.perf_counter() - started)
+        seconds.append(packing.seconds)
     peak_mb = _rss_mb()
+    median = float(np.median(seconds))
     return {
         "case": name,
         "n_spheres": packing.n_spheres,
-        "seconds": round(packing.seconds, 3),
-        "spheres_per_s": round(packing.n_spheres / packing.seconds),
+        "seconds": round(median, 4),
+        "spheres_per_s": round(packing.n_spheres / median),
+        "spheres_per_s_best": round(packing.n_spheres / min(seconds)),
+        "repeats": repeat,
         "peak_rss_mb": round(peak_mb, 1),
         "bytes_per_sphere": round((peak_mb - base_mb) * 2**20 / packing.n_spheres, 1),
         "events_per_sphere": round(packing.counters["events"] / packing.n_spheres, 2),
-        "wall_seconds": round(wall, 3),
+        "wall_seconds": round(float(np.median(walls)), 3),
         "K": k,
         "radii": list(sizes.radii),
     }
@@ -85,16 +99,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--scaling", action="store_true", help="run the 1e4..1e7 series")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=None,
+                        help="timed builds per case (default 3; 1 for the two largest)")
     args = parser.parse_args(argv)
+    if args.repeat is not None and args.repeat < 1:
+        parser.error(f"--repeat must be at least 1, got {args.repeat}")
     names = args.case or (sorted(SCALING) if args.scaling else list(CASES))
     if len(names) == 1:
-        print(json.dumps(run_case(names[0], args.seed)), flush=True)
+        print(json.dumps(run_case(names[0], args.seed, args.repeat)), flush=True)
         return 0
     for name in names:  # one process per case: each peak RSS is the case's own
-        done = subprocess.run(
-            [sys.executable, "-m", "packbed.bench", "--case", name, "--seed", str(args.seed)],
-            check=False,
-        )
+        command = [sys.executable, "-m", "packbed.bench", "--case", name, "--seed", str(args.seed)]
+        if args.repeat is not None:
+            command += ["--repeat", str(args.repeat)]
+        done = subprocess.run(command, check=False)
         if done.returncode:
             return done.returncode
     return 0

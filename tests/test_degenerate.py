@@ -138,12 +138,11 @@ def test_marginal_wall_load_rolls_in_the_groove():
 
     sphere = np.array([-0.062505839745, -7.8e-11, 0.998044598201])
     normals = np.array([sphere / np.linalg.norm(sphere), [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
-    active = np.zeros(3, dtype=np.int64)
-    forces = np.zeros(3)
-    delta = np.zeros(3)
-    assert solve_supports(normals, 2, active, forces, delta) == TWO_SUPPORTS
-    assert np.all(forces[:2] > 0.0)
-    assert np.all(normals[:2] @ delta >= -SEPARATION_TOL)
+    m, a0, a1, f0, f1, _, dx, dy, dz = solve_supports(normals, 2)
+    assert (m, a0, a1) == (TWO_SUPPORTS, 0, 1)
+    assert f0 > 0.0
+    assert f1 > 0.0
+    assert np.all(normals[:2] @ [dx, dy, dz] >= -SEPARATION_TOL)
 
 
 def test_binary_bed_with_a_marginal_wall_contact_completes():

@@ -67,11 +67,8 @@ def _solve(normals, mode):
     n = np.zeros((4, 3))
     normals = np.asarray(normals, dtype=float)
     n[: len(normals)] = normals / np.linalg.norm(normals, axis=1)[:, None]
-    active = np.zeros(3, dtype=np.int64)
-    forces = np.zeros(3)
-    delta = np.zeros(3)
-    m = _kernel(geometry.solve_supports, mode)(n, len(normals), active, forces, delta)
-    return m, active, forces, delta
+    m, a0, a1, f0, f1, f2, dx, dy, dz = _kernel(geometry.solve_supports, mode)(n, len(normals))
+    return m, np.array([a0, a1]), np.array([f0, f1, f2]), np.array([dx, dy, dz])
 
 
 @pytest.mark.parametrize("mode", MODES)

@@ -488,8 +488,6 @@ def make_workspace():
         np.empty(3),
         np.empty(3),
         np.empty(3),
-        np.empty(3),
-        np.empty(3),
         np.zeros(3),
     )
 
@@ -526,9 +524,7 @@ def settle_sphere(
     the current point: kept until the sphere has moved away, so that a root at the very point where
     one was left is not taken for a new touch, and so that ties are broken away from all of them.
     """
-    (contacts, released, active, kept, normals, released_normals, forces, delta, Q, u, v, axis) = (
-        workspace
-    )
+    (contacts, released, active, kept, normals, released_normals, Q, u, v, axis) = workspace
     n_contacts = 0
     n_released = 0
     for k in range(3):
@@ -551,7 +547,7 @@ def settle_sphere(
             pending = -1
         for a in range(n_contacts):
             _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals[a])
-        m = solve_supports(normals, n_contacts, active, forces, delta)
+        m, active[0], active[1], _, _, _, dx, dy, dz = solve_supports(normals, n_contacts)
         if m < 0:
             counters[COUNT_DEGENERATE_SOLVES] += 1
             m = -1 - m
@@ -629,13 +625,13 @@ def settle_sphere(
         ux, uy, uz = px - Q[0], py - Q[1], pz - Q[2]
         rho = math.sqrt(ux * ux + uy * uy + uz * uz)
         u[0], u[1], u[2] = ux / rho, uy / rho, uz / rho
-        dnorm = math.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+        dnorm = math.sqrt(dx * dx + dy * dy + dz * dz)
         if dnorm <= DELTA_TOL:
             if _tie_direction(m, u, axis, released_normals, n_released, rng, v):
                 counters[COUNT_RANDOM_TIES] += 1
         elif m == 1:
-            dot = delta[0] * u[0] + delta[1] * u[1] + delta[2] * u[2]
-            vx, vy, vz = delta[0] - dot * u[0], delta[1] - dot * u[1], delta[2] - dot * u[2]
+            dot = dx * u[0] + dy * u[1] + dz * u[2]
+            vx, vy, vz = dx - dot * u[0], dy - dot * u[1], dz - dot * u[2]
             vn = math.sqrt(vx * vx + vy * vy + vz * vz)
             v[0], v[1], v[2] = vx / vn, vy / vn, vz / vn
         else:
@@ -643,7 +639,7 @@ def settle_sphere(
             wy = axis[2] * u[0] - axis[0] * u[2]
             wz = axis[0] * u[1] - axis[1] * u[0]
             wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-            if wx * delta[0] + wy * delta[1] + wz * delta[2] < 0.0:
+            if wx * dx + wy * dy + wz * dz < 0.0:
                 wn = -wn
             v[0], v[1], v[2] = wx / wn, wy / wn, wz / wn
 

@@ -128,37 +128,30 @@ def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def solve_supports(n, count, active, forces, delta):
+def solve_supports(n, count):
     """Which contacts carry the sphere, and where gravity then moves it.
 
     n[:count] are unit contact normals (support towards moving centre). The quasi-static motion is
     the projection of gravity (-e_z) onto the cone of directions that do not push into a contact:
     delta = -e_z + sum f_k n_k with f_k > 0 on the active set and n_k . delta >= 0 elsewhere.
-    Fills active[:m] with indices into n, forces[:m], delta[:3]; returns m, or REST when three
-    supports hold the sphere with strictly positive forces. Returns -1 if no subset satisfies the
-    conditions (numerically degenerate input), with the least violating one filled in.
+    Returns (m, a0, a1, f0, f1, f2, dx, dy, dz): m active contacts, the indices into n of the first
+    two (-1 unused; a rest uses 0, 1, 2), their forces and delta. m is REST when three supports
+    hold the sphere with strictly positive forces, and -1 - m when no subset satisfies the
+    conditions (numerically degenerate input), with the least violating one given. Scalars out:
+    arrays crossing this per-event call would cost atomic reference counts.
     """
     # Three supports: a stable rest when e_z lies strictly inside the cone of the normals.
     if count == 3:
         ok, f0, f1, f2 = _solve3(n)
         if ok and f0 > FORCE_TOL and f1 > FORCE_TOL and f2 > FORCE_TOL:
-            active[0], active[1], active[2] = 0, 1, 2
-            forces[0], forces[1], forces[2] = f0, f1, f2
-            delta[0] = 0.0
-            delta[1] = 0.0
-            delta[2] = 0.0
-            return REST
-    best_m = -1
-    best_violation = -np.inf
+            return REST, 0, 1, f0, f1, f2, 0.0, 0.0, 0.0
     # Free fall.
     worst = _min_separation(n, count, -1, -1, 0.0, 0.0, -1.0)
     if worst >= -SEPARATION_TOL:
-        delta[0] = 0.0
-        delta[1] = 0.0
-        delta[2] = -1.0
-        return FREE_FALL
+        return FREE_FALL, -1, -1, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0
     best_violation = worst
-    best_m = 0
+    best_m, best_a0, best_a1, best_f0, best_f1 = 0, -1, -1, 0.0, 0.0
+    best_dx, best_dy, best_dz = 0.0, 0.0, -1.0
     # One support: rolling on it.
     for i in range(count):
         fi = n[i, 2]
@@ -168,16 +161,12 @@ def solve_supports(n, count, active, forces, delta):
         dy = fi * n[i, 1]
         dz = -1.0 + fi * n[i, 2]
         worst = _min_separation(n, count, i, -1, dx, dy, dz)
-        if worst >= -SEPARATION_TOL or worst > best_violation:
-            active[0] = i
-            forces[0] = fi
-            delta[0] = dx
-            delta[1] = dy
-            delta[2] = dz
-            if worst >= -SEPARATION_TOL:
-                return ONE_SUPPORT
+        if worst >= -SEPARATION_TOL:
+            return ONE_SUPPORT, i, -1, fi, 0.0, 0.0, dx, dy, dz
+        if worst > best_violation:
             best_violation = worst
-            best_m = 1
+            best_m, best_a0, best_a1, best_f0, best_f1 = 1, i, -1, fi, 0.0
+            best_dx, best_dy, best_dz = dx, dy, dz
     # Two supports: rolling in their groove.
     for i in range(count):
         for j in range(i + 1, count):
@@ -196,20 +185,10 @@ def solve_supports(n, count, active, forces, delta):
             dy = fi * n[i, 1] + fj * n[j, 1]
             dz = -1.0 + fi * n[i, 2] + fj * n[j, 2]
             worst = _min_separation(n, count, i, j, dx, dy, dz)
-            if worst >= -SEPARATION_TOL or worst > best_violation:
-                active[0] = i
-                active[1] = j
-                forces[0] = fi
-                forces[1] = fj
-                delta[0] = dx
-                delta[1] = dy
-                delta[2] = dz
-                if worst >= -SEPARATION_TOL:
-                    return TWO_SUPPORTS
+            if worst >= -SEPARATION_TOL:
+                return TWO_SUPPORTS, i, j, fi, fj, 0.0, dx, dy, dz
+            if worst > best_violation:
                 best_violation = worst
-                best_m = 2
-    if best_m == 0:
-        delta[0] = 0.0
-        delta[1] = 0.0
-        delta[2] = -1.0
-    return -1 - best_m
+                best_m, best_a0, best_a1, best_f0, best_f1 = 2, i, j, fi, fj
+                best_dx, best_dy, best_dz = dx, dy, dz
+    return (-1 - best_m, best_a0, best_a1, best_f0, best_f1, 0.0, best_dx, best_dy, best_dz)
