@@ -386,8 +386,7 @@ def build_packing(
         raise TypeError(f"rng must be a numpy.random.Generator, not {type(rng).__name__}")
     box = spec.box.as_array()
     size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
-    cell_sizes = _CELL_FACTOR * class_rmax
-    dims, head_start, column_start, head, column_top = make_grids(cell_sizes, box)
+    grid_sizes, layout, head, column_top = make_grids(_CELL_FACTOR * class_rmax, class_rmax, box)
     wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
     adhesion = spec.adhesion.as_array(spec.sizes.max_radius)
 
@@ -435,11 +434,8 @@ def build_packing(
             box,
             wall_normals,
             wall_offsets,
-            cell_sizes,
-            class_rmax,
-            dims,
-            head_start,
-            column_start,
+            grid_sizes,
+            layout,
             head,
             column_top,
             next_in_cell,
@@ -523,9 +519,8 @@ def drop_sphere(
             f"must keep the sphere inside the walls: [{radius:g}, {size - radius:g}]",
         )
     class_radii = np.unique(np.append(radii, radius))
-    cell_sizes = 2.0 * class_radii
     box_array = box.as_array()
-    dims, head_start, column_start, head, column_top = make_grids(cell_sizes, box_array)
+    grid_sizes, layout, head, column_top = make_grids(2.0 * class_radii, class_radii, box_array)
     next_in_cell = np.empty(max(1, radii.size), dtype=np.int32)
     for i in range(radii.size):
         c = int(np.searchsorted(class_radii, radii[i]))
@@ -535,16 +530,14 @@ def drop_sphere(
             centers[i, 0],
             centers[i, 1],
             centers[i, 2],
-            cell_sizes,
-            dims,
-            head_start,
-            column_start,
+            grid_sizes,
+            layout,
             head,
             column_top,
             next_in_cell,
         )
     wall_normals, wall_offsets = box_walls(box.lx, box.ly)
-    z = _dep._start_height(x, y, radius, cell_sizes, class_radii, dims, column_start, column_top)
+    z = _dep._start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
@@ -560,10 +553,8 @@ def drop_sphere(
         box_array,
         wall_normals,
         wall_offsets,
-        cell_sizes,
-        class_radii,
-        dims,
-        head_start,
+        grid_sizes,
+        layout,
         head,
         next_in_cell,
         final,

@@ -27,7 +27,17 @@ from packbed.kernels.geometry import (
     may_enter,
     solve_supports,
 )
-from packbed.kernels.grid import cell_index, grid_insert
+from packbed.kernels.grid import (
+    CELL_SIZE,
+    CLASS_RMAX,
+    COLUMN_START,
+    HEAD_START,
+    NX,
+    NY,
+    NZ,
+    cell_index,
+    grid_insert,
+)
 
 # Final state of a sphere (Packing.status).
 ON_BOTTOM = 0
@@ -175,19 +185,19 @@ def _remove(cid, ids, count):
 
 
 @njit(cache=True, error_model="numpy")
-def _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top):
+def _start_height(px, py, r, grid_sizes, layout, column_top):
     """A height above every settled sphere the falling sphere could touch (at least the floor)."""
     z = r
-    for c in range(cell_sizes.size):
-        h = cell_sizes[c]
-        reach = r + class_rmax[c]
-        nx, ny = dims[c, 0], dims[c, 1]
+    for c in range(grid_sizes.shape[0]):
+        h = grid_sizes[c, CELL_SIZE]
+        reach = r + grid_sizes[c, CLASS_RMAX]
+        nx, ny = layout[c, NX], layout[c, NY]
         ix0 = cell_index(px - reach, h, nx)
         ix1 = cell_index(px + reach, h, nx)
         iy0 = cell_index(py - reach, h, ny)
         iy1 = cell_index(py + reach, h, ny)
         for ix in range(ix0, ix1 + 1):
-            base = column_start[c] + ix * ny
+            base = layout[c, COLUMN_START] + ix * ny
             for iy in range(iy0, iy1 + 1):
                 top = column_top[base + iy]
                 if top + reach > z:
@@ -205,10 +215,8 @@ def _fall_event(
     n_released,
     centers,
     radii,
-    cell_sizes,
-    class_rmax,
-    dims,
-    head_start,
+    grid_sizes,
+    layout,
     head,
     next_in_cell,
 ):
@@ -221,10 +229,10 @@ def _fall_event(
     best_z = r
     best = -1
     skip = RELEASE_SKIP * r
-    for c in range(cell_sizes.size):
-        h = cell_sizes[c]
-        reach = r + class_rmax[c]
-        nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
+    for c in range(grid_sizes.shape[0]):
+        h = grid_sizes[c, CELL_SIZE]
+        reach = r + grid_sizes[c, CLASS_RMAX]
+        nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
         ix0 = cell_index(px - reach, h, nx)
         ix1 = cell_index(px + reach, h, nx)
         iy0 = cell_index(py - reach, h, ny)
@@ -236,7 +244,7 @@ def _fall_event(
                 break
             for ix in range(ix0, ix1 + 1):
                 for iy in range(iy0, iy1 + 1):
-                    j = head[head_start[c] + (iz * nx + ix) * ny + iy]
+                    j = head[layout[c, HEAD_START] + (iz * nx + ix) * ny + iy]
                     while j >= 0:
                         dx = px - centers[j, 0]
                         dy = py - centers[j, 1]
@@ -293,10 +301,8 @@ def _arc_sphere_event(
     n_released,
     centers,
     radii,
-    cell_sizes,
-    class_rmax,
-    dims,
-    head_start,
+    grid_sizes,
+    layout,
     head,
     next_in_cell,
 ):
@@ -331,11 +337,11 @@ def _arc_sphere_event(
         my = qy + rho * (cm * uy + nm * vy)
         mz = qz + rho * (cm * uz + nm * vz)
         bound = 2.0 * rho * math.sin(0.25 * (s1 - s0)) * (1.0 + 1e-12)
-        for c in range(cell_sizes.size):
-            h = cell_sizes[c]
-            reach = r + class_rmax[c]
+        for c in range(grid_sizes.shape[0]):
+            h = grid_sizes[c, CELL_SIZE]
+            reach = r + grid_sizes[c, CLASS_RMAX]
             limit2 = (bound + reach) ** 2
-            nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
+            nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
             ix0 = cell_index(x_lo - reach, h, nx)
             ix1 = cell_index(x_hi + reach, h, nx)
             iy0 = cell_index(y_lo - reach, h, ny)
@@ -349,7 +355,7 @@ def _arc_sphere_event(
                     gxz = gx * gx + gz * gz
                     if gxz > limit2:
                         continue
-                    base = head_start[c] + (iz * nx + ix) * ny
+                    base = layout[c, HEAD_START] + (iz * nx + ix) * ny
                     for iy in range(iy0, iy1 + 1):
                         gy = max(0.0, iy * h - my, my - (iy + 1) * h)
                         if gxz + gy * gy > limit2:
@@ -505,10 +511,8 @@ def settle_sphere(
     box,
     wall_normals,
     wall_offsets,
-    cell_sizes,
-    class_rmax,
-    dims,
-    head_start,
+    grid_sizes,
+    layout,
     head,
     next_in_cell,
     final,
@@ -580,10 +584,8 @@ def settle_sphere(
                 n_released,
                 centers,
                 radii,
-                cell_sizes,
-                class_rmax,
-                dims,
-                head_start,
+                grid_sizes,
+                layout,
                 head,
                 next_in_cell,
             )
@@ -693,10 +695,8 @@ def settle_sphere(
             n_released,
             centers,
             radii,
-            cell_sizes,
-            class_rmax,
-            dims,
-            head_start,
+            grid_sizes,
+            layout,
             head,
             next_in_cell,
         )
@@ -748,11 +748,8 @@ def deposit(
     box,
     wall_normals,
     wall_offsets,
-    cell_sizes,
-    class_rmax,
-    dims,
-    head_start,
-    column_start,
+    grid_sizes,
+    layout,
     head,
     column_top,
     next_in_cell,
@@ -772,7 +769,7 @@ def deposit(
     for i in range(n_start, n_stop):
         r, c = draw_radius(rng, size_mode, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
-        pz = _start_height(px, py, r, cell_sizes, class_rmax, dims, column_start, column_top)
+        pz = _start_height(px, py, r, grid_sizes, layout, column_top)
         state = settle_sphere(
             rng,
             r,
@@ -785,10 +782,8 @@ def deposit(
             box,
             wall_normals,
             wall_offsets,
-            cell_sizes,
-            class_rmax,
-            dims,
-            head_start,
+            grid_sizes,
+            layout,
             head,
             next_in_cell,
             final,
@@ -814,10 +809,8 @@ def deposit(
             final[0],
             final[1],
             final[2],
-            cell_sizes,
-            dims,
-            head_start,
-            column_start,
+            grid_sizes,
+            layout,
             head,
             column_top,
             next_in_cell,

@@ -15,26 +15,33 @@ import math
 import numpy as np
 from numba import njit
 
+# Columns of the per-class tables: grid_sizes (float) and layout (int).
+CELL_SIZE, CLASS_RMAX = 0, 1
+NX, NY, NZ, HEAD_START, COLUMN_START = 0, 1, 2, 3, 4
 
-def make_grids(cell_sizes, box):
+
+def make_grids(cell_sizes, class_rmax, box):
     """Allocate the grids for classes with the given cell edges in a box (lx, ly, height).
 
-    Returns (dims (nc, 3) int64, head_start (nc,) int64, column_start (nc,) int64, head,
-    column_top).
+    Returns (grid_sizes (nc, 2): cell edge and largest radius of each class; layout (nc, 5) int64:
+    cells along x, y, z and where the class's cells and columns start in head and column_top;
+    head; column_top). Two small tables rather than five arrays: every array passed to a kernel
+    costs reference counting on each call of the per-event searches.
     """
     cell_sizes = np.asarray(cell_sizes, dtype=np.float64)
     n_classes = cell_sizes.size
-    dims = np.empty((n_classes, 3), dtype=np.int64)
+    layout = np.empty((n_classes, 5), dtype=np.int64)
     for c, h in enumerate(cell_sizes):
         for axis in range(3):
-            dims[c, axis] = max(1, math.ceil(box[axis] / h))
-    cells = dims[:, 0] * dims[:, 1] * dims[:, 2]
-    columns = dims[:, 0] * dims[:, 1]
-    head_start = np.concatenate(([0], np.cumsum(cells)[:-1])).astype(np.int64)
-    column_start = np.concatenate(([0], np.cumsum(columns)[:-1])).astype(np.int64)
+            layout[c, axis] = max(1, math.ceil(box[axis] / h))
+    cells = layout[:, NX] * layout[:, NY] * layout[:, NZ]
+    columns = layout[:, NX] * layout[:, NY]
+    layout[:, HEAD_START] = np.concatenate(([0], np.cumsum(cells)[:-1]))
+    layout[:, COLUMN_START] = np.concatenate(([0], np.cumsum(columns)[:-1]))
+    grid_sizes = np.column_stack((cell_sizes, np.asarray(class_rmax, dtype=np.float64)))
     head = np.full(int(cells.sum()), -1, dtype=np.int32)
     column_top = np.full(int(columns.sum()), -np.inf, dtype=np.float64)
-    return dims, head_start, column_start, head, column_top
+    return np.ascontiguousarray(grid_sizes), layout, head, column_top
 
 
 @njit(cache=True, error_model="numpy")
@@ -49,18 +56,16 @@ def cell_index(x, h, n):
 
 
 @njit(cache=True, error_model="numpy")
-def grid_insert(
-    i, c, x, y, z, cell_sizes, dims, head_start, column_start, head, column_top, next_in_cell
-):
+def grid_insert(i, c, x, y, z, grid_sizes, layout, head, column_top, next_in_cell):
     """Put settled sphere i of class c, centred at (x, y, z), into its grid and column record."""
-    h = cell_sizes[c]
-    nx, ny, nz = dims[c, 0], dims[c, 1], dims[c, 2]
+    h = grid_sizes[c, CELL_SIZE]
+    nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
     ix = cell_index(x, h, nx)
     iy = cell_index(y, h, ny)
     iz = cell_index(z, h, nz)
-    cell = head_start[c] + (iz * nx + ix) * ny + iy
+    cell = layout[c, HEAD_START] + (iz * nx + ix) * ny + iy
     next_in_cell[i] = head[cell]
     head[cell] = i
-    col = column_start[c] + ix * ny + iy
+    col = layout[c, COLUMN_START] + ix * ny + iy
     if z > column_top[col]:
         column_top[col] = z
