@@ -354,6 +354,13 @@ class Case:
         """Profile positions along x: n_points evenly spaced from 0 to lx inclusive."""
         return np.linspace(0.0, self.params.container.lx, self.params.analysis.n_points)
 
+    def heights(self):
+        """Height-profile positions: from the floor to the container height, at about the x
+        spacing (the nearest whole number of steps)."""
+        box, n_points = self.params.container, self.params.analysis.n_points
+        steps = max(1, round(box.height / (box.lx / (n_points - 1))))
+        return np.linspace(0.0, box.height, steps + 1)
+
     def packing_spec(self):
         """The engine's PackingSpec for this case (the engine validates it again)."""
         from packbed import packing as eng

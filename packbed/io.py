@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 from packbed import __version__
+from packbed.profiles import SIDE_WALLS
 
 PACKING_SCHEMA = "packbed.packing"
 PACKING_SCHEMA_VERSION = 1
@@ -238,6 +239,7 @@ class CaseData:
     timing: dict[str, np.ndarray]  # name -> (replicas,) run-dependent figures
     attrs: dict[str, Any] = field(default_factory=dict)
     distance: np.ndarray | None = None  # (m,) distance from the nearer wall, when folded
+    z: np.ndarray | None = None  # (n_z,) height-profile positions
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
 
 
@@ -245,6 +247,12 @@ class CaseData:
 DATASET_INFO = {
     "porosity": ("1", "porosity profile along x of each packing (replica, x)"),
     "porosity_folded": ("1", "profile averaged over the walls x=0 and x=lx (replica, distance)"),
+    "porosity_z": ("1", "porosity profile along z over the window's x-y rectangle (replica, z)"),
+    "mean_coordination": ("1", "mean contacts per sphere (spheres, walls, floor) in the window"),
+    "wall_contact_density": (f"{LENGTH_UNIT}-2",
+                             "spheres touching each side wall per area of its window face"),
+    "stuck_fraction": ("1", "fraction of the spheres stuck by adhesion"),
+    "rested_fraction": ("1", "fraction of the spheres at rest on three supports"),
     "bulk_porosity": ("1", "porosity of the window's core, 3 diameters from walls, floor, top"),
     "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]] of each packing"),
     "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each packing"),
@@ -305,7 +313,18 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         d.attrs["description"] = "distance from the nearer wall (x=0 or x=lx)"
         d.make_scale("distance from the nearer wall")
         scales["distance"] = d
-    axis_of = {"porosity": "x", "porosity_folded": "distance"}
+    if case.z is not None:
+        z = g.create_dataset("z", data=case.z)
+        z.attrs["units"] = LENGTH_UNIT
+        z.attrs["description"] = "height above the floor"
+        z.make_scale("z")
+        scales["z"] = z
+    wall = g.create_dataset("wall", data=np.array(SIDE_WALLS, dtype=h5py.string_dtype()))
+    wall.attrs["description"] = "side walls x = 0, x = lx, y = 0, y = ly"
+    wall.make_scale("wall")
+    scales["wall"] = wall
+    axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
+               "wall_contact_density": "wall"}
     for name, values in case.per_packing.items():
         ds = _dataset(g, name, values)
         ds.dims[0].attach_scale(replica)

@@ -144,11 +144,14 @@ def _wall_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndar
 
 
 def _height_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(z [L], mean, SE) of a case's porosity along z, from its saved particles.
+    """(z [L], mean, SE) of a case's porosity along z: stored by the sweep, or (files written
+    before it stored one) from the saved particles.
 
     Each packing is cut over its measuring window's x-y rectangle, at the spacing of its x
-    profile, from the floor to the container height (the sweep stores no z profile).
+    profile, from the floor to the container height.
     """
+    if f"{group}/porosity_z_mean" in data:
+        return data[f"{group}/z"], data[f"{group}/porosity_z_mean"], data[f"{group}/porosity_z_se"]
     box = _box(data, group)
     x = data[f"{group}/x"]
     n_points = max(2, round(box[2] / (x[1] - x[0])) + 1)
@@ -253,13 +256,15 @@ def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels) -> N
 def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
     """Porosity against height above the floor (in diameters), one curve +/- SE per case.
 
-    Computed from the saved particles (the sweep stores profiles along x only); shows the
-    ordered floor layers and the rough top that the default window leaves out.
+    The sweep's stored height profile (or, for older files, one computed from the saved
+    particles); shows the ordered floor layers and the rough top that the default window leaves
+    out.
     """
     path, data = _read_results(results)
     groups = _case_groups(data, cases)
-    for group in groups:  # fail before any computing when particles are missing
-        _require_particles(path, data, group)
+    for group in groups:  # fail before any computing when neither profile nor particles exist
+        if f"{group}/porosity_z_mean" not in data:
+            _require_particles(path, data, group)
     fig = _new_figure((9.0, 4.5))
     ax = fig.add_subplot()
     handles, labels, diameters, tops = [], [], [], []

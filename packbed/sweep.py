@@ -39,7 +39,16 @@ from packbed.config import (
 )
 from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
 from packbed.packing import build_packing
-from packbed.profiles import bulk_porosity, default_window, fold, porosity_profile
+from packbed.profiles import (
+    SIDE_WALLS,
+    Window,
+    bulk_porosity,
+    default_window,
+    fold,
+    mean_coordination,
+    porosity_profile,
+    wall_contact_density,
+)
 from packbed.stats import summarize
 
 EXIT_OK = 0
@@ -115,12 +124,17 @@ def _window(case: Case, centers, radii, box):
 
 
 # The arrays analyse() returns for each packing (stacked over replicas in the results file).
-RESULT_ARRAYS = ("porosity", "bulk_porosity", "window", "n_spheres", "n_by_class", "n_bottom",
-                 "n_stuck", "n_rested", "solid_volume")
+RESULT_ARRAYS = ("porosity", "porosity_z", "bulk_porosity", "mean_coordination",
+                 "wall_contact_density", "stuck_fraction", "rested_fraction", "window",
+                 "n_spheres", "n_by_class", "n_bottom", "n_stuck", "n_rested", "solid_volume")
+# Per-packing figures whose mean, standard error and count the results file also holds.
+SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "mean_coordination",
+              "wall_contact_density", "stuck_fraction", "rested_fraction")
 
 
 def analyse(case: Case, packing) -> dict[str, np.ndarray]:
-    """Per-packing results (RESULT_ARRAYS): porosity profile along x, bulk porosity, counts."""
+    """Per-packing results (RESULT_ARRAYS): porosity profiles along x and z, bulk porosity,
+    structure figures (coordination, wall contacts, stuck and rested fractions), counts."""
     p = case.params
     c, r = packing.centers, packing.radii
     box = (p.container.lx, p.container.ly, p.container.height)
@@ -130,11 +144,20 @@ def analyse(case: Case, packing) -> dict[str, np.ndarray]:
         bin_width = p.container.lx / (p.analysis.n_points - 1)
     profile = porosity_profile(c, r, box, case.positions(), axis="x", window=window,
                                kind=p.analysis.kind, bin_width=bin_width)
+    # The height profile over the window's x-y rectangle, floor to top included.
+    column = Window(x0=window.x0, x1=window.x1, y0=window.y0, y1=window.y1)
+    height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column)
+    walls = wall_contact_density(c, r, box, window=window)
     counts = packing.status_counts()
     by_class = np.bincount(packing.size_class, minlength=n_classes(case)).astype(np.int64)
     return {
         "porosity": profile,
+        "porosity_z": height_profile,
         "bulk_porosity": np.float64(bulk_porosity(c, r, box, window=window)),
+        "mean_coordination": np.float64(mean_coordination(c, r, box, window=window)),
+        "wall_contact_density": np.array([walls[name] for name in SIDE_WALLS]),
+        "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
+        "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
         "window": window.bounds(box),
         "n_spheres": np.int64(packing.n_spheres),
         "n_by_class": by_class,
@@ -188,7 +211,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
     summaries = {}
-    for name in ("porosity", "bulk_porosity"):
+    for name in SUMMARIZED:
         s = summarize(per_packing[name])
         summaries[name] = (s.mean, s.sem, s.n)
     distance = None
@@ -211,6 +234,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
             return store.load(index, replica, PARTICLE_ARRAYS)[1]
     return CaseData(
         index=case.index, label=case.label, parameters=case_parameters(case), x=x,
+        z=case.heights(),
         per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
         particles=particles,
         attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,

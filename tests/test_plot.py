@@ -1,8 +1,10 @@
 """packbed.plot: pictures hold the file's numbers, are valid PNG/PDF; errors are one line."""
 
+import shutil
 import subprocess
 import sys
 
+import h5py
 import numpy as np
 import pytest
 
@@ -45,6 +47,14 @@ def files(tmp_path_factory):
         config.write_text(CONFIG.replace("FOLD", fold).replace("PARTICLES", particles))
         paths[name] = root / f"{name}.h5"
         assert sweep.main([str(config), "-o", str(paths[name]), "-q"]) == 0
+    # Files of sweeps that stored no height profile: with and without particles.
+    for name, source in (("legacy", "unfolded"), ("legacy_particles", "results")):
+        paths[name] = root / f"{name}.h5"
+        shutil.copy(paths[source], paths[name])
+        with h5py.File(paths[name], "r+") as f:
+            for case in ("case_000", "case_001"):
+                for suffix in ("", "_mean", "_se", "_n"):
+                    del f[f"{case}/porosity_z{suffix}"]
     paths["packing"] = root / "bed.h5"
     assert pack.main(["--radius", "0.05", "0.02", "--fraction", "0.7", "0.3", "--max-spheres",
                       "600", "--quiet", "-o", str(paths["packing"])]) == 0
@@ -162,7 +172,7 @@ def test_reference_curves_are_muellers(files):
                                    mueller_porosity(line.get_xdata(), bulk=bulk), atol=1e-15)
 
 
-def test_height_profile_is_the_mean_of_z_profiles_of_the_saved_particles(files, tmp_path):
+def test_height_profile_is_the_mean_of_z_profiles_of_the_particles(files, tmp_path):
     data = read_results(files["results"])
     ax = height_figure(files["results"], cases=[1]).axes[0]
     (line,) = _curves(ax).values()
@@ -181,6 +191,9 @@ def test_height_profile_is_the_mean_of_z_profiles_of_the_saved_particles(files, 
     png = tmp_path / "height.png"
     assert main([str(files["results"]), "-o", str(png), "--height"]) == 0
     assert png.read_bytes().startswith(PNG_MAGIC)
+    # a file without the stored profile: computed from its particles, the same curve
+    (legacy,) = _curves(height_figure(files["legacy_particles"], cases=[1]).axes[0]).values()
+    np.testing.assert_allclose(legacy.get_ydata(), line.get_ydata(), rtol=0, atol=1e-14)
 
 
 def test_section_circles_are_the_plane_cuts_and_skip_tangent_spheres():
@@ -236,7 +249,7 @@ def test_section_of_a_saved_packing_in_a_results_file(files, tmp_path):
         (["{results}", "-o", "{out}", "--case", "0", "7"], "unknown case 7"),
         (["{results}", "-o", "{out}", "--section", "--case", "2"], "unknown case 2"),
         (["{results}", "-o", "{out}", "--section", "--replica", "4"], "unknown replica 4"),
-        (["{unfolded}", "-o", "{out}", "--height"], "save_particles: true"),
+        (["{legacy}", "-o", "{out}", "--height"], "save_particles: true"),
         (["{unfolded}", "-o", "{out}", "--section"], "save_particles: true"),
         (["{packing}", "-o", "{out}", "--section", "--case", "0"], "apply to results files"),
         (["{packing}", "-o", "{out}", "--section", "--y", "2"], "outside the container"),

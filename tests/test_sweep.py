@@ -98,7 +98,23 @@ def test_a_serial_run_writes_a_complete_self_describing_file(tmp_path, config, c
                                       + d[f"{g}/n_rested"], n)
         assert (d[f"{g}/n_stuck"] > 0).all() == (k > 0)
         assert d[f"{g}/timing/build_seconds"].shape == (4,)
+        # structure figures: the height profile starts at the floor, where spheres only touch
+        np.testing.assert_array_equal(d[f"{g}/z"], np.linspace(0.0, 1.0, 21))
+        assert d[f"{g}/porosity_z"].shape == (4, 21)
+        np.testing.assert_allclose(d[f"{g}/porosity_z"][:, 0], 1.0, atol=1e-12)
+        assert d[f"{g}/porosity_z_mean"].shape == (21,)
+        np.testing.assert_allclose(d[f"{g}/stuck_fraction"], d[f"{g}/n_stuck"] / n, rtol=1e-15)
+        np.testing.assert_allclose(d[f"{g}/rested_fraction"], d[f"{g}/n_rested"] / n, rtol=1e-15)
+        assert d[f"{g}/wall_contact_density"].shape == (4, 4)
+        assert d[f"{g}/wall"].tolist() == ["x0", "x1", "y0", "y1"]
+        assert d[f"{g}/wall_contact_density_mean"].shape == (4,)
+        assert d[f"{g}/mean_coordination_n"] == 4
     assert 0.38 < d["/case_000/bulk_porosity_mean"] < 0.46  # the paper's 0.42 (4 packings)
+    # K = 0 rests on three supports and touches about six neighbours; K = 0.5 sticks and is loose
+    assert 5.0 < d["/case_000/mean_coordination_mean"] < 6.5
+    assert d["/case_001/mean_coordination_mean"] < d["/case_000/mean_coordination_mean"]
+    # K_wall = 0: spheres that touch a side wall rolled against it (about 50 per unit area)
+    assert 30.0 < d["/case_000/wall_contact_density_mean"].mean() < 80.0
 
 
 def test_existing_output_is_refused_and_overwrite_replaces_it(tmp_path, config, capsys):
