@@ -473,6 +473,7 @@ def build_packing(
             "events": int(counters[_dep.COUNT_EVENTS]),
             "random_ties": int(counters[_dep.COUNT_RANDOM_TIES]),
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
+            "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
         },
     )
 

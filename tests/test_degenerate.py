@@ -145,10 +145,22 @@ def test_marginal_wall_load_rolls_in_the_groove():
     assert np.all(normals[:2] @ [dx, dy, dz] >= -SEPARATION_TOL)
 
 
-def test_binary_bed_with_a_marginal_wall_contact_completes():
-    """Binary r1/r2 = 10, 24 % fines, K = 0, seed 3 once stalled at a side wall (10,000 events)."""
+@pytest.mark.parametrize(
+    ("seed", "n_spheres"),
+    [
+        # stalled at a side wall (sphere 210,783); passed into a grazed support (sphere 4,721)
+        (3, 211_000),
+        # passed into a support it left at 1e-7 of its curvature (sphere 13,862, 1.3 % overlap)
+        (np.random.SeedSequence([2016, 0, 2]), 14_000),
+        # stalled: an arc along the wall y = 0 drifting by 1e-10 closed on it at s = 0 (95,413)
+        (np.random.SeedSequence([2016, 0, 6]), 96_000),
+    ],
+)
+def test_binary_beds_that_once_failed_now_pass_check(seed, n_spheres):
+    """Binary r1/r2 = 10, 24 % fines, K = 0 (the paper's Fig. 4): fines at the walls and in
+    near-coplanar wedges, each case of which once stalled or overlapped."""
     spec = PackingSpec(sizes=DiscreteSizes((0.05, 0.005), (0.76, 0.24)), box=Box(),
-                       adhesion=ConstantAdhesion(0.0), max_spheres=211_000)
-    packing = build_packing(spec, np.random.default_rng(3))
-    assert packing.n_spheres == 211_000
+                       adhesion=ConstantAdhesion(0.0), max_spheres=n_spheres)
+    packing = build_packing(spec, np.random.default_rng(seed))
+    assert packing.n_spheres == n_spheres
     check(packing).raise_if_failed()

@@ -55,6 +55,18 @@ def test_entering_root_contact_now_and_release_skip(mode):
 
 
 @pytest.mark.parametrize("mode", MODES)
+def test_entering_root_of_a_grazing_path_curving_in(mode):
+    """Touching at s = 0, leaving at a rate of 1e-7 of the curvature: the gap's next zero is
+    2 atan2(B, A) = 1.86e-7 rad. The general formula (D^2 against A^2 + B^2, acos near 1) lost
+    it, and a sphere in a binary bed passed into a released support (overlap 1.3 %)."""
+    root = _kernel(geometry.entering_root, mode)
+    a, b = 4.9999999999999474e-05, 4.652886038698073e-12
+    d = -a - 8.3e-19
+    s = root(d, a, b, 0.2245, 1e-16, 1e-9)
+    assert s == pytest.approx(2 * math.atan2(b, a), rel=1e-12)
+
+
+@pytest.mark.parametrize("mode", MODES)
 def test_lowest_point_angle(mode):
     lowest = _kernel(geometry.lowest_point_angle, mode)
     # u up, v horizontal: lowest point half a turn away.

@@ -26,6 +26,7 @@ from packbed.kernels.geometry import (
     lowest_point_angle,
     may_enter,
     solve_supports,
+    subset_bit,
 )
 from packbed.kernels.grid import (
     CELL_SIZE,
@@ -64,7 +65,15 @@ COUNT_EVENTS = 0
 COUNT_RANDOM_TIES = 1
 COUNT_DEGENERATE_SOLVES = 2
 COUNT_FAILED_SPHERE = 3
-N_COUNTERS = 4
+COUNT_BLOCKED_ARCS = 4
+N_COUNTERS = 5
+# Arcs found blocked at one point (second-order re-entry) before the sphere gives up.
+MAX_BLOCKED = 6
+# An arc is made parallel to a wall the sphere touches (gap within WALL_SNAP_GAP radii) when its
+# plane is within rounding of being parallel: |n . u| <= WALL_SNAP_U and |n . v| <= WALL_SNAP_V.
+WALL_SNAP_GAP = 1e-9
+WALL_SNAP_U = 1e-12
+WALL_SNAP_V = 1e-6
 
 MAX_EVENTS_PER_SPHERE = 10_000
 
@@ -482,6 +491,61 @@ def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
 
 
 @njit(cache=True, error_model="numpy")
+def _blocking_release(
+    qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, released, n_released, centers, radii, wall_normals,
+    wall_offsets
+):
+    """A support released at this point that the new arc runs straight back into, or NO_SUPPORT.
+
+    The support problem is first order: a released support that the motion leaves at a rate
+    within the separation tolerance (it grazes it) is still entered at second order when the arc
+    curves towards it (h''(0) < 0) and the gap's next zero comes within RELEASE_SKIP, where the
+    event search takes it for the release point itself: such an arc must not be taken.
+    h(s) = D + A cos s + B sin s is the gap along the arc, about 0 at s = 0.
+    """
+    for k in range(n_released):
+        cid = released[k]
+        if cid >= 0:
+            dx, dy, dz = qx - centers[cid, 0], qy - centers[cid, 1], qz - centers[cid, 2]
+            rr = r + radii[cid]
+            D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
+            A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
+            B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+            touching = abs(D + A) <= 1e-9 * rr * rr
+        else:
+            w = _wall_index(cid)
+            nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+            D = nx * qx + ny * qy + nz * qz - wall_offsets[w] - r
+            A = rho * (nx * ux + ny * uy + nz * uz)
+            B = rho * (nx * vx + ny * vy + nz * vz)
+            touching = abs(D + A) <= 1e-9 * r
+        if touching and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP:
+            return cid
+    return NO_SUPPORT
+
+
+@njit(cache=True, error_model="numpy")
+def _forbidden_mask(blocked, n_blocked, contacts, n_contacts):
+    """solve_supports' mask of the blocked subsets (pairs of contact ids) among the contacts."""
+    mask = 0
+    for f in range(n_blocked):
+        ia = -1
+        ib = -1
+        for a in range(n_contacts):
+            if contacts[a] == blocked[f, 0]:
+                ia = a
+            elif contacts[a] == blocked[f, 1]:
+                ib = a
+        if ia < 0:
+            continue
+        if blocked[f, 1] == NO_SUPPORT:
+            mask |= subset_bit(ia, -1)
+        elif ib >= 0:
+            mask |= subset_bit(min(ia, ib), max(ia, ib))
+    return mask
+
+
+@njit(cache=True, error_model="numpy")
 def make_workspace():
     """Scratch arrays for settle_sphere, allocated once per deposition run (not per sphere)."""
     return (
@@ -495,6 +559,7 @@ def make_workspace():
         np.empty(3),
         np.empty(3),
         np.zeros(3),
+        np.empty((MAX_BLOCKED, 2), dtype=np.int64),
     )
 
 
@@ -528,7 +593,10 @@ def settle_sphere(
     the current point: kept until the sphere has moved away, so that a root at the very point where
     one was left is not taken for a new touch, and so that ties are broken away from all of them.
     """
-    (contacts, released, active, kept, normals, released_normals, Q, u, v, axis) = workspace
+    (contacts, released, active, kept, normals, released_normals, Q, u, v, axis, blocked) = (
+        workspace
+    )
+    n_blocked = 0  # subsets found blocked at the current point
     n_contacts = 0
     n_released = 0
     for k in range(3):
@@ -551,10 +619,17 @@ def settle_sphere(
             pending = -1
         for a in range(n_contacts):
             _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals[a])
-        m, active[0], active[1], _, _, _, dx, dy, dz = solve_supports(normals, n_contacts)
+        forbidden = 0
+        if n_blocked > 0:
+            forbidden = _forbidden_mask(blocked, n_blocked, contacts, n_contacts)
+        m, active[0], active[1], _, _, _, dx, dy, dz = solve_supports(
+            normals, n_contacts, forbidden
+        )
         if m < 0:
             counters[COUNT_DEGENERATE_SOLVES] += 1
             m = -1 - m
+            if n_blocked > 0:
+                break  # every admissible motion from here is blocked: give up on this sphere
         if m == REST:
             for a in range(3):
                 supports[a] = contacts[a]
@@ -591,6 +666,7 @@ def settle_sphere(
             )
             if pz - z_land > RELEASE_SKIP * r:
                 n_released = 0
+                n_blocked = 0
             pz = z_land
             if hit < 0:
                 final[0], final[1], final[2] = px, py, pz
@@ -644,6 +720,42 @@ def settle_sphere(
             if wx * dx + wy * dy + wz * dz < 0.0:
                 wn = -wn
             v[0], v[1], v[2] = wx / wn, wy / wn, wz / wn
+
+        # A wall the sphere touches while the arc runs along it within rounding (the support's
+        # centre in the same wall plane) gets the arc exactly parallel to it: a drift of the
+        # direction by 1e-10 would otherwise count as closing on the wall at s = 0, for ever.
+        for wall in range(N_WALLS):
+            wx, wy, wz = wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2]
+            if abs(wx * px + wy * py + wz * pz - wall_offsets[wall] - r) > WALL_SNAP_GAP * r:
+                continue
+            nu = wx * u[0] + wy * u[1] + wz * u[2]
+            nv = wx * v[0] + wy * v[1] + wz * v[2]
+            if (nu != 0.0 or nv != 0.0) and abs(nu) <= WALL_SNAP_U and abs(nv) <= WALL_SNAP_V:
+                u[0], u[1], u[2] = u[0] - nu * wx, u[1] - nu * wy, u[2] - nu * wz
+                un = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+                u[0], u[1], u[2] = u[0] / un, u[1] / un, u[2] / un
+                v[0], v[1], v[2] = v[0] - nv * wx, v[1] - nv * wy, v[2] - nv * wz
+                uv = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+                v[0], v[1], v[2] = v[0] - uv * u[0], v[1] - uv * u[1], v[2] - uv * u[2]
+                vn = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+                v[0], v[1], v[2] = v[0] / vn, v[1] / vn, v[2] / vn
+        if n_released > 0:
+            blocker = _blocking_release(
+                Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0], v[1], v[2], r, released,
+                n_released, centers, radii, wall_normals, wall_offsets
+            )
+            if blocker != NO_SUPPORT:
+                if n_blocked == MAX_BLOCKED:
+                    break
+                # Keep it as a contact and solve again without this motion's subset.
+                blocked[n_blocked, 0] = contacts[0]
+                blocked[n_blocked, 1] = contacts[1] if m == 2 else NO_SUPPORT
+                n_blocked += 1
+                contacts[n_contacts] = blocker
+                n_contacts += 1
+                n_released = _remove(blocker, released, n_released)
+                counters[COUNT_BLOCKED_ARCS] += 1
+                continue
 
         # Events along the arc, earliest wins.
         best_s = lowest_point_angle(u[2], v[2])
@@ -715,6 +827,7 @@ def settle_sphere(
             return ON_BOTTOM
         if best_s > RELEASE_SKIP:
             n_released = 0
+            n_blocked = 0
         if kind == _EVENT_CONTACT:
             contacts[n_contacts] = who
             n_contacts += 1

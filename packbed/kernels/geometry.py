@@ -45,15 +45,22 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
     if h_tol >= D + A and closing:
         return 0.0
     m2 = A * A + B * B
-    if m2 <= D * D:
+    if A > 0.0 and abs(D + A) <= h_tol:
+        # Touching at s = 0 and curving in: the next zero of A (cos s - 1) + B sin s is
+        # 2 atan2(B, A). The general formula loses it (D^2 against A^2 + B^2, and acos of a
+        # value within rounding of 1, off by about 1e-7 rad): a grazing path would pass into
+        # the contact.
+        s = 2.0 * math.atan2(B, A)
+    elif m2 <= D * D:
         return np.inf  # h never changes sign
-    m = math.sqrt(m2)
-    c = -D / m
-    if c > 1.0:
-        c = 1.0
-    elif c < -1.0:
-        c = -1.0
-    s = math.atan2(B, A) + math.acos(c)
+    else:
+        m = math.sqrt(m2)
+        c = -D / m
+        if c > 1.0:
+            c = 1.0
+        elif c < -1.0:
+            c = -1.0
+        s = math.atan2(B, A) + math.acos(c)
     if s < 0.0:
         s += TWO_PI
     elif s >= TWO_PI:
@@ -127,8 +134,16 @@ def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
     return worst
 
 
+@njit(cache=True, error_model="numpy")
+def subset_bit(i, j):
+    """Bit of a support subset of up to three contacts: {i} (j = -1) or the pair {i, j}, i < j."""
+    if j < 0:
+        return 1 << i
+    return 1 << (2 + i + j)  # pairs (0, 1), (0, 2), (1, 2): bits 3, 4, 5
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def solve_supports(n, count):
+def solve_supports(n, count, forbidden=0):
     """Which contacts carry the sphere, and where gravity then moves it.
 
     n[:count] are unit contact normals (support towards moving centre). The quasi-static motion is
@@ -138,7 +153,8 @@ def solve_supports(n, count):
     two (-1 unused; a rest uses 0, 1, 2), their forces and delta. m is REST when three supports
     hold the sphere with strictly positive forces, and -1 - m when no subset satisfies the
     conditions (numerically degenerate input), with the least violating one given. Scalars out:
-    arrays crossing this per-event call would cost atomic reference counts.
+    arrays crossing this per-event call would cost atomic reference counts. forbidden is a bit
+    mask of subsets the caller found blocked (see subset_bit): they are not chosen.
     """
     # Three supports: a stable rest when e_z lies strictly inside the cone of the normals.
     if count == 3:
@@ -155,7 +171,7 @@ def solve_supports(n, count):
     # One support: rolling on it.
     for i in range(count):
         fi = n[i, 2]
-        if fi <= FORCE_TOL:
+        if fi <= FORCE_TOL or forbidden & subset_bit(i, -1):
             continue
         dx = fi * n[i, 0]
         dy = fi * n[i, 1]
@@ -170,6 +186,8 @@ def solve_supports(n, count):
     # Two supports: rolling in their groove.
     for i in range(count):
         for j in range(i + 1, count):
+            if forbidden & subset_bit(i, j):
+                continue
             c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
             det = 1.0 - c * c
             if det < GRAM_TOL:
