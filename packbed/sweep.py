@@ -303,6 +303,7 @@ class Progress:
         self.start = time.perf_counter()
         self.last = -math.inf
         self.shown = -1
+        self.first: tuple[float, int] | None = None  # (time, cost done) at the first line
 
     def __call__(self, done: int, work: int, cost: int, *, force: bool = False) -> None:
         now = time.perf_counter()
@@ -315,10 +316,17 @@ class Progress:
         self.last, self.shown = now, done
         elapsed = now - self.start
         rate = work / elapsed if elapsed > 0 else 0.0
-        eta = elapsed * (self.total_cost - cost) / cost if cost else math.inf
+        # The remaining time from the pace since the first line, not since the start: the first
+        # packings include compiling the kernels (some 20 s on a fresh machine).
+        eta = "--"
+        if self.first is None:
+            self.first = (now, cost)
+        elif cost > self.first[1]:
+            pace = (now - self.first[0]) / (cost - self.first[1])
+            eta = _hms(pace * (self.total_cost - cost))
         finished = self.prior + done
         sys.stderr.write(f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%  "
-                         f"{rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  ETA {_hms(eta)}\n")
+                         f"{rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  ETA {eta}\n")
         sys.stderr.flush()
 
 

@@ -11,7 +11,7 @@ import pytest
 from engine_helpers import core_packing_fraction, make_packing
 
 from packbed.packing import ON_BOTTOM
-from packbed.profiles import contact_pairs
+from packbed.profiles import bulk_porosity, contact_pairs, packing_arrays
 
 
 def _core(packing, diameters=3):
@@ -58,3 +58,16 @@ def test_bulk_porosity_increases_with_k():
         ]
         porosity.append(1.0 - float(np.mean(fractions)))
     assert all(np.diff(porosity) > 0), dict(zip(ks, porosity, strict=True))
+
+
+@pytest.mark.parametrize(("k", "paper", "tolerance"), [(0.0, 0.25, 0.015), (0.3, 0.38, 0.04)])
+def test_binary_bulk_porosity_of_fig_4(k, paper, tolerance):
+    """Binary r1/r2 = 10 (r1 = 0.05), 24 vol % fines: the paper's bulk porosity 0.25 at K = 0
+    and 0.38 at K = 0.3 (Fig. 4). Measured here over 12 packings: 0.249 +/- 0.001 and
+    0.406 +/- 0.008 (the sticky fines make K = 0.3 beds vary more), so two packings are held to
+    a band that covers their spread. Exact porosity of the default window's core."""
+    values = []
+    for seed in (31, 32):
+        packing = make_packing((0.05, 0.005), (0.76, 0.24), k=k, seed=seed)
+        values.append(bulk_porosity(*packing_arrays(packing)))
+    assert float(np.mean(values)) == pytest.approx(paper, abs=tolerance), values
