@@ -287,6 +287,17 @@ _SUMMARY_INFO = {"_mean": "mean over the packings", "_se": "standard error of th
                  "_n": "number of packings with a finite value"}
 
 
+def _scale(group: h5py.Group, name: str, data, unit: str, description: str,
+           scale_name: str) -> h5py.Dataset:
+    """A dimension-scale dataset with its units and description."""
+    ds = group.create_dataset(name, data=data)
+    if unit:
+        ds.attrs["units"] = unit
+    ds.attrs["description"] = description
+    ds.make_scale(scale_name)
+    return ds
+
+
 def _write_case(f: h5py.File, case: CaseData) -> None:
     g = f.create_group(f"case_{case.index:03d}")
     g.attrs["index"] = case.index
@@ -303,26 +314,15 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
     n_rep = int(case.attrs["replicas"])
     replica = g.create_dataset("replica", data=np.arange(n_rep, dtype=np.int64))
     replica.make_scale("replica")
-    x = g.create_dataset("x", data=case.x)
-    x.attrs["units"] = LENGTH_UNIT
-    x.make_scale("x")
-    scales = {"x": x}
+    scales = {"x": _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")}
     if case.distance is not None:
-        d = g.create_dataset("distance", data=case.distance)
-        d.attrs["units"] = LENGTH_UNIT
-        d.attrs["description"] = "distance from the nearer wall (x=0 or x=lx)"
-        d.make_scale("distance from the nearer wall")
-        scales["distance"] = d
+        scales["distance"] = _scale(g, "distance", case.distance, LENGTH_UNIT,
+                                    "distance from the nearer wall (x=0 or x=lx)",
+                                    "distance from the nearer wall")
     if case.z is not None:
-        z = g.create_dataset("z", data=case.z)
-        z.attrs["units"] = LENGTH_UNIT
-        z.attrs["description"] = "height above the floor"
-        z.make_scale("z")
-        scales["z"] = z
-    wall = g.create_dataset("wall", data=np.array(SIDE_WALLS, dtype=h5py.string_dtype()))
-    wall.attrs["description"] = "side walls x = 0, x = lx, y = 0, y = ly"
-    wall.make_scale("wall")
-    scales["wall"] = wall
+        scales["z"] = _scale(g, "z", case.z, LENGTH_UNIT, "height above the floor", "z")
+    scales["wall"] = _scale(g, "wall", np.array(SIDE_WALLS, dtype=h5py.string_dtype()), "",
+                            "side walls x = 0, x = lx, y = 0, y = ly", "wall")
     axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
                "wall_contact_density": "wall"}
     for name, values in case.per_packing.items():
