@@ -6,4 +6,4 @@ three-point position; the porosity profile near the walls is then measured. Impo
 has no side effects (no MPI initialisation, no JIT compilation).
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
