@@ -144,21 +144,22 @@ def sticks(k, nz):
 
 
 @njit(cache=True, error_model="numpy")
-def _contact_normal(cid, px, py, pz, centers, wall_normals, out):
-    """Unit normal of contact cid, pointing from the support to the moving centre."""
+def _contact_normal(cid, px, py, pz, centers, wall_normals, out, row):
+    """Unit normal of contact cid, pointing from the support to the moving centre, into
+    out[row] (a row index rather than a view: a view costs reference counting per call)."""
     if cid >= 0:
         dx = px - centers[cid, 0]
         dy = py - centers[cid, 1]
         dz = pz - centers[cid, 2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        out[0] = dx / d
-        out[1] = dy / d
-        out[2] = dz / d
+        out[row, 0] = dx / d
+        out[row, 1] = dy / d
+        out[row, 2] = dz / d
     else:
         w = _wall_index(cid)
-        out[0] = wall_normals[w, 0]
-        out[1] = wall_normals[w, 1]
-        out[2] = wall_normals[w, 2]
+        out[row, 0] = wall_normals[w, 0]
+        out[row, 1] = wall_normals[w, 1]
+        out[row, 2] = wall_normals[w, 2]
 
 
 @njit(cache=True, error_model="numpy")
@@ -605,7 +606,7 @@ def settle_sphere(
     for _ in range(MAX_EVENTS_PER_SPHERE):
         counters[COUNT_EVENTS] += 1
         if pending != -1:
-            _contact_normal(pending, px, py, pz, centers, wall_normals, normals[0])
+            _contact_normal(pending, px, py, pz, centers, wall_normals, normals, 0)
             k = adhesion_coefficient(r, pending, radii, adhesion)
             if sticks(k, normals[0, 2]):
                 supports[0] = pending
@@ -618,7 +619,7 @@ def settle_sphere(
                 return STUCK
             pending = -1
         for a in range(n_contacts):
-            _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals[a])
+            _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals, a)
         forbidden = 0
         if n_blocked > 0:
             forbidden = _forbidden_mask(blocked, n_blocked, contacts, n_contacts)
@@ -640,7 +641,9 @@ def settle_sphere(
             if not _member(a, active, m):
                 n_released = _add_released(contacts[a], released, n_released)
         for a in range(n_released):
-            _contact_normal(released[a], px, py, pz, centers, wall_normals, released_normals[a])
+            _contact_normal(
+                released[a], px, py, pz, centers, wall_normals, released_normals, a
+            )
         for a in range(m):
             kept[a] = contacts[active[a]]
             for q in range(3):
