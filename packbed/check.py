@@ -62,9 +62,10 @@ def _support_geometry(packing: Packing, support_ids: np.ndarray, index: np.ndarr
     return normals, gaps
 
 
-def _overlaps(c: np.ndarray, r: np.ndarray, tol: float) -> tuple[int, float, int, int]:
+def _overlaps(c: np.ndarray, r: np.ndarray, tol: float, pairs) -> tuple[int, float, int, int]:
     """Pairs overlapping by more than tol of the smaller radius: (count, worst, i, j of worst)."""
-    pairs = contact_pairs(c, r, tol=0.0)
+    if pairs is None:
+        pairs = contact_pairs(c, r, tol=0.0)
     if pairs.size == 0:
         return 0, 0.0, -1, -1
     i, j = pairs[:, 0], pairs[:, 1]
@@ -73,15 +74,19 @@ def _overlaps(c: np.ndarray, r: np.ndarray, tol: float) -> tuple[int, float, int
     return int(np.count_nonzero(depth > tol)), max(float(depth[k]), 0.0), int(i[k]), int(j[k])
 
 
-def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
-    """Check the invariants of issue 2 on a packing and report every violation found."""
+def check(packing: Packing, tol: float = RELATIVE_TOL, *, pairs=None) -> CheckReport:
+    """Check the invariants of issue 2 on a packing and report every violation found.
+
+    ``pairs`` may pass packbed.profiles.contact_pairs(centers, radii) with any tol >= 0, computed
+    already for other figures: it holds every overlapping pair, which is all this needs.
+    """
     report = CheckReport()
     c, r, n = packing.centers, packing.radii, packing.n_spheres
     box = packing.spec.box
     if n == 0:
         return report
 
-    count, worst, i, j = _overlaps(c, r, tol)
+    count, worst, i, j = _overlaps(c, r, tol, pairs)
     report.figures["worst_overlap"] = worst
     if count:
         report.problems.append(

@@ -264,7 +264,7 @@ DATASET_INFO = {
     "solid_volume": (f"{LENGTH_UNIT}3", "solid volume of the packing"),
     "stop_reason": ("", "why filling stopped"),
     "build_seconds": ("s", "engine time of the packing"),
-    "analysis_seconds": ("s", "time of the profile analysis"),
+    "analysis_seconds": ("s", "time of check() and of the analysis of the packing"),
     "rank": ("1", "MPI rank that computed the packing"),
     "session": ("1", "which run (0 first, 1 after the first --resume, ...) computed it"),
 }

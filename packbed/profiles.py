@@ -377,11 +377,15 @@ def wall_contacts(centers, radii, box, *, tol: float | None = None) -> dict[str,
 
 
 def coordination_numbers(
-    centers, radii, box, *, tol: float | None = None, walls: bool = True
+    centers, radii, box, *, tol: float | None = None, walls: bool = True, pairs=None
 ) -> np.ndarray:
-    """Geometric contacts of each sphere: other spheres, plus side walls and floor if ``walls``."""
+    """Geometric contacts of each sphere: other spheres, plus side walls and floor if ``walls``.
+
+    ``pairs`` may pass the result of contact_pairs(centers, radii, tol=tol) computed already.
+    """
     c, r = _spheres(centers, radii)
-    pairs = contact_pairs(c, r, tol=tol)
+    if pairs is None:
+        pairs = contact_pairs(c, r, tol=tol)
     counts = np.bincount(pairs.ravel(), minlength=r.size)
     if walls:
         for mask in wall_contacts(c, r, box, tol=tol).values():
@@ -401,8 +405,10 @@ def mean_coordination(
     window: Window | None = None,
     tol: float | None = None,
     walls: bool = True,
+    pairs=None,
 ) -> float:
-    """Mean coordination number of the spheres whose centres lie in the window (default window)."""
+    """Mean coordination number of the spheres whose centres lie in the window (default window);
+    ``pairs`` as for coordination_numbers."""
     dims = _box(box)
     c, r = _spheres(centers, radii)
     if window is None:
@@ -410,7 +416,7 @@ def mean_coordination(
     inside = _inside(c, window.bounds(dims))
     if not np.any(inside):
         raise ValueError("no sphere centre lies in the window")
-    counts = coordination_numbers(c, r, dims, tol=tol, walls=walls)
+    counts = coordination_numbers(c, r, dims, tol=tol, walls=walls, pairs=pairs)
     return float(np.mean(counts[inside]))
 
 

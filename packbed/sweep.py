@@ -43,6 +43,7 @@ from packbed.profiles import (
     SIDE_WALLS,
     Window,
     bulk_porosity,
+    contact_pairs,
     default_window,
     fold,
     mean_coordination,
@@ -132,7 +133,7 @@ SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "mean_coordination",
               "wall_contact_density", "stuck_fraction", "rested_fraction")
 
 
-def analyse(case: Case, packing) -> dict[str, np.ndarray]:
+def analyse(case: Case, packing, pairs=None) -> dict[str, np.ndarray]:
     """Per-packing results (RESULT_ARRAYS): porosity profiles along x and z, bulk porosity,
     structure figures (coordination, wall contacts, stuck and rested fractions), counts."""
     p = case.params
@@ -154,7 +155,8 @@ def analyse(case: Case, packing) -> dict[str, np.ndarray]:
         "porosity": profile,
         "porosity_z": height_profile,
         "bulk_porosity": np.float64(bulk_porosity(c, r, box, window=window)),
-        "mean_coordination": np.float64(mean_coordination(c, r, box, window=window)),
+        "mean_coordination": np.float64(mean_coordination(c, r, box, window=window,
+                                                          pairs=pairs)),
         "wall_contact_density": np.array([walls[name] for name in SIDE_WALLS]),
         "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
         "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
@@ -178,11 +180,13 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
         rng = np.random.default_rng(np.random.SeedSequence(entropy))
         progress = None if poll is None else (lambda n, seconds: poll())
         packing = build_packing(case.packing_spec(), rng, progress=progress)
-        report = check(packing)
+        started = time.perf_counter()
+        # One contact search serves check() (overlaps) and the coordination numbers.
+        pairs = contact_pairs(packing.centers, packing.radii)
+        report = check(packing, pairs=pairs)
         if not report.ok:
             raise TaskError("the packing failed check(): " + "; ".join(report.problems))
-        started = time.perf_counter()
-        arrays = analyse(case, packing)
+        arrays = analyse(case, packing, pairs)
         analysis_seconds = time.perf_counter() - started
     except KeyboardInterrupt:
         raise

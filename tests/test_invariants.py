@@ -54,3 +54,16 @@ def test_check_catches_overlap_and_escape(mono_k0):
     lifted[k, 2] += 1e-3
     problems = check(replace(mono_k0, centers=lifted)).problems
     assert any("not touching all three" in p for p in problems)
+
+
+def test_check_and_coordination_reuse_a_contact_search(mono_k0):
+    """The sweep runs one contact search for check() and the coordination numbers: the same
+    figures as each searching on its own."""
+    from packbed.check import check
+    from packbed.profiles import contact_pairs, mean_coordination, packing_arrays
+
+    pairs = contact_pairs(mono_k0.centers, mono_k0.radii)
+    alone, shared = check(mono_k0), check(mono_k0, pairs=pairs)
+    assert (alone.problems, alone.figures) == (shared.problems, shared.figures)
+    c, r, box = packing_arrays(mono_k0)
+    assert mean_coordination(c, r, box, pairs=pairs) == mean_coordination(c, r, box)

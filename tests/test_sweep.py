@@ -147,12 +147,12 @@ def _signal_self_during(monkeypatch, calls: set[int], times: int = 1):
     real = sweep.analyse
     count = [0]
 
-    def analyse(case, packing):
+    def analyse(case, packing, pairs=None):
         count[0] += 1
         if count[0] in calls:
             for _ in range(times):
                 os.kill(os.getpid(), signal.SIGTERM)
-        return real(case, packing)
+        return real(case, packing, pairs)
 
     monkeypatch.setattr(sweep, "analyse", analyse)
 
@@ -193,7 +193,8 @@ def test_a_second_signal_drops_the_packing_in_hand(tmp_path, config, capsys, mon
 
 def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,
                                                                  monkeypatch):
-    monkeypatch.setattr(sweep, "check", lambda packing: CheckReport(problems=["2 overlaps"]))
+    monkeypatch.setattr(sweep, "check",
+                        lambda packing, pairs=None: CheckReport(problems=["2 overlaps"]))
     assert run(config, "-o", tmp_path / "t.h5") == sweep.EXIT_FAILED
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last == ("packbed.sweep: error: case 0 (t: K=0.0) replica 0 (seed [2016, 0, 0]): "

@@ -131,10 +131,10 @@ FAIL_ON_RANK_1 = """
 import os, sys
 from packbed import sweep
 real = sweep.analyse
-def analyse(case, packing):
+def analyse(case, packing, pairs=None):
     if os.environ["PMI_RANK"] == "1":
         raise RuntimeError("injected failure")
-    return real(case, packing)
+    return real(case, packing, pairs)
 sweep.analyse = analyse
 sys.exit(sweep.main(sys.argv[1:]))
 """
