@@ -39,17 +39,18 @@ def wall_index(contact_id):
 @njit(cache=True, error_model="numpy")
 def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
     """Distance between a sphere's surface and wall w (negative when it crosses the wall)."""
-    n = wall_normals[w]
-    return n[0] * px + n[1] * py + n[2] * pz - wall_offsets[w] - r
+    return (wall_normals[w, 0] * px + wall_normals[w, 1] * py + wall_normals[w, 2] * pz
+            - wall_offsets[w] - r)
 
 
 @njit(cache=True, error_model="numpy")
-def wall_arc_coefficients(wall_normals, wall_offsets, w, Q, rho, u, v, r):
-    """(D, A, B) of the wall gap along the arc Q + rho (cos s u + sin s v)."""
-    n = wall_normals[w]
-    D = n[0] * Q[0] + n[1] * Q[1] + n[2] * Q[2] - wall_offsets[w] - r
-    A = rho * (n[0] * u[0] + n[1] * u[1] + n[2] * u[2])
-    B = rho * (n[0] * v[0] + n[1] * v[1] + n[2] * v[2])
+def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
+                          r):
+    """(D, A, B) of the wall gap D + A cos s + B sin s along the arc Q + rho (cos s u + sin s v)."""
+    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+    D = nx * qx + ny * qy + nz * qz - wall_offsets[w] - r
+    A = rho * (nx * ux + ny * uy + nz * uz)
+    B = rho * (nx * vx + ny * vy + nz * vz)
     return D, A, B
 
 

@@ -14,7 +14,13 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.kernels.container import N_WALLS, NO_SUPPORT, entry_point, wall_arc_coefficients
+from packbed.kernels.container import (
+    N_WALLS,
+    NO_SUPPORT,
+    entry_point,
+    wall_arc_coefficients,
+    wall_gap,
+)
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.geometry import (
@@ -274,6 +280,19 @@ def _fall_event(
 
 
 @njit(cache=True, error_model="numpy")
+def _sphere_arc_coefficients(qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, cx, cy, cz, rr):
+    """(D, A, B) of |p(s) - c|^2 - rr^2 = D + A cos s + B sin s along p(s) = Q + rho (cos s u +
+    sin s v), for a sphere centred at c at contact distance rr."""
+    dx = qx - cx
+    dy = qy - cy
+    dz = qz - cz
+    D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
+    A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
+    B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+    return D, A, B
+
+
+@njit(cache=True, error_model="numpy")
 def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
     """Range (lo, hi) of one coordinate q + rho (cos s uk + sin s vk) over an arc piece [s0, s1]
     of at most half a turn, given the cosines and sines of its ends: an interior extreme exists
@@ -379,12 +398,10 @@ def _arc_sphere_event(
                             if ex * ex + ey * ey + ez * ez > (bound + rr) ** 2:
                                 j = next_in_cell[j]
                                 continue
-                            dx = qx - centers[j, 0]
-                            dy = qy - centers[j, 1]
-                            dz = qz - centers[j, 2]
-                            D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
-                            A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
-                            B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+                            D, A, B = _sphere_arc_coefficients(
+                                qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
+                                centers[j, 0], centers[j, 1], centers[j, 2], rr
+                            )
                             h_tol = 1e-12 * rr * rr
                             # Cheap bounds first: the gap never closes when D > |(A, B)|,
                             # nor (over at most half a turn) when no root is before best_s.
@@ -507,18 +524,17 @@ def _blocking_release(
     for k in range(n_released):
         cid = released[k]
         if cid >= 0:
-            dx, dy, dz = qx - centers[cid, 0], qy - centers[cid, 1], qz - centers[cid, 2]
             rr = r + radii[cid]
-            D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
-            A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
-            B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
+            D, A, B = _sphere_arc_coefficients(
+                qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
+                centers[cid, 0], centers[cid, 1], centers[cid, 2], rr
+            )
             touching = abs(D + A) <= 1e-9 * rr * rr
         else:
-            w = _wall_index(cid)
-            nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
-            D = nx * qx + ny * qy + nz * qz - wall_offsets[w] - r
-            A = rho * (nx * ux + ny * uy + nz * uz)
-            B = rho * (nx * vx + ny * vy + nz * vz)
+            D, A, B = wall_arc_coefficients(
+                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
+                vz, r
+            )
             touching = abs(D + A) <= 1e-9 * r
         if touching and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP:
             return cid
@@ -728,9 +744,9 @@ def settle_sphere(
         # centre in the same wall plane) gets the arc exactly parallel to it: a drift of the
         # direction by 1e-10 would otherwise count as closing on the wall at s = 0, for ever.
         for wall in range(N_WALLS):
-            wx, wy, wz = wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2]
-            if abs(wx * px + wy * py + wz * pz - wall_offsets[wall] - r) > WALL_SNAP_GAP * r:
+            if abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r)) > WALL_SNAP_GAP * r:
                 continue
+            wx, wy, wz = wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2]
             nu = wx * u[0] + wy * u[1] + wz * u[2]
             nv = wx * v[0] + wy * v[1] + wz * v[2]
             if (nu != 0.0 or nv != 0.0) and abs(nu) <= WALL_SNAP_U and abs(nv) <= WALL_SNAP_V:
@@ -787,7 +803,10 @@ def settle_sphere(
             if _member(cid, contacts, n_contacts):
                 continue
             skip = RELEASE_SKIP if _member(cid, released, n_released) else 0.0
-            D, A, B = wall_arc_coefficients(wall_normals, wall_offsets, wall, Q, rho, u, v, r)
+            D, A, B = wall_arc_coefficients(
+                wall_normals, wall_offsets, wall, Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0],
+                v[1], v[2], r
+            )
             s = entering_root(D, A, B, best_s, 1e-12 * r, skip)
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
