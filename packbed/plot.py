@@ -397,7 +397,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true", help="replace an existing picture")
     picture = parser.add_mutually_exclusive_group()
     picture.add_argument("--height", action="store_true",
-                         help="porosity against height z (needs save_particles: true)")
+                         help="porosity against height z (stored by the sweep; for files "
+                              "of packbed < 0.2.0 computed from saved particles)")
     picture.add_argument("--section", action="store_true",
                          help="the spheres cut by a plane y = const, coloured by size class")
     parser.add_argument("--case", type=int, nargs="+", metavar="I",
