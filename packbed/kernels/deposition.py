@@ -51,6 +51,7 @@ ON_BOTTOM = 0
 STUCK = 1
 RESTED = 2
 FAILED = -1
+_MOVING = -2  # settle_sphere's state while the sphere still moves
 
 # Why a deposition call returned.
 STOP_CHUNK_DONE = 0
@@ -94,24 +95,19 @@ _EVENT_RELEASE = 3
 
 
 @njit(cache=True, error_model="numpy")
-def draw_radius(rng, size_mode, size_cdf, size_values, class_edges):
-    """Radius and grid class of the next sphere.
+def discrete_radius(rng, size_cdf, size_values):
+    """Radius and size class of the next sphere of a discrete mixture: class c with probability
+    size_cdf[c] - size_cdf[c-1], radius size_values[c]."""
+    c = min(np.searchsorted(size_cdf, rng.random(), side="right"), size_values.size - 1)
+    return size_values[c], c
 
-    Discrete: class c with probability size_cdf[c] - size_cdf[c-1], radius size_values[c].
-    Tabulated: log-radius by inverse-CDF interpolation, class = its bin in class_edges.
-    """
-    u = rng.random()
-    if size_mode == SIZES_DISCRETE:
-        c = np.searchsorted(size_cdf, u, side="right")
-        if c >= size_values.size:
-            c = size_values.size - 1
-        return size_values[c], c
-    r = math.exp(np.interp(u, size_cdf, size_values))
-    c = np.searchsorted(class_edges, r, side="right") - 1
-    if c < 0:
-        c = 0
-    elif c > class_edges.size - 2:
-        c = class_edges.size - 2
+
+@njit(cache=True, error_model="numpy")
+def tabulated_radius(rng, size_cdf, size_values, class_edges):
+    """Radius and grid class of the next sphere of a continuous distribution: log-radius by
+    inverse-CDF interpolation in (size_cdf, size_values), class = its bin in class_edges."""
+    r = math.exp(np.interp(rng.random(), size_cdf, size_values))
+    c = min(max(np.searchsorted(class_edges, r, side="right") - 1, 0), class_edges.size - 2)
     return r, c
 
 
@@ -189,7 +185,7 @@ def _add_released(cid, released, count):
     return count + 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _remove(cid, ids, count):
     """Remove a contact id from a list; returns the new length."""
     kept = 0
@@ -351,7 +347,8 @@ def _arc_sphere_event(
     piece = min(max(8.0 * r / rho, 1e-3), 1.0)
     cos_end, sin_end = math.cos(best_s), math.sin(best_s)
     s0 = 0.0
-    while s0 < best_s:
+    searching = True
+    while searching and s0 < best_s:
         s1 = min(s0 + piece, best_s)
         c0, n0 = math.cos(s0), math.sin(s0)
         c1, n1 = math.cos(s1), math.sin(s1)
@@ -420,92 +417,74 @@ def _arc_sphere_event(
                                     best = j
                                     cos_end, sin_end = math.cos(s), math.sin(s)
                             j = next_in_cell[j]
-        if best >= 0 and best_s <= s1:
-            break
+        # One way out of the loop (no break): numba can then prune the arrays' reference counts.
+        searching = best < 0 or best_s > s1
         s0 = s1
     return best_s, best
 
 
 @njit(cache=True, error_model="numpy")
-def _release_coefficients(cos_gamma, qz, rho, uz, vz, px, py, pz, ck, co, centers):
-    """(D, A, B) of the normal force on active support ck of a groove with co along the arc.
+def _normal_z_terms(qz, rho, px, py, pz, cx, cy, cz):
+    """(alpha, beta) with the vertical component of the contact normal of a sphere support
+    centred at c equal to alpha + beta (cos s u_z + sin s v_z) along the arc through p."""
+    dist = math.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
+    return (qz - cz) / dist, rho / dist
+
+
+@njit(cache=True, error_model="numpy")
+def _groove_release_coefficients(cos_gamma, uz, vz, alpha_k, beta_k, alpha_o, beta_o):
+    """(D, A, B) of the normal force on support k of a groove with support o along the arc.
 
     The force is proportional (by a positive factor) to n_k,z - cos(gamma) n_o,z, with
-    cos(gamma) = n_k . n_o constant on the groove circle; n_z is affine in the arc's height. A
-    single support (co == NO_SUPPORT) has f = n_z. Scalars in: no array crosses this hot call.
+    cos(gamma) = n_k . n_o constant on the groove circle; each n_z is alpha + beta times the
+    arc's unit height (see _normal_z_terms; alpha = beta = 0 for a wall).
     """
-    if co == NO_SUPPORT:
-        return 0.0, uz, vz
-    alpha_k = 0.0
-    beta_k = 0.0
-    alpha_o = 0.0
-    beta_o = 0.0
-    if ck >= 0:
-        rk = math.sqrt(
-            (px - centers[ck, 0]) ** 2 + (py - centers[ck, 1]) ** 2 + (pz - centers[ck, 2]) ** 2
-        )
-        alpha_k = (qz - centers[ck, 2]) / rk
-        beta_k = rho / rk
-    if co >= 0:
-        ro = math.sqrt(
-            (px - centers[co, 0]) ** 2 + (py - centers[co, 1]) ** 2 + (pz - centers[co, 2]) ** 2
-        )
-        alpha_o = (qz - centers[co, 2]) / ro
-        beta_o = rho / ro
     b = beta_k - cos_gamma * beta_o
     return alpha_k - cos_gamma * alpha_o, b * uz, b * vz
 
 
-@njit(cache=True, error_model="numpy")
-def _tie_direction(m, u, axis, released_normals, n_released, rng, v):
-    """Direction out of an unstable equilibrium (gravity balanced by one or two supports).
+@njit(cache=True, error_model="numpy", inline="always")
+def _tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
+    """Direction (vx, vy, vz, decided) out of an unstable equilibrium (gravity balanced by one or
+    two supports), for the arc of unit start vector u (and groove axis a when m = 2).
 
-    On the top of a support (m = 1) or of a groove circle (m = 2) the sphere leaves towards a
-    contact that carries no load (a tie: e.g. a wall whose plane holds all three centres), else in
-    a random direction, as the least perturbation would make it.
+    On the top of a support (m = 1) or of a groove circle (m = 2) the sphere leaves towards the
+    contacts that carry no load (t: the sum of their normals; e.g. a wall whose plane holds all
+    three centres), as the least perturbation would make it. When t does not decide (decided is
+    False) the direction comes from draw, a uniform random number in [0, 1): the caller draws it
+    only then, so the random stream is the same as if it were drawn here.
     """
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for k in range(n_released):
-        tx += released_normals[k, 0]
-        ty += released_normals[k, 1]
-        tz += released_normals[k, 2]
     if m == 1:
-        dot = tx * u[0] + ty * u[1] + tz * u[2]
-        tx -= dot * u[0]
-        ty -= dot * u[1]
-        tz -= dot * u[2]
+        dot = tx * ux + ty * uy + tz * uz
+        tx -= dot * ux
+        ty -= dot * uy
+        tz -= dot * uz
         norm = math.sqrt(tx * tx + ty * ty + tz * tz)
-        random_draw = norm <= 1e-9
-        if random_draw:
-            phi = TWO_PI * rng.random()
+        decided = norm > 1e-9
+        if not decided:
+            phi = TWO_PI * draw
             tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
-            dot = tx * u[0] + ty * u[1]
-            tx -= dot * u[0]
-            ty -= dot * u[1]
-            tz -= dot * u[2]
+            dot = tx * ux + ty * uy
+            tx -= dot * ux
+            ty -= dot * uy
+            tz -= dot * uz
             norm = math.sqrt(tx * tx + ty * ty + tz * tz)
-        v[0] = tx / norm
-        v[1] = ty / norm
-        v[2] = tz / norm
-        return random_draw
-    # Groove: the tangent is axis x u, up to sign.
-    wx = axis[1] * u[2] - axis[2] * u[1]
-    wy = axis[2] * u[0] - axis[0] * u[2]
-    wz = axis[0] * u[1] - axis[1] * u[0]
-    proj = tx * wx + ty * wy + tz * wz
-    random_draw = abs(proj) <= 1e-9
-    sign = 1.0
-    if random_draw:
-        if rng.random() < 0.5:
+        vx, vy, vz = tx / norm, ty / norm, tz / norm
+    else:
+        # Groove: the tangent is axis x u, up to sign.
+        wx = ay * uz - az * uy
+        wy = az * ux - ax * uz
+        wz = ax * uy - ay * ux
+        proj = tx * wx + ty * wy + tz * wz
+        decided = abs(proj) > 1e-9
+        sign = 1.0
+        if not decided:
+            if draw < 0.5:
+                sign = -1.0
+        elif proj < 0.0:
             sign = -1.0
-    elif proj < 0.0:
-        sign = -1.0
-    v[0] = sign * wx
-    v[1] = sign * wy
-    v[2] = sign * wz
-    return random_draw
+        vx, vy, vz = sign * wx, sign * wy, sign * wz
+    return vx, vy, vz, decided
 
 
 @njit(cache=True, error_model="numpy")
@@ -541,7 +520,7 @@ def _blocking_release(
     return NO_SUPPORT
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _forbidden_mask(blocked, n_blocked, contacts, n_contacts):
     """solve_supports' mask of the blocked subsets (pairs of contact ids) among the contacts."""
     mask = 0
@@ -619,7 +598,12 @@ def settle_sphere(
     for k in range(3):
         supports[k] = NO_SUPPORT
     pending = -1  # a contact just touched, still to pass the adhesion test
-    for _ in range(MAX_EVENTS_PER_SPHERE):
+    # One way out of the event loop (no return or break inside it), so that numba can prune the
+    # reference counts of the array arguments: state leaves _MOVING when the sphere stops.
+    state = _MOVING
+    n_events = 0
+    while state == _MOVING and n_events < MAX_EVENTS_PER_SPHERE:
+        n_events += 1
         counters[COUNT_EVENTS] += 1
         if pending != -1:
             _contact_normal(pending, px, py, pz, centers, wall_normals, normals, 0)
@@ -631,8 +615,8 @@ def settle_sphere(
                     if contacts[a] != pending and n_sup < 3:
                         supports[n_sup] = contacts[a]
                         n_sup += 1
-                final[0], final[1], final[2] = px, py, pz
-                return STUCK
+                state = STUCK
+                continue
             pending = -1
         for a in range(n_contacts):
             _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals, a)
@@ -646,12 +630,13 @@ def settle_sphere(
             counters[COUNT_DEGENERATE_SOLVES] += 1
             m = -1 - m
             if n_blocked > 0:
-                break  # every admissible motion from here is blocked: give up on this sphere
+                state = FAILED  # every admissible motion from here is blocked: give up
+                continue
         if m == REST:
             for a in range(3):
                 supports[a] = contacts[a]
-            final[0], final[1], final[2] = px, py, pz
-            return RESTED
+            state = RESTED
+            continue
         # Contacts that carry no load are released here; the rest stay active.
         for a in range(n_contacts):
             if not _member(a, active, m):
@@ -688,8 +673,8 @@ def settle_sphere(
                 n_blocked = 0
             pz = z_land
             if hit < 0:
-                final[0], final[1], final[2] = px, py, pz
-                return ON_BOTTOM
+                state = ON_BOTTOM
+                continue
             contacts[0] = hit
             n_contacts = 1
             n_released = _remove(hit, released, n_released)
@@ -724,8 +709,19 @@ def settle_sphere(
         u[0], u[1], u[2] = ux / rho, uy / rho, uz / rho
         dnorm = math.sqrt(dx * dx + dy * dy + dz * dz)
         if dnorm <= DELTA_TOL:
-            if _tie_direction(m, u, axis, released_normals, n_released, rng, v):
+            tx, ty, tz = 0.0, 0.0, 0.0
+            for a in range(n_released):
+                tx += released_normals[a, 0]
+                ty += released_normals[a, 1]
+                tz += released_normals[a, 2]
+            v[0], v[1], v[2], decided = _tie_direction(
+                m, u[0], u[1], u[2], axis[0], axis[1], axis[2], tx, ty, tz, 0.0
+            )
+            if not decided:
                 counters[COUNT_RANDOM_TIES] += 1
+                v[0], v[1], v[2], _ = _tie_direction(
+                    m, u[0], u[1], u[2], axis[0], axis[1], axis[2], tx, ty, tz, rng.random()
+                )
         elif m == 1:
             dot = dx * u[0] + dy * u[1] + dz * u[2]
             vx, vy, vz = dx - dot * u[0], dy - dot * u[1], dz - dot * u[2]
@@ -765,7 +761,8 @@ def settle_sphere(
             )
             if blocker != NO_SUPPORT:
                 if n_blocked == MAX_BLOCKED:
-                    break
+                    state = FAILED
+                    continue
                 # Keep it as a contact and solve again without this motion's subset.
                 blocked[n_blocked, 0] = contacts[0]
                 blocked[n_blocked, 1] = contacts[1] if m == 2 else NO_SUPPORT
@@ -783,21 +780,41 @@ def settle_sphere(
         s = entering_root(Q[2] - r, rho * u[2], rho * v[2], best_s, 1e-12 * r, 0.0)
         if s < best_s:
             best_s, kind = s, _EVENT_BOTTOM
-        cos_gamma = 0.0
-        if m == 2:
+        # A support is released where its normal force falls to zero: on one support the force
+        # is n_z, in a groove see _groove_release_coefficients.
+        if m == 1:
+            s = entering_root(0.0, u[2], v[2], best_s, 1e-13, 0.0)
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_RELEASE, 0
+        else:
             cos_gamma = (
                 normals[0, 0] * normals[1, 0]
                 + normals[0, 1] * normals[1, 1]
                 + normals[0, 2] * normals[1, 2]
             )
-        for a in range(m):
-            other = contacts[1 - a] if m == 2 else NO_SUPPORT
-            D, A, B = _release_coefficients(
-                cos_gamma, Q[2], rho, u[2], v[2], px, py, pz, contacts[a], other, centers
+            alpha0, beta0, alpha1, beta1 = 0.0, 0.0, 0.0, 0.0
+            if contacts[0] >= 0:
+                c0 = contacts[0]
+                alpha0, beta0 = _normal_z_terms(
+                    Q[2], rho, px, py, pz, centers[c0, 0], centers[c0, 1], centers[c0, 2]
+                )
+            if contacts[1] >= 0:
+                c1 = contacts[1]
+                alpha1, beta1 = _normal_z_terms(
+                    Q[2], rho, px, py, pz, centers[c1, 0], centers[c1, 1], centers[c1, 2]
+                )
+            D, A, B = _groove_release_coefficients(
+                cos_gamma, u[2], v[2], alpha0, beta0, alpha1, beta1
             )
             s = entering_root(D, A, B, best_s, 1e-13, 0.0)
             if s < best_s:
-                best_s, kind, who = s, _EVENT_RELEASE, a
+                best_s, kind, who = s, _EVENT_RELEASE, 0
+            D, A, B = _groove_release_coefficients(
+                cos_gamma, u[2], v[2], alpha1, beta1, alpha0, beta0
+            )
+            s = entering_root(D, A, B, best_s, 1e-13, 0.0)
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_RELEASE, 1
         for wall in range(N_WALLS):
             cid = _wall_id(wall)
             if _member(cid, contacts, n_contacts):
@@ -843,10 +860,10 @@ def settle_sphere(
         pz = Q[2] + rho * (cs * u[2] + sn * v[2])
         if kind == _EVENT_BOTTOM:
             pz = r
-            final[0], final[1], final[2] = px, py, pz
             for a in range(n_contacts):
                 supports[a] = contacts[a]
-            return ON_BOTTOM
+            state = ON_BOTTOM
+            continue
         if best_s > RELEASE_SKIP:
             n_released = 0
             n_blocked = 0
@@ -860,9 +877,11 @@ def settle_sphere(
             if who == 0 and m == 2:
                 contacts[0] = contacts[1]
             n_contacts = m - 1
-    counters[COUNT_FAILED_SPHERE] += 1
+    if state == _MOVING:
+        state = FAILED  # event budget exhausted
+    counters[COUNT_FAILED_SPHERE] += state == FAILED  # unconditional use: see the loop's note
     final[0], final[1], final[2] = px, py, pz
-    return FAILED
+    return state
 
 
 @njit(cache=True, error_model="numpy")
@@ -902,7 +921,12 @@ def deposit(
     sup = np.empty(3, dtype=np.int64)
     workspace = make_workspace()
     for i in range(n_start, n_stop):
-        r, c = draw_radius(rng, size_mode, size_cdf, size_values, class_edges)
+        # Two kernels rather than one with a branch: each uses all its arrays on its one path,
+        # which lets numba prune their reference counts (see settle_sphere).
+        if size_mode == SIZES_DISCRETE:
+            r, c = discrete_radius(rng, size_cdf, size_values)
+        else:
+            r, c = tabulated_radius(rng, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
         pz = _start_height(px, py, r, grid_sizes, layout, column_top)
         state = settle_sphere(

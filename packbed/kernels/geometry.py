@@ -156,37 +156,40 @@ def solve_supports(n, count, forbidden=0):
     arrays crossing this per-event call would cost atomic reference counts. forbidden is a bit
     mask of subsets the caller found blocked (see subset_bit): they are not chosen.
     """
-    # Three supports: a stable rest when e_z lies strictly inside the cone of the normals.
+    # The first admissible subset is taken: three supports (a stable rest when e_z lies strictly
+    # inside the cone of the normals), none, one, then two. The search ends in one return (no
+    # early returns): numba then prunes the reference count of n when it inlines this call.
+    found = False
+    m, a0, a1, f0, f1, f2, dx, dy, dz = FREE_FALL, -1, -1, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0
     if count == 3:
-        ok, f0, f1, f2 = _solve3(n)
-        if ok and f0 > FORCE_TOL and f1 > FORCE_TOL and f2 > FORCE_TOL:
-            return REST, 0, 1, f0, f1, f2, 0.0, 0.0, 0.0
-    # Free fall.
-    worst = _min_separation(n, count, -1, -1, 0.0, 0.0, -1.0)
-    if worst >= -SEPARATION_TOL:
-        return FREE_FALL, -1, -1, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0
-    best_violation = worst
-    best_m, best_a0, best_a1, best_f0, best_f1 = 0, -1, -1, 0.0, 0.0
-    best_dx, best_dy, best_dz = 0.0, 0.0, -1.0
+        ok, g0, g1, g2 = _solve3(n)
+        if ok and g0 > FORCE_TOL and g1 > FORCE_TOL and g2 > FORCE_TOL:
+            found = True
+            m, a0, a1, f0, f1, f2, dz = REST, 0, 1, g0, g1, g2, 0.0
+    best_violation = np.inf
+    if not found:
+        best_violation = _min_separation(n, count, -1, -1, 0.0, 0.0, -1.0)
+        found = best_violation >= -SEPARATION_TOL
+        if not found:
+            m = -1 - FREE_FALL  # degenerate unless a subset below is admissible
     # One support: rolling on it.
     for i in range(count):
         fi = n[i, 2]
-        if fi <= FORCE_TOL or forbidden & subset_bit(i, -1):
+        if found or fi <= FORCE_TOL or forbidden & subset_bit(i, -1):
             continue
-        dx = fi * n[i, 0]
-        dy = fi * n[i, 1]
-        dz = -1.0 + fi * n[i, 2]
-        worst = _min_separation(n, count, i, -1, dx, dy, dz)
-        if worst >= -SEPARATION_TOL:
-            return ONE_SUPPORT, i, -1, fi, 0.0, 0.0, dx, dy, dz
-        if worst > best_violation:
+        ex = fi * n[i, 0]
+        ey = fi * n[i, 1]
+        ez = -1.0 + fi * n[i, 2]
+        worst = _min_separation(n, count, i, -1, ex, ey, ez)
+        found = worst >= -SEPARATION_TOL
+        if found or worst > best_violation:
             best_violation = worst
-            best_m, best_a0, best_a1, best_f0, best_f1 = 1, i, -1, fi, 0.0
-            best_dx, best_dy, best_dz = dx, dy, dz
+            m = ONE_SUPPORT if found else -1 - ONE_SUPPORT
+            a0, a1, f0, f1, dx, dy, dz = i, -1, fi, 0.0, ex, ey, ez
     # Two supports: rolling in their groove.
     for i in range(count):
         for j in range(i + 1, count):
-            if forbidden & subset_bit(i, j):
+            if found or forbidden & subset_bit(i, j):
                 continue
             c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
             det = 1.0 - c * c
@@ -199,14 +202,13 @@ def solve_supports(n, count, forbidden=0):
             # other subset is admissible, and only the groove lets the sphere move on.
             if fi <= 0.0 or fj <= 0.0:
                 continue
-            dx = fi * n[i, 0] + fj * n[j, 0]
-            dy = fi * n[i, 1] + fj * n[j, 1]
-            dz = -1.0 + fi * n[i, 2] + fj * n[j, 2]
-            worst = _min_separation(n, count, i, j, dx, dy, dz)
-            if worst >= -SEPARATION_TOL:
-                return TWO_SUPPORTS, i, j, fi, fj, 0.0, dx, dy, dz
-            if worst > best_violation:
+            ex = fi * n[i, 0] + fj * n[j, 0]
+            ey = fi * n[i, 1] + fj * n[j, 1]
+            ez = -1.0 + fi * n[i, 2] + fj * n[j, 2]
+            worst = _min_separation(n, count, i, j, ex, ey, ez)
+            found = worst >= -SEPARATION_TOL
+            if found or worst > best_violation:
                 best_violation = worst
-                best_m, best_a0, best_a1, best_f0, best_f1 = 2, i, j, fi, fj
-                best_dx, best_dy, best_dz = dx, dy, dz
-    return (-1 - best_m, best_a0, best_a1, best_f0, best_f1, 0.0, best_dx, best_dy, best_dz)
+                m = TWO_SUPPORTS if found else -1 - TWO_SUPPORTS
+                a0, a1, f0, f1, dx, dy, dz = i, j, fi, fj, ex, ey, ez
+    return m, a0, a1, f0, f1, f2, dx, dy, dz
