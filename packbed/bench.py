@@ -3,6 +3,7 @@
     python -m packbed.bench                 # the four cases of issue 2, each in its own process
     python -m packbed.bench --case mono     # one case
     python -m packbed.bench --scaling       # spheres/s from 1e4 to 1e7 spheres
+    python -m packbed.bench --refcounts     # reference-count operations left in the kernels
 
 Each case runs in a fresh process so that peak_rss_mb is that case's own; bytes_per_sphere is the
 growth of the resident set over the warmed-up interpreter, divided by the number of spheres. The
@@ -15,9 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -87,6 +91,61 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
     }
 
 
+# Set in the child process that --refcounts starts with an empty numba cache.
+_FRESH_CACHE = "PACKBED_BENCH_FRESH_NUMBA_CACHE"
+
+
+def _demangled_path(mangled: str) -> str:
+    """Dotted path of an Itanium-mangled numba function name ('7packbed7kernels...B3v..')."""
+    parts, i = [], 0
+    while i < len(mangled) and mangled[i].isdigit():
+        j = i
+        while mangled[j].isdigit():
+            j += 1
+        length = int(mangled[i:j])
+        parts.append(mangled[j : j + length])
+        i = j + length
+    return ".".join(parts)
+
+
+def kernel_refcounts() -> dict[str, dict[str, int]]:
+    """Calls of NRT_incref and NRT_decref (numba's atomic reference counts) left in the optimised
+    code of the deposition kernel, per packbed function in it (inlined callees count in their
+    caller); incref_after_entry leaves out those of the function's first block, which run once
+    per call rather than per pass of a loop. Needs the kernels compiled in this process: numba
+    shows no code for functions loaded from its cache, so main runs this with an empty
+    NUMBA_CACHE_DIR."""
+    from packbed.kernels.deposition import deposit
+
+    build_packing(PackingSpec(sizes=CASES["mono"][0], max_spheres=50), np.random.default_rng(0))
+    counts: dict[str, dict[str, int]] = {}
+    for ir in deposit.inspect_llvm().values():
+        for definition in re.split(r"\n(?=define )", ir):
+            match = re.match(r"define [^@]*@_ZN(\S+?)\(", definition)
+            name = _demangled_path(match.group(1)) if match else ""
+            if name.startswith("packbed."):
+                entry = counts.setdefault(
+                    name, {"incref": 0, "decref": 0, "incref_after_entry": 0}
+                )
+                entry["incref"] += definition.count("call void @NRT_incref(")
+                entry["decref"] += definition.count("call void @NRT_decref(")
+                first_branch = re.search(r"\n  (br|ret|switch) ", definition)
+                later = definition[first_branch.end():] if first_branch else ""
+                entry["incref_after_entry"] += later.count("call void @NRT_incref(")
+    return counts
+
+
+def _print_refcounts() -> int:
+    """Print {"refcounts": kernel_refcounts()} from a child process with an empty numba cache."""
+    if os.environ.get(_FRESH_CACHE):
+        print(json.dumps({"refcounts": kernel_refcounts()}), flush=True)
+        return 0
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, _FRESH_CACHE: "1"}
+        command = [sys.executable, "-m", "packbed.bench", "--refcounts"]
+        return subprocess.run(command, env=env, check=False).returncode
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m packbed.bench", description=__doc__.splitlines()[0]
@@ -101,9 +160,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=None,
                         help="timed builds per case (default 3; 1 for the two largest)")
+    parser.add_argument("--refcounts", action="store_true",
+                        help="print the reference-count operations left in the kernels (JSON; "
+                        "compiles them afresh, about 20 s)")
     args = parser.parse_args(argv)
     if args.repeat is not None and args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
+    if args.refcounts:
+        return _print_refcounts()
     names = args.case or (sorted(SCALING) if args.scaling else list(CASES))
     if len(names) == 1:
         print(json.dumps(run_case(names[0], args.seed, args.repeat)), flush=True)

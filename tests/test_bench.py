@@ -1,6 +1,8 @@
 """The benchmark prints one JSON line per case with the fields issue 2 asks for."""
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -26,3 +28,20 @@ def test_repeat_must_be_positive(capsys):
         bench.main(["--case", "mono", "--repeat", "0"])
     assert stop.value.code == 2
     assert "--repeat must be at least 1" in capsys.readouterr().err
+
+
+def test_per_sphere_kernels_leave_no_reference_counts():
+    """numba's atomic reference counts took a third of the deposition time until every kernel
+    taking arrays got one way out (docs/performance.md). An early return or a break in such a
+    kernel brings them back without changing a result, so this looks at the compiled code:
+    settle_sphere and _start_height run per sphere and must have none; deposit runs per chunk
+    and may have them only in its first block."""
+    done = subprocess.run(
+        [sys.executable, "-m", "packbed.bench", "--refcounts"],
+        capture_output=True, text=True, check=True,
+    )
+    counts = json.loads(done.stdout)["refcounts"]
+    prefix = "packbed.kernels.deposition."
+    for name in ("settle_sphere", "_start_height"):
+        assert counts[prefix + name]["incref"] == 0, (name, counts[prefix + name])
+    assert counts[prefix + "deposit"]["incref_after_entry"] == 0, counts[prefix + "deposit"]
