@@ -349,8 +349,9 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
         grid, start = _contacts.build_grid(shifted, members, cell, dims)
         grids.append((members, grid, start, cell, dims, float(rmax)))
     found = []
-    for h, (queries, *_) in enumerate(grids):
-        # each pair once: a sphere queries its own class and every smaller class
+    for h, (_, queries, *_) in enumerate(grids):
+        # each pair once: a sphere queries its own class and every smaller class; queries in
+        # cell order (the grid's), so that neighbouring queries touch the same memory
         for g in range(h, len(grids)):
             _, grid, start, cell, dims, rmax = grids[g]
             found.append(
