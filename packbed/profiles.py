@@ -347,13 +347,13 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
         cell = np.maximum(extent / dims, size)
         grid, start = _contacts.build_grid(shifted, members, cell, dims)
-        grids.append((members, grid, start, cell, dims, float(rmax)))
+        grids.append((grid, start, cell, dims, float(rmax)))
     found = []
-    for h, (_, queries, *_) in enumerate(grids):
+    for h, (queries, *_) in enumerate(grids):
         # each pair once: a sphere queries its own class and every smaller class; queries in
         # cell order (the grid's), so that neighbouring queries touch the same memory
         for g in range(h, len(grids)):
-            _, grid, start, cell, dims, rmax = grids[g]
+            grid, start, cell, dims, rmax = grids[g]
             found.append(
                 _contacts.grid_contacts(
                     shifted, r, tol, queries, grid, start, cell, dims, rmax, g == h
