@@ -37,6 +37,9 @@ def _axis_index(axis: str) -> int:
 
 
 def _box(box) -> np.ndarray:
+    """(lx, ly, height) from a packbed.packing.Box or any three lengths."""
+    if hasattr(box, "as_array"):
+        box = box.as_array()
     dims = np.asarray(box, dtype=np.float64)
     if dims.shape != (3,) or not np.all(np.isfinite(dims)) or np.any(dims <= 0.0):
         raise ValueError(f"box must be three positive lengths (lx, ly, height), got {box!r}")

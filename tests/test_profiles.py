@@ -13,6 +13,7 @@ import pytest
 
 from packbed import profiles as pr
 from packbed.kernels import sections as sec
+from packbed.packing import Box
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -364,6 +365,12 @@ def test_bulk_porosity_of_a_cubic_lattice():
     assert core == pytest.approx(1.0 - pi / 6, abs=1e-13)
     with pytest.raises(ValueError, match="no core left"):
         pr.bulk_porosity(c, r, box, margin=0.5)
+    # the engine's Box is accepted wherever three lengths are
+    engine_box = Box(*box)
+    assert pr.bulk_porosity(c, r, engine_box) == pr.bulk_porosity(c, r, box)
+    x = [0.25, 0.5]
+    profile = pr.porosity_profile(c, r, box, x)
+    assert np.array_equal(pr.porosity_profile(c, r, engine_box, x), profile)
 
 
 def test_fold_averages_opposite_walls():
