@@ -1,6 +1,6 @@
 # Dyachenko & Dyachenko (2016), Fig. 4: binary mixture r1/r2 = 10 (r1 = 0.05, r2 = 0.005) with
 # 24 vol% fines, K = 0 and K = 0.3 (2 cases). The paper's bulk porosity: 0.25 at K = 0, 0.38 at
-# K = 0.3. About 350,000 spheres per packing (a few seconds each).
+# K = 0.3. About 270,000 (K = 0) and 190,000 (K = 0.3) spheres per packing, 2-4 s each.
 name: fig4
 base_seed: 2016
 replicas: 200

@@ -1,7 +1,8 @@
 # Dyachenko & Dyachenko (2016), four fractions: r1 = 0.05 and r1/r2 = 10, r1/r3 = 20,
 # r1/r4 = 30, equal volume fractions, K = 0.3. The paper: porosity falls from 1 at the wall to
-# 0.23 with hardly any oscillation. About 13 million spheres per packing: minutes each and some
-# 3-4 GB of memory per rank (run on a cluster: jobs/sweep.sbatch).
+# 0.23 with hardly any oscillation (packbed gives 0.42, see docs/performance.md). About 7.6
+# million spheres per packing: 100 s each with check and analysis on one core of the project's
+# machine, 2.2 GB of memory per rank (run on a cluster: jobs/sweep.sbatch).
 name: four-fraction
 base_seed: 2016
 replicas: 16
