@@ -623,8 +623,9 @@ def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> Non
     for case in cases:
         g = f"/case_{case.index:03d}"
         mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
-        print(f"  case {case.index} ({case.label}): bulk porosity {float(mean):.4f} "
-              f"+/- {float(se):.4f} over {case.replicas} packings")
+        spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
+                  else "from one packing (no standard error)")
+        print(f"  case {case.index} ({case.label}): bulk porosity {float(mean):.4f} {spread}")
     for rank, t in enumerate(outcome.timings):
         print(f"  rank {rank}: {t.tasks} packings, busy {t.busy:.1f} s, idle {t.idle:.1f} s")
 

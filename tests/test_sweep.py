@@ -117,6 +117,15 @@ def test_a_serial_run_writes_a_complete_self_describing_file(tmp_path, config, c
     assert 30.0 < d["/case_000/wall_contact_density_mean"].mean() < 80.0
 
 
+def test_the_summary_gives_no_standard_error_for_a_single_packing(tmp_path, capsys):
+    config = tmp_path / "one.yaml"
+    config.write_text("name: one\nreplicas: 1\nanalysis: {n_points: 21}\n")
+    assert run(config, "-o", tmp_path / "one.h5") == sweep.EXIT_OK
+    out = capsys.readouterr().out
+    assert "from one packing (no standard error)" in out
+    assert "nan" not in out
+
+
 def test_existing_output_is_refused_and_overwrite_replaces_it(tmp_path, config, capsys):
     out = tmp_path / "t.h5"
     out.write_text("precious")
