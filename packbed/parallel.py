@@ -248,6 +248,9 @@ def run_tasks(ctx: Context, costs: Sequence[int],
         poll()
     wall_loop = time.perf_counter() - t0
     _wait_for_all(ctx, poll)
+    if ctx.is_root and on_progress is not None:
+        # The final counts: the last poll while waiting may precede another rank's last record.
+        on_progress(*queue.counters())
     stopped = queue.stopped
     queue.close()
     results = _gather_results(ctx, local)
