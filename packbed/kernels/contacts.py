@@ -47,28 +47,28 @@ def build_grid(centers, members, cell, dims):
 @njit(**_JIT)
 def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill):
     """Count (fill=False) or write (fill=True) the contacts of each query with the grid."""
-    ny, nz = dims[1], dims[2]
+    nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(queries.size, dtype=np.int64)
     for q in range(queries.size):
+        # Scalars only per query: a row view or a small array made here would cost numba's
+        # atomic reference counting (or an allocation) for every query.
         i = queries[q]
-        ci = centers[i]
+        xi, yi, zi = centers[i, 0], centers[i, 1], centers[i, 2]
         reach = radii[i] + rmax + tol
-        lo = np.empty(3, dtype=np.int64)
-        hi = np.empty(3, dtype=np.int64)
-        for k in range(3):
-            lo[k] = _cell_index(ci[k] - reach, cell[k], dims[k])
-            hi[k] = _cell_index(ci[k] + reach, cell[k], dims[k])
-        for ix in range(lo[0], hi[0] + 1):
-            for iy in range(lo[1], hi[1] + 1):
-                for iz in range(lo[2], hi[2] + 1):
+        x0, x1 = _cell_index(xi - reach, cell[0], nx), _cell_index(xi + reach, cell[0], nx)
+        y0, y1 = _cell_index(yi - reach, cell[1], ny), _cell_index(yi + reach, cell[1], ny)
+        z0, z1 = _cell_index(zi - reach, cell[2], nz), _cell_index(zi + reach, cell[2], nz)
+        for ix in range(x0, x1 + 1):
+            for iy in range(y0, y1 + 1):
+                for iz in range(z0, z1 + 1):
                     c = (ix * ny + iy) * nz + iz
                     for m in range(start[c], start[c + 1]):
                         j = grid[m]
                         if same and j <= i:
                             continue
-                        dx = centers[j, 0] - ci[0]
-                        dy = centers[j, 1] - ci[1]
-                        dz = centers[j, 2] - ci[2]
+                        dx = centers[j, 0] - xi
+                        dy = centers[j, 1] - yi
+                        dz = centers[j, 2] - zi
                         gap = sqrt(dx * dx + dy * dy + dz * dz) - radii[i] - radii[j]
                         if gap <= tol:
                             if fill:
