@@ -137,13 +137,18 @@ def check(packing: Packing, tol: float = RELATIVE_TOL, *, pairs=None) -> CheckRe
             f"{int(untouched.sum())} rested spheres not touching all three supports "
             f"(first: {int(rested[np.argmax(untouched)])})"
         )
-    # Static equilibrium: gravity balanced by non-negative forces along the three normals.
-    det = np.linalg.det(normals)
+    # Static equilibrium: gravity balanced by non-negative forces f along the three normals,
+    # f_0 n_0 + f_1 n_1 + f_2 n_2 = e_z, by Cramer's rule (vectorised; np.linalg.solve on
+    # 3 x 3 stacks took four times as long): f = ((n1 x n2)_z, (n2 x n0)_z, (n0 x n1)_z) / det.
+    n0, n1, n2 = normals[:, :, 0], normals[:, :, 1], normals[:, :, 2]
+    x12, x20, x01 = np.cross(n1, n2), np.cross(n2, n0), np.cross(n0, n1)
+    det = np.einsum("ij,ij->i", n0, x12)
     solvable = np.abs(det) > 1e-14
     forces = np.full((rested.size, 3), -np.inf)
-    if solvable.any():
-        rhs = np.broadcast_to([0.0, 0.0, 1.0], (int(solvable.sum()), 3))[..., None]
-        forces[solvable] = np.linalg.solve(normals[solvable], rhs)[..., 0]
+    forces[solvable] = (
+        np.column_stack((x12[solvable, 2], x20[solvable, 2], x01[solvable, 2]))
+        / det[solvable, None]
+    )
     unstable = ~(forces.min(axis=1) >= 0.0) & ~untouched
     report.figures["min_support_force"] = float(forces.min()) if rested.size else np.nan
     if unstable.any():

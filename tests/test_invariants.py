@@ -67,3 +67,36 @@ def test_check_and_coordination_reuse_a_contact_search(mono_k0):
     assert (alone.problems, alone.figures) == (shared.problems, shared.figures)
     c, r, box = packing_arrays(mono_k0)
     assert mean_coordination(c, r, box, pairs=pairs) == mean_coordination(c, r, box)
+
+
+def _three_point_bed(azimuths_deg):
+    """A sphere of radius 0.1 at (0.5, 0.5, 0.2) on three floor spheres of radius 0.1 whose
+    contact normals lean 60 degrees from the vertical at the given azimuths."""
+    from packbed.packing import ON_BOTTOM, RESTED, DiscreteSizes, Packing, PackingSpec
+
+    top, radius, theta = np.array([0.5, 0.5, 0.2]), 0.1, np.radians(60.0)
+    phi = np.radians(np.asarray(azimuths_deg, dtype=float))
+    normals = np.column_stack((np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
+                               np.full(3, np.cos(theta))))
+    supports = top - 2.0 * radius * normals  # centres at z = 0.2 - 0.2 cos 60 = 0.1: on the floor
+    return Packing(
+        spec=PackingSpec(sizes=DiscreteSizes((radius,), (1.0,))),
+        centers=np.vstack((supports, top)), radii=np.full(4, radius),
+        size_class=np.zeros(4, dtype=np.int64),
+        status=np.array([ON_BOTTOM] * 3 + [RESTED], dtype=np.int8),
+        supports=np.array([[-1, -1, -1]] * 3 + [[0, 1, 2]], dtype=np.int64),
+        stop_reason="built by hand", seconds=0.0, counters={},
+    )
+
+
+def test_check_solves_the_force_balance_on_three_supports():
+    """Normals spread round the vertical hold the sphere, each with 1 / (3 cos 60) = 2/3 of its
+    weight; normals all on one side (azimuths within half a turn) cannot."""
+    stable = check(_three_point_bed([0.0, 120.0, 240.0]))
+    assert stable.ok, stable.problems
+    assert stable.figures["min_support_force"] == pytest.approx(2.0 / 3.0, rel=1e-12)
+    unstable = check(_three_point_bed([0.0, 80.0, 160.0]))
+    assert unstable.problems == [
+        "1 rested spheres not statically stable on their supports (first: 3)"
+    ]
+    assert unstable.figures["min_support_force"] < 0.0
