@@ -125,12 +125,12 @@ def check(packing: Packing, tol: float = RELATIVE_TOL, *, pairs=None) -> CheckRe
         )
 
     rested = np.flatnonzero(packing.status == RESTED)
-    normals = np.empty((rested.size, 3, 3))
-    worst_gap = np.zeros(rested.size)
-    for k in range(3):
-        nk, gk = _support_geometry(packing, packing.supports[rested, k], rested)
-        normals[:, :, k] = nk
-        worst_gap = np.maximum(worst_gap, np.abs(gk))
+    # All three supports of every rested sphere in one call: normals[sphere, support, xyz].
+    normals, gaps = _support_geometry(
+        packing, packing.supports[rested].ravel(), np.repeat(rested, 3)
+    )
+    normals = normals.reshape(rested.size, 3, 3)
+    worst_gap = np.abs(gaps).reshape(rested.size, 3).max(axis=1, initial=0.0)
     untouched = worst_gap > tol
     if untouched.any():
         report.problems.append(
@@ -140,7 +140,7 @@ def check(packing: Packing, tol: float = RELATIVE_TOL, *, pairs=None) -> CheckRe
     # Static equilibrium: gravity balanced by non-negative forces f along the three normals,
     # f_0 n_0 + f_1 n_1 + f_2 n_2 = e_z, by Cramer's rule (vectorised; np.linalg.solve on
     # 3 x 3 stacks took four times as long): f = ((n1 x n2)_z, (n2 x n0)_z, (n0 x n1)_z) / det.
-    n0, n1, n2 = normals[:, :, 0], normals[:, :, 1], normals[:, :, 2]
+    n0, n1, n2 = normals[:, 0], normals[:, 1], normals[:, 2]
     x12, x20, x01 = np.cross(n1, n2), np.cross(n2, n0), np.cross(n0, n1)
     det = np.einsum("ij,ij->i", n0, x12)
     solvable = np.abs(det) > 1e-14
