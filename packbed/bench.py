@@ -88,10 +88,49 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
         "wall_seconds": round(float(np.median(walls)), 3),
         "K": k,
         "radii": list(sizes.radii),
+        "machine": machine(),
     }
 
 
-# Set in the child process that --refcounts starts with an empty numba cache.
+def machine() -> dict:
+    """What a figure was measured on: CPU model, the compile target numba used, versions. Figures
+    from different CPUs or targets are not comparable (issue 9)."""
+    import platform
+
+    import llvmlite
+    import numba
+    from llvmlite import binding
+
+    model, family = platform.processor() or "unknown", "?"
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            first = cpuinfo.read().split("\n\n")[0]
+        fields = {
+            key.strip(): value.strip()
+            for key, value in (line.split(":", 1) for line in first.splitlines() if ":" in line)
+        }
+        model = fields.get("model name", model)
+        family = f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}"
+    except OSError:
+        pass
+    return {
+        "cpu": model,
+        "cpu_family_model": family,
+        "host_target": binding.get_host_cpu_name(),
+        "compile_target": numba.config.CPU_NAME or binding.get_host_cpu_name(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "llvmlite": llvmlite.__version__,
+    }
+
+
+# CPUs the reference-count guard compiles for (compile only: code for a CPU this one is not is
+# never run). "host" is this machine's own target.
+REFCOUNT_TARGETS = (
+    "host", "generic", "haswell", "skylake-avx512", "icelake-server", "znver2", "znver3", "znver4"
+)
+# Set in the child process that --refcounts starts for one target with an empty numba cache.
 _FRESH_CACHE = "PACKBED_BENCH_FRESH_NUMBA_CACHE"
 
 
@@ -112,12 +151,14 @@ def kernel_refcounts() -> dict[str, dict[str, int]]:
     """Calls of NRT_incref and NRT_decref (numba's atomic reference counts) left in the optimised
     code of the deposition kernel, per packbed function in it (inlined callees count in their
     caller); incref_after_entry leaves out those of the function's first block, which run once
-    per call rather than per pass of a loop. Needs the kernels compiled in this process: numba
-    shows no code for functions loaded from its cache, so main runs this with an empty
-    NUMBA_CACHE_DIR."""
+    per call rather than per pass of a loop; calls counts the calls of other packbed functions
+    that were not inlined (each keeps the caller's counts). The kernel is compiled for its
+    argument types without running, so any CPU target can be inspected; numba shows no code for
+    functions loaded from its cache, so this needs an empty NUMBA_CACHE_DIR."""
     from packbed.kernels.deposition import deposit
+    from packbed.packing import deposit_signature
 
-    build_packing(PackingSpec(sizes=CASES["mono"][0], max_spheres=50), np.random.default_rng(0))
+    deposit.compile(deposit_signature(PackingSpec(sizes=CASES["binary"][0])))
     counts: dict[str, dict[str, int]] = {}
     for ir in deposit.inspect_llvm().values():
         for definition in re.split(r"\n(?=define )", ir):
@@ -125,25 +166,49 @@ def kernel_refcounts() -> dict[str, dict[str, int]]:
             name = _demangled_path(match.group(1)) if match else ""
             if name.startswith("packbed."):
                 entry = counts.setdefault(
-                    name, {"incref": 0, "decref": 0, "incref_after_entry": 0}
+                    name, {"incref": 0, "decref": 0, "incref_after_entry": 0, "calls": 0}
                 )
                 entry["incref"] += definition.count("call void @NRT_incref(")
                 entry["decref"] += definition.count("call void @NRT_decref(")
                 first_branch = re.search(r"\n  (br|ret|switch) ", definition)
                 later = definition[first_branch.end():] if first_branch else ""
                 entry["incref_after_entry"] += later.count("call void @NRT_incref(")
+                entry["calls"] += len(re.findall(r"call [^@]*@_ZN7packbed", definition))
     return counts
 
 
-def _print_refcounts() -> int:
-    """Print {"refcounts": kernel_refcounts()} from a child process with an empty numba cache."""
+def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
+    """kernel_refcounts() for each CPU target, each in a child process with an empty numba cache
+    and NUMBA_CPU_NAME set (with NUMBA_CPU_FEATURES empty: the named CPU's own features), as many
+    at a time as there are cores."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def inspect(target: str, caches: str) -> dict:
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(caches, target), _FRESH_CACHE: "1"}
+        env.pop("NUMBA_CPU_NAME", None)
+        env.pop("NUMBA_CPU_FEATURES", None)
+        if target != "host":
+            env.update(NUMBA_CPU_NAME=target, NUMBA_CPU_FEATURES="")
+        done = subprocess.run(
+            [sys.executable, "-m", "packbed.bench", "--refcounts"],
+            env=env, capture_output=True, text=True, check=False,
+        )
+        if done.returncode:
+            raise RuntimeError(f"--refcounts for target {target} failed:\n{done.stderr}")
+        return json.loads(done.stdout)
+
+    with tempfile.TemporaryDirectory() as caches, ThreadPoolExecutor(os.cpu_count()) as pool:
+        found = pool.map(lambda target: inspect(target, caches), targets)
+        return dict(zip(targets, found, strict=True))
+
+
+def _print_refcounts(targets) -> int:
+    """Print {"refcounts": {target: {"machine": ..., "kernels": ...}}} (JSON, one line)."""
     if os.environ.get(_FRESH_CACHE):
-        print(json.dumps({"refcounts": kernel_refcounts()}), flush=True)
+        print(json.dumps({"machine": machine(), "kernels": kernel_refcounts()}), flush=True)
         return 0
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache, _FRESH_CACHE: "1"}
-        command = [sys.executable, "-m", "packbed.bench", "--refcounts"]
-        return subprocess.run(command, env=env, check=False).returncode
+    print(json.dumps({"refcounts": refcounts_by_target(targets)}), flush=True)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -161,13 +226,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=None,
                         help="timed builds per case (default 3; 1 for the two largest)")
     parser.add_argument("--refcounts", action="store_true",
-                        help="print the reference-count operations left in the kernels (JSON; "
-                        "compiles them afresh, about 20 s)")
+                        help="print the reference-count operations left in the kernels for each "
+                        "CPU target (JSON; compiles them afresh, about 20 s per target)")
+    parser.add_argument("--target", action="append", choices=REFCOUNT_TARGETS,
+                        help="with --refcounts: a CPU target to compile for (repeatable; "
+                        "default: all of " + ", ".join(REFCOUNT_TARGETS) + ")")
     args = parser.parse_args(argv)
     if args.repeat is not None and args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
     if args.refcounts:
-        return _print_refcounts()
+        return _print_refcounts(tuple(args.target or REFCOUNT_TARGETS))
     names = args.case or (sorted(SCALING) if args.scaling else list(CASES))
     if len(names) == 1:
         print(json.dumps(run_case(names[0], args.seed, args.repeat)), flush=True)

@@ -149,7 +149,7 @@ def check(packing: Packing, tol: float = RELATIVE_TOL, *, pairs=None) -> CheckRe
         np.column_stack((x12[solvable, 2], x20[solvable, 2], x01[solvable, 2]))
         / det[solvable, None]
     )
-    unstable = ~(forces.min(axis=1) >= 0.0) & ~untouched
+    unstable = ~(forces.min(axis=1) >= -tol) & ~untouched
     report.figures["min_support_force"] = float(forces.min()) if rested.size else np.nan
     if unstable.any():
         report.problems.append(

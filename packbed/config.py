@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from packbed.packing import WALL_K_REASON
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -127,6 +128,16 @@ def _choice(*options: str):
 
     check.allowed = allowed
     return check
+
+
+def _wall_coefficient(value, path):
+    """K_wall: 0 or 1 (see packbed.packing.WALL_K_REASON)."""
+    if not _is_number(value) or float(value) not in (0.0, 1.0):
+        raise _bad(path, value, _wall_coefficient.allowed)
+    return float(value)
+
+
+_wall_coefficient.allowed = "0 or 1 (" + WALL_K_REASON + ")"
 
 
 def _boolean(value, path):
@@ -236,7 +247,7 @@ class ConstantAdhesionConfig:
     """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = _param(0.0, "sphere-sphere adhesion coefficient", _number(0.0, 1.0))
-    K_wall: float = _param(0.0, "sphere-wall adhesion coefficient", _number(0.0, 1.0))
+    K_wall: float = _param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
 
 
 @dataclass(frozen=True)
@@ -264,6 +275,9 @@ class StoppingConfig:
                                      _optional(_integer(1)))
     max_solid_volume: float | None = _param(None, "stop once this solid volume is deposited",
                                             _optional(_number(0.0, lo_open=True)), unit="L3")
+    max_overflows: int = _param(0, "spheres in a row that would stick out above the bed, dropped, "
+                                "before the bed is full (0: at the first; a monolayer needs "
+                                "a few hundred)", _integer(0))
 
 
 @dataclass(frozen=True)
@@ -379,7 +393,8 @@ class Case:
         box = eng.Box(lx=p.container.lx, ly=p.container.ly, height=p.container.height)
         return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion,
                                max_spheres=p.stopping.max_spheres,
-                               max_solid_volume=p.stopping.max_solid_volume)
+                               max_solid_volume=p.stopping.max_solid_volume,
+                               max_overflows=p.stopping.max_overflows)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -20,10 +20,12 @@ from packbed.check import check
 from packbed.packing import (
     Box,
     ConstantAdhesion,
+    DepositionError,
     DiscreteSizes,
     LogNormalSizes,
     PackingSpec,
     build_packing,
+    report_hint,
 )
 
 
@@ -65,6 +67,10 @@ def _parser() -> argparse.ArgumentParser:
         help="container and bed height (unit cube)",
     )
     parser.add_argument("--max-spheres", type=int, help="stop after this many spheres")
+    parser.add_argument("--max-overflows", type=int, default=0, metavar="N",
+                        help="drop up to N spheres in a row that would stick out above the bed "
+                        "before it counts as full (default 0: full at the first; a monolayer in "
+                        "a flat box needs a few hundred)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.h5")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing file")
     parser.add_argument("--no-check", action="store_true", help="skip the independent check")
@@ -86,6 +92,7 @@ def _spec(args) -> PackingSpec:
         box=Box(*args.box),
         adhesion=ConstantAdhesion(args.K, args.K_wall),
         max_spheres=args.max_spheres,
+        max_overflows=args.max_overflows,
     )
 
 
@@ -120,7 +127,11 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
 
-    packing = build_packing(spec, np.random.default_rng(args.seed), progress=progress)
+    try:
+        packing = build_packing(spec, np.random.default_rng(args.seed), progress=progress)
+    except DepositionError as exc:
+        print(f"packbed.pack: {exc}. {report_hint()}", file=sys.stderr)
+        return 1
     if not args.no_check:
         report = check(packing)
         if not report.ok:

@@ -176,9 +176,17 @@ class LogNormalSizes:
         return float(np.sum(np.diff(cdf) * 4.0 / 3.0 * np.pi * np.exp(3.0 * mid)))
 
 
+# Why K_wall can only be 0 or 1: eq. (3) holds a sphere where sin(theta) <= K, and against a
+# vertical wall sin(theta) = 1, so any K_wall below 1 acts exactly as 0.
+WALL_K_REASON = (
+    "against a vertical wall sin(theta) = 1 in the adhesion test sin(theta) <= K of eq. (3), so "
+    "a value between 0 and 1 would act exactly as 0"
+)
+
+
 @dataclass(frozen=True)
 class ConstantAdhesion:
-    """Adhesion coefficients K (sphere-sphere) and K_wall (sphere-wall), both in [0, 1]."""
+    """Adhesion coefficients K (sphere-sphere) in [0, 1] and K_wall (sphere-wall), 0 or 1."""
 
     k: float = 0.0
     k_wall: float = 0.0
@@ -196,6 +204,8 @@ class ConstantAdhesion:
                 math.isfinite(value) and 0.0 <= value <= 1.0, label, value, "must be in [0, 1]"
             )
             object.__setattr__(self, name, float(value))
+        _require(self.k_wall in (0.0, 1.0), "adhesion.K_wall", self.k_wall,
+                 "must be 0 or 1: " + WALL_K_REASON)
 
     def as_array(self, max_radius: float) -> np.ndarray:
         return np.array([_dep.ADHESION_CONSTANT, self.k, self.k_wall, 0.0, 0.0])
@@ -266,6 +276,9 @@ class PackingSpec:
     adhesion: Adhesion = field(default_factory=ConstantAdhesion)
     max_spheres: int | None = None
     max_solid_volume: float | None = None
+    # Spheres in a row that would stick out above the bed height, dropped, before the bed counts
+    # as full (0: full at the first one). A flat box (a monolayer) needs a few hundred.
+    max_overflows: int = 0
 
     def __post_init__(self):
         _require(
@@ -298,6 +311,14 @@ class PackingSpec:
                 self.max_spheres,
                 "must be a positive integer or None",
             )
+        _require(
+            isinstance(self.max_overflows, (int, np.integer))
+            and not isinstance(self.max_overflows, bool)
+            and self.max_overflows >= 0,
+            "max_overflows",
+            self.max_overflows,
+            "must be an integer >= 0",
+        )
         if self.max_solid_volume is not None:
             object.__setattr__(
                 self,
@@ -344,6 +365,16 @@ class DepositionError(RuntimeError):
     """The engine could not place a sphere (it reports which and where)."""
 
 
+def report_hint() -> str:
+    """What a user should do with a DepositionError: it is an engine defect, never bad input."""
+    from packbed import __version__
+
+    return (
+        f"This is a defect of the engine (packbed {__version__}), not of the input: please "
+        "report it with the command line or config and the seed, which reproduce it exactly"
+    )
+
+
 def _size_arrays(sizes: Sizes):
     """Arrays the kernel samples radii from, and the grid classes with their largest radius."""
     if isinstance(sizes, DiscreteSizes):
@@ -367,6 +398,58 @@ def _initial_capacity(spec: PackingSpec) -> int:
     return int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
 
 
+def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
+    """The fixed inputs of the deposition kernel for spec: sizes, adhesion, box, walls, grids."""
+    box = spec.box.as_array()
+    size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
+    grid_sizes, layout, head, column_top = make_grids(_CELL_FACTOR * class_rmax, class_rmax, box)
+    wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
+    return {
+        "size_mode": size_mode, "size_cdf": size_cdf, "size_values": size_values,
+        "class_edges": class_edges, "adhesion": spec.adhesion.as_array(spec.sizes.max_radius),
+        "box": box, "wall_normals": wall_normals, "wall_offsets": wall_offsets,
+        "grid_sizes": grid_sizes, "layout": layout, "head": head, "column_top": column_top,
+    }
+
+
+def _bed_arrays(capacity: int) -> dict[str, np.ndarray]:
+    """The per-sphere arrays the kernel fills (grown by build_packing when full)."""
+    return {
+        "centers": np.empty((capacity, 3)),
+        "radii": np.empty(capacity),
+        "size_class": np.empty(capacity, dtype=np.int16),
+        "status": np.empty(capacity, dtype=np.int8),
+        "supports": np.empty((capacity, 3), dtype=np.int32),
+        "next_in_cell": np.empty(capacity, dtype=np.int32),
+    }
+
+
+def _deposit_arguments(
+    rng, n, stop, bed, inputs, solid_volume, spec, overflows, counters
+) -> tuple:
+    """The arguments of kernels.deposition.deposit, in its order."""
+    return (
+        rng, n, stop, bed["centers"], bed["radii"], bed["size_class"], bed["status"],
+        bed["supports"], inputs["size_mode"], inputs["size_cdf"], inputs["size_values"],
+        inputs["class_edges"], inputs["adhesion"], inputs["box"], inputs["wall_normals"],
+        inputs["wall_offsets"], inputs["grid_sizes"], inputs["layout"], inputs["head"],
+        inputs["column_top"], bed["next_in_cell"], solid_volume, spec.max_solid_volume or 0.0,
+        spec.max_overflows, overflows, counters,
+    )
+
+
+def deposit_signature(spec: PackingSpec) -> tuple:
+    """numba types of the deposition kernel's arguments for spec: deposit.compile(signature)
+    builds its machine code without running it (for a CPU other than this one, say)."""
+    from numba import typeof
+
+    arguments = _deposit_arguments(
+        np.random.default_rng(0), 0, 1, _bed_arrays(1), _kernel_inputs(spec), np.zeros(1), spec,
+        np.zeros(1, dtype=np.int64), np.zeros(_dep.N_COUNTERS, dtype=np.int64),
+    )
+    return tuple(typeof(a) for a in arguments)
+
+
 def build_packing(
     spec: PackingSpec,
     rng: np.random.Generator,
@@ -384,22 +467,12 @@ def build_packing(
         raise TypeError(f"spec must be a PackingSpec, not {type(spec).__name__}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, not {type(rng).__name__}")
-    box = spec.box.as_array()
-    size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
-    grid_sizes, layout, head, column_top = make_grids(_CELL_FACTOR * class_rmax, class_rmax, box)
-    wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
-    adhesion = spec.adhesion.as_array(spec.sizes.max_radius)
-
+    inputs = _kernel_inputs(spec)
     capacity = _initial_capacity(spec)
-    centers = np.empty((capacity, 3))
-    radii = np.empty(capacity)
-    size_class = np.empty(capacity, dtype=np.int16)
-    status = np.empty(capacity, dtype=np.int8)
-    supports = np.empty((capacity, 3), dtype=np.int32)
-    next_in_cell = np.empty(capacity, dtype=np.int32)
+    bed = _bed_arrays(capacity)
     solid_volume = np.zeros(1)
+    overflows = np.zeros(1, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
-    max_volume = spec.max_solid_volume or 0.0
     limit = spec.max_spheres
 
     n = 0
@@ -410,43 +483,17 @@ def build_packing(
             capacity = int(capacity * 1.25) + 1000
             if limit is not None:
                 capacity = min(capacity, limit)
-            centers = np.resize(centers, (capacity, 3))
-            radii = np.resize(radii, capacity)
-            size_class = np.resize(size_class, capacity)
-            status = np.resize(status, capacity)
-            supports = np.resize(supports, (capacity, 3))
-            next_in_cell = np.resize(next_in_cell, capacity)
+            bed = {name: np.resize(a, (capacity, *a.shape[1:])) for name, a in bed.items()}
         stop = min(n + chunk, capacity)
         n, code = _dep.deposit(
-            rng,
-            n,
-            stop,
-            centers,
-            radii,
-            size_class,
-            status,
-            supports,
-            size_mode,
-            size_cdf,
-            size_values,
-            class_edges,
-            adhesion,
-            box,
-            wall_normals,
-            wall_offsets,
-            grid_sizes,
-            layout,
-            head,
-            column_top,
-            next_in_cell,
-            solid_volume,
-            max_volume,
-            counters,
+            *_deposit_arguments(
+                rng, n, stop, bed, inputs, solid_volume, spec, overflows, counters
+            )
         )
         if code == _dep.STOP_ERROR:
             raise DepositionError(
-                f"sphere {n} (radius {radii[n]:g}) did not come to rest within "
-                f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {centers[n].tolist()}"
+                f"sphere {n} (radius {bed['radii'][n]:g}) did not come to rest within "
+                f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {bed['centers'][n].tolist()}"
             )
         if code != _dep.STOP_CHUNK_DONE:
             reason = _STOP_NAMES[code]
@@ -462,11 +509,11 @@ def build_packing(
 
     return Packing(
         spec=spec,
-        centers=trimmed(centers),
-        radii=trimmed(radii),
-        size_class=trimmed(size_class),
-        status=trimmed(status),
-        supports=trimmed(supports),
+        centers=trimmed(bed["centers"]),
+        radii=trimmed(bed["radii"]),
+        size_class=trimmed(bed["size_class"]),
+        status=trimmed(bed["status"]),
+        supports=trimmed(bed["supports"]),
         stop_reason=reason,
         seconds=seconds,
         counters={

@@ -38,7 +38,7 @@ from packbed.config import (
     load_config,
 )
 from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
-from packbed.packing import build_packing
+from packbed.packing import DepositionError, build_packing, report_hint
 from packbed.profiles import (
     SIDE_WALLS,
     Window,
@@ -190,6 +190,8 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
         analysis_seconds = time.perf_counter() - started
     except KeyboardInterrupt:
         raise
+    except DepositionError as exc:
+        raise TaskError(f"{where}: {exc}. {report_hint()}") from exc
     except Exception as exc:
         raise TaskError(f"{where}: {type(exc).__name__}: {exc}") from exc
     meta = {"case": case.index, "replica": replica, "stop_reason": packing.stop_reason,
@@ -646,6 +648,12 @@ def main(argv: list[str] | None = None) -> int:
         ctx.abort(f"packbed.sweep: {message}; finished packings are kept: resume with "
                   f"{_resume_command(ctx, argv)}")
         return EXIT_SIGINT
+    except TaskError as exc:
+        if isinstance(exc.__cause__, DepositionError):  # one line, no traceback: see the hint
+            ctx.abort(f"packbed.sweep: error: {exc}")
+            return EXIT_FAILED
+        ctx.abort(f"packbed.sweep: error: {exc}", exc)
+        return EXIT_FAILED
     except BaseException as exc:
         first_line = (str(exc).splitlines() or [type(exc).__name__])[0]
         ctx.abort(f"packbed.sweep: error: {first_line}", exc)

@@ -31,6 +31,7 @@ from packbed.packing import (
         (lambda: DiscreteSizes((0.01, 0.02), (1.0,)), "one fraction per radius"),
         (lambda: ConstantAdhesion(k=1.5), "adhesion.K = 1.5"),
         (lambda: ConstantAdhesion(k_wall=-0.1), "adhesion.K_wall"),
+        (lambda: ConstantAdhesion(k_wall=0.5), "would act exactly as 0"),
         (lambda: Box(lx=0.0), "box.lx"),
         (lambda: PackingSpec(sizes=DiscreteSizes((0.6,), (1.0,))), "must fit in the box"),
         (lambda: PackingSpec(max_spheres=0), "max_spheres"),

@@ -30,18 +30,25 @@ def test_repeat_must_be_positive(capsys):
     assert "--repeat must be at least 1" in capsys.readouterr().err
 
 
-def test_per_sphere_kernels_leave_no_reference_counts():
+def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
     """numba's atomic reference counts took a third of the deposition time until every kernel
     taking arrays got one way out (docs/performance.md). An early return or a break in such a
-    kernel brings them back without changing a result, so this looks at the compiled code:
-    settle_sphere and _start_height run per sphere and must have none; deposit runs per chunk
-    and may have them only in its first block."""
+    kernel brings them back without changing a result, and so does a call that LLVM declines to
+    inline, which depends on the CPU it compiles for (issue 9: 25 counts on AMD Zen 3 only). So
+    this compiles the kernel, without running it, for Intel and AMD targets and looks at the
+    code: settle_sphere runs per sphere and must have no count and no call left; deposit runs
+    per chunk and may have counts only in its first block."""
     done = subprocess.run(
         [sys.executable, "-m", "packbed.bench", "--refcounts"],
         capture_output=True, text=True, check=True,
     )
-    counts = json.loads(done.stdout)["refcounts"]
+    by_target = json.loads(done.stdout)["refcounts"]
+    assert set(by_target) == set(bench.REFCOUNT_TARGETS)
     prefix = "packbed.kernels.deposition."
-    for name in ("settle_sphere", "_start_height"):
-        assert counts[prefix + name]["incref"] == 0, (name, counts[prefix + name])
-    assert counts[prefix + "deposit"]["incref_after_entry"] == 0, counts[prefix + "deposit"]
+    for target, found in by_target.items():
+        counts = found["kernels"]
+        settle = counts[prefix + "settle_sphere"]
+        assert (settle["incref"], settle["calls"]) == (0, 0), (target, settle)
+        assert counts[prefix + "deposit"]["incref_after_entry"] == 0, (target, counts)
+        expected = bench.machine()["host_target"] if target == "host" else target
+        assert found["machine"]["compile_target"] == expected

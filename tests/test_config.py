@@ -82,7 +82,7 @@ def test_explicit_cases_override_the_top_level_and_may_switch_variant():
     cfg = load_config("""
 name: base
 replicas: 7
-adhesion: {K: [0, 0.3], K_wall: 0.1}
+adhesion: {K: [0, 0.3], K_wall: 1}
 analysis: {dx: 0.002}
 cases:
   - {name: mono}
@@ -97,7 +97,7 @@ cases:
                                         "binary: K=0.3", "physical", "coarse: K=0.0",
                                         "coarse: K=0.3"]
     assert [c.replicas for c in cases] == [7, 7, 3, 3, 7, 7, 7]
-    assert cases[1].params.adhesion.K_wall == 0.1
+    assert cases[1].params.adhesion.K_wall == 1.0
     assert cases[2].params.sizes.fractions == (0.76, 0.24)
     assert isinstance(cases[4].params.adhesion, HamakerAdhesionConfig)
     assert cases[0].params.analysis.n_points == 501  # dx = 0.002 in lx = 1
@@ -123,8 +123,8 @@ stopping: {max_spheres: 1e4, max_solid_volume: 0.5}
     assert spec.max_spheres == 10_000
     assert isinstance(spec.max_spheres, int)
     assert spec.max_solid_volume == 0.5
-    mono = expand_cases(load_config("adhesion: {K: 0.3, K_wall: 0.2}"))[0].packing_spec()
-    assert mono.adhesion == eng.ConstantAdhesion(k=0.3, k_wall=0.2)
+    mono = expand_cases(load_config("adhesion: {K: 0.3, K_wall: 1}"))[0].packing_spec()
+    assert mono.adhesion == eng.ConstantAdhesion(k=0.3, k_wall=1.0)
 
 
 def test_parameters_carry_units_and_mirror_the_yaml():

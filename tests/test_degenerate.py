@@ -138,7 +138,7 @@ def test_marginal_wall_load_rolls_in_the_groove():
 
     sphere = np.array([-0.062505839745, -7.8e-11, 0.998044598201])
     normals = np.array([sphere / np.linalg.norm(sphere), [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
-    m, a0, a1, f0, f1, _, dx, dy, dz = solve_supports(normals, 2)
+    m, a0, a1, _, f0, f1, _, dx, dy, dz = solve_supports(normals, 2)
     assert (m, a0, a1) == (TWO_SUPPORTS, 0, 1)
     assert f0 > 0.0
     assert f1 > 0.0
@@ -164,3 +164,114 @@ def test_binary_beds_that_once_failed_now_pass_check(seed, n_spheres):
     packing = build_packing(spec, np.random.default_rng(seed))
     assert packing.n_spheres == n_spheres
     check(packing).raise_if_failed()
+
+
+def _packing_of(centers, radii, status, supports, box):
+    """A Packing made by hand from drops, for check()."""
+    n = len(radii)
+    return Packing(
+        spec=PackingSpec(sizes=DiscreteSizes((max(radii),), (1.0,)), box=box),
+        centers=np.asarray(centers, dtype=float),
+        radii=np.asarray(radii, dtype=float),
+        size_class=np.zeros(n, dtype=np.int16),
+        status=np.asarray(status, dtype=np.int8),
+        supports=np.asarray(supports, dtype=np.int32),
+        stop_reason="max_spheres",
+        seconds=0.0,
+        counters={},
+    )
+
+
+def _with_drop(bed, radii, drop, r, box):
+    """check() of the bed (all on the floor) plus the dropped sphere."""
+    n = len(bed)
+    supports = [[-1, -1, -1]] * n + [list(drop.supports) + [-1] * (3 - len(drop.supports))]
+    return check(
+        _packing_of(
+            [*bed, drop.center], [*radii, r], [ON_BOTTOM] * n + [drop.status], supports, box
+        )
+    )
+
+
+def test_sphere_on_a_square_of_four_rests_statically_indeterminate():
+    """Issue 8: dropped over the centre of a square of four touching spheres it touches all four at
+    once; every three of them hold it with one force zero, all four with positive forces. It
+    used to trade one support for another until the event budget ran out."""
+    r = 0.01
+    bed = [[0.3, 0.5, r], [0.32, 0.5, r], [0.3, 0.52, r], [0.32, 0.52, r]]
+    drop = drop_sphere(bed, [r] * 4, r, 0.31, 0.51)
+    assert drop.status == RESTED
+    np.testing.assert_allclose(drop.center, [0.31, 0.51, r + math.sqrt(2.0) * r], atol=1e-15)
+    assert len(drop.supports) == 3
+    for b in bed:
+        assert _gap(drop.center, b, r, r) == pytest.approx(0.0, abs=1e-15)
+    _with_drop(bed, [r] * 4, drop, r, Box()).raise_if_failed()
+
+
+def test_sphere_in_a_corner_pocket_by_a_wall_reaches_the_floor():
+    """Issue 8: floor spheres at (r, y0), (3r, y0), (3r, y0 + 2r), dropped at (2r, y0 + r). It
+    rolls down the groove of the diagonal pair and grazes the wall x = 0 exactly where it meets
+    the floor (a double root, found only to about 1e-8 rad), which stalled it 4e-10 above the
+    floor."""
+    r, y0 = 0.01, 0.5
+    bed = [[r, y0, r], [3 * r, y0, r], [3 * r, y0 + 2 * r, r]]
+    drop = drop_sphere(bed, [r] * 3, r, 2 * r, y0 + r)
+    assert drop.status == ON_BOTTOM
+    np.testing.assert_allclose(drop.center, [r, y0 + 2 * r, r], atol=1e-12)
+    _with_drop(bed, [r] * 3, drop, r, Box()).raise_if_failed()
+
+
+def test_a_column_of_spheres_as_wide_as_the_box_rests():
+    """Issue 8: a sphere as wide as the box lands on top of another; it touches the four walls,
+    which it never met as events. It rests (the walls confine it), instead of stalling."""
+    box = Box(1.0, 1.0, 3.0)
+    bed = [[0.5, 0.5, 0.5]]
+    drop = drop_sphere(bed, [0.5], 0.5, 0.5, 0.5, box=box)
+    assert drop.status == RESTED
+    np.testing.assert_allclose(drop.center, [0.5, 0.5, 1.5])
+    _with_drop(bed, [0.5], drop, 0.5, box).raise_if_failed()
+    packing = build_packing(
+        PackingSpec(sizes=DiscreteSizes((0.5,), (1.0,)), box=box), np.random.default_rng(0)
+    )
+    assert packing.n_spheres == 3
+    assert packing.stop_reason == "bed_full"
+    np.testing.assert_allclose(packing.centers[:, 2], [0.5, 1.5, 2.5])
+    check(packing).raise_if_failed()
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_few_fines_at_size_ratio_30_build_and_check(seed):
+    """Issue 8's failing beds: 0.1 % fines 30 times smaller stalled in four-sphere squares on the
+    floor (seed 2 of packbed.pack stopped at sphere 1,392)."""
+    spec = PackingSpec(
+        sizes=DiscreteSizes((0.05, 0.05 / 30), (0.999, 0.001)), box=Box(0.4, 0.4, 0.4)
+    )
+    packing = build_packing(spec, np.random.default_rng(seed))
+    assert packing.stop_reason == "bed_full"
+    check(packing).raise_if_failed()
+
+
+def test_a_flat_box_fills_a_monolayer_when_overflows_are_dropped():
+    """Issue 8: a box one diameter high stopped at the first sphere that would stick out (31 of
+    them); with max_overflows the spheres that land on others are dropped until that many come in
+    a row, so the floor fills up."""
+    box = Box(1.0, 1.0, 0.1)
+    sizes = DiscreteSizes((R,), (1.0,))
+    first = build_packing(PackingSpec(sizes=sizes, box=box), np.random.default_rng(1))
+    filled = build_packing(
+        PackingSpec(sizes=sizes, box=box, max_overflows=300), np.random.default_rng(1)
+    )
+    assert filled.stop_reason == "bed_full"
+    assert filled.n_spheres > 2 * first.n_spheres
+    assert (filled.status == ON_BOTTOM).all()
+    # The first spheres are the same: the rule only changes what happens after an overflow.
+    np.testing.assert_array_equal(filled.centers[: first.n_spheres], first.centers)
+    check(filled).raise_if_failed()
+    # Saturated: a longer run of dropped spheres finds no more room on the floor (0.56 of it
+    # covered here; random sequential adsorption of discs, which cannot roll, stops at 0.547).
+    longer = build_packing(
+        PackingSpec(sizes=sizes, box=box, max_overflows=1000), np.random.default_rng(1)
+    )
+    assert longer.n_spheres == filled.n_spheres
+    coverage = filled.n_spheres * math.pi * R**2 / (box.lx * box.ly)
+    assert 0.5 < coverage < 0.7

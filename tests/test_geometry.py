@@ -76,11 +76,13 @@ def test_lowest_point_angle(mode):
 
 
 def _solve(normals, mode):
-    n = np.zeros((4, 3))
+    n = np.zeros((geometry.MAX_CONTACTS, 3))
     normals = np.asarray(normals, dtype=float)
     n[: len(normals)] = normals / np.linalg.norm(normals, axis=1)[:, None]
-    m, a0, a1, f0, f1, f2, dx, dy, dz = _kernel(geometry.solve_supports, mode)(n, len(normals))
-    return m, np.array([a0, a1]), np.array([f0, f1, f2]), np.array([dx, dy, dz])
+    m, a0, a1, a2, f0, f1, f2, dx, dy, dz = _kernel(geometry.solve_supports, mode)(
+        n, len(normals)
+    )
+    return m, np.array([a0, a1, a2]), np.array([f0, f1, f2]), np.array([dx, dy, dz])
 
 
 @pytest.mark.parametrize("mode", MODES)

@@ -9,19 +9,18 @@ mixtures with large size ratios stay linear in the number of spheres.
 from math import floor, sqrt
 
 import numpy as np
-from numba import njit
 
-_JIT = {"cache": True, "error_model": "numpy"}
+from packbed.kernels.jit import kernel
 
 
-@njit(**_JIT)
+@kernel
 def _cell_index(x, cell, n):
     """Cell index of coordinate x on a grid of n cells of size cell, clipped to the grid."""
     k = floor(x / cell)
     return min(max(k, 0), n - 1)
 
 
-@njit(**_JIT)
+@kernel
 def build_grid(centers, members, cell, dims):
     """Counting-sort ``members`` into cells: returns (sorted members, cell start offsets)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -44,7 +43,7 @@ def build_grid(centers, members, cell, dims):
     return order, start
 
 
-@njit(**_JIT)
+@kernel
 def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill):
     """Count (fill=False) or write (fill=True) the contacts of each query with the grid."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -79,7 +78,7 @@ def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, off
     return counts
 
 
-@njit(**_JIT)
+@kernel
 def grid_contacts(centers, radii, tol, queries, grid, start, cell, dims, rmax, same):
     """Contact pairs (i, j), i < j, between each query sphere and the spheres of one grid.
 

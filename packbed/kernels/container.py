@@ -8,7 +8,8 @@ arc, the entry point, the groove axis) and nothing else.
 """
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels.jit import kernel
 
 N_WALLS = 4
 WALL_ID_BASE = -2  # wall w has contact id -2 - w: -2 x=0, -3 x=Lx, -4 y=0, -5 y=Ly
@@ -24,26 +25,26 @@ def box_walls(lx, ly):
     return normals, offsets
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def wall_id(w):
     """Contact id of wall number w."""
     return WALL_ID_BASE - w
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def wall_index(contact_id):
     """Wall number of a (negative) wall contact id."""
     return WALL_ID_BASE - contact_id
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
     """Distance between a sphere's surface and wall w (negative when it crosses the wall)."""
     return (wall_normals[w, 0] * px + wall_normals[w, 1] * py + wall_normals[w, 2] * pz
             - wall_offsets[w] - r)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
                           r):
     """(D, A, B) of the wall gap D + A cos s + B sin s along the arc Q + rho (cos s u + sin s v)."""
@@ -54,7 +55,7 @@ def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy
     return D, A, B
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def entry_point(rng, r, box):
     """Uniformly random (x, y) of a sphere entering at the top, inside the side walls."""
     x = r + (box[0] - 2.0 * r) * rng.random()

@@ -12,7 +12,6 @@ It stops on the floor, when it sticks, or in a stable position on three supports
 import math
 
 import numpy as np
-from numba import njit
 
 from packbed.kernels.container import (
     N_WALLS,
@@ -26,6 +25,7 @@ from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.geometry import (
     DELTA_TOL,
     FREE_FALL,
+    MAX_CONTACTS,
     REST,
     TWO_PI,
     entering_root,
@@ -45,6 +45,7 @@ from packbed.kernels.grid import (
     cell_index,
     grid_insert,
 )
+from packbed.kernels.jit import inlined, kernel
 
 # Final state of a sphere (Packing.status).
 ON_BOTTOM = 0
@@ -83,6 +84,12 @@ WALL_SNAP_U = 1e-12
 WALL_SNAP_V = 1e-6
 
 MAX_EVENTS_PER_SPHERE = 10_000
+# A sphere left with no admissible motion at most FLOOR_SNAP radii above the floor is put on it,
+# when that closes no contact by more than FLOOR_SNAP_OVERLAP radii (see settle_sphere).
+FLOOR_SNAP = 1e-7
+# A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
+WALL_TOUCH = 1e-12
+FLOOR_SNAP_OVERLAP = 1e-11
 
 # Roots of a just-released support closer than this (radians or diameters) to the start of the
 # next path are the release point itself, not a new touch.
@@ -94,7 +101,7 @@ _EVENT_CONTACT = 2
 _EVENT_RELEASE = 3
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def discrete_radius(rng, size_cdf, size_values):
     """Radius and size class of the next sphere of a discrete mixture: class c with probability
     size_cdf[c] - size_cdf[c-1], radius size_values[c]."""
@@ -102,7 +109,7 @@ def discrete_radius(rng, size_cdf, size_values):
     return size_values[c], c
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def tabulated_radius(rng, size_cdf, size_values, class_edges):
     """Radius and grid class of the next sphere of a continuous distribution: log-radius by
     inverse-CDF interpolation in (size_cdf, size_values), class = its bin in class_edges."""
@@ -111,7 +118,7 @@ def tabulated_radius(rng, size_cdf, size_values, class_edges):
     return r, c
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def adhesion_coefficient(r_moving, support, radii, adhesion):
     """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
 
@@ -130,7 +137,7 @@ def adhesion_coefficient(r_moving, support, radii, adhesion):
     return min(1.0, adhesion[3] * r_star / (r_moving * r_moving * r_moving))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def sticks(k, nz):
     """Adhesion test of eq. (3): the contact holds if sin(theta) <= K.
 
@@ -145,7 +152,7 @@ def sticks(k, nz):
     return math.sqrt(max(0.0, 1.0 - nz * nz)) <= k
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _contact_normal(cid, px, py, pz, centers, wall_normals, out, row):
     """Unit normal of contact cid, pointing from the support to the moving centre, into
     out[row] (a row index rather than a view: a view costs reference counting per call)."""
@@ -164,7 +171,7 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, out, row):
         out[row, 2] = wall_normals[w, 2]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _member(cid, ids, count):
     for k in range(count):  # noqa: SIM110 (numba compiles no generator inside any())
         if ids[k] == cid:
@@ -172,7 +179,7 @@ def _member(cid, ids, count):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _add_released(cid, released, count):
     """Append a contact to the released list (once; the oldest entry goes when it is full)."""
     if _member(cid, released, count):
@@ -185,7 +192,7 @@ def _add_released(cid, released, count):
     return count + 1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def _remove(cid, ids, count):
     """Remove a contact id from a list; returns the new length."""
     kept = 0
@@ -196,7 +203,7 @@ def _remove(cid, ids, count):
     return kept
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _start_height(px, py, r, grid_sizes, layout, column_top):
     """A height above every settled sphere the falling sphere could touch (at least the floor)."""
     z = r
@@ -217,7 +224,7 @@ def _start_height(px, py, r, grid_sizes, layout, column_top):
     return z
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def _fall_event(
     px,
     py,
@@ -275,7 +282,7 @@ def _fall_event(
     return best_z, best
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _sphere_arc_coefficients(qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, cx, cy, cz, rr):
     """(D, A, B) of |p(s) - c|^2 - rr^2 = D + A cos s + B sin s along p(s) = Q + rho (cos s u +
     sin s v), for a sphere centred at c at contact distance rr."""
@@ -288,7 +295,7 @@ def _sphere_arc_coefficients(qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, cx, cy, cz
     return D, A, B
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
     """Range (lo, hi) of one coordinate q + rho (cos s uk + sin s vk) over an arc piece [s0, s1]
     of at most half a turn, given the cosines and sines of its ends: an interior extreme exists
@@ -306,7 +313,7 @@ def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
     return lo, hi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def _arc_sphere_event(
     qx,
     qy,
@@ -423,7 +430,7 @@ def _arc_sphere_event(
     return best_s, best
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _normal_z_terms(qz, rho, px, py, pz, cx, cy, cz):
     """(alpha, beta) with the vertical component of the contact normal of a sphere support
     centred at c equal to alpha + beta (cos s u_z + sin s v_z) along the arc through p."""
@@ -431,7 +438,7 @@ def _normal_z_terms(qz, rho, px, py, pz, cx, cy, cz):
     return (qz - cz) / dist, rho / dist
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _groove_release_coefficients(cos_gamma, uz, vz, alpha_k, beta_k, alpha_o, beta_o):
     """(D, A, B) of the normal force on support k of a groove with support o along the arc.
 
@@ -443,7 +450,7 @@ def _groove_release_coefficients(cos_gamma, uz, vz, alpha_k, beta_k, alpha_o, be
     return alpha_k - cos_gamma * alpha_o, b * uz, b * vz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def _tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
     """Direction (vx, vy, vz, decided) out of an unstable equilibrium (gravity balanced by one or
     two supports), for the arc of unit start vector u (and groove axis a when m = 2).
@@ -487,7 +494,7 @@ def _tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
     return vx, vy, vz, decided
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _blocking_release(
     qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, released, n_released, centers, radii, wall_normals,
     wall_offsets
@@ -520,7 +527,7 @@ def _blocking_release(
     return NO_SUPPORT
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def _forbidden_mask(blocked, n_blocked, contacts, n_contacts):
     """solve_supports' mask of the blocked subsets (pairs of contact ids) among the contacts."""
     mask = 0
@@ -541,16 +548,16 @@ def _forbidden_mask(blocked, n_blocked, contacts, n_contacts):
     return mask
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def make_workspace():
     """Scratch arrays for settle_sphere, allocated once per deposition run (not per sphere)."""
     return (
-        np.empty(4, dtype=np.int64),
-        np.empty(8, dtype=np.int64),
+        np.empty(MAX_CONTACTS, dtype=np.int64),
+        np.empty(2 * MAX_CONTACTS, dtype=np.int64),
         np.empty(3, dtype=np.int64),
         np.empty(3, dtype=np.int64),
-        np.empty((4, 3)),
-        np.empty((8, 3)),
+        np.empty((MAX_CONTACTS, 3)),
+        np.empty((2 * MAX_CONTACTS, 3)),
         np.empty(3),
         np.empty(3),
         np.empty(3),
@@ -559,7 +566,7 @@ def make_workspace():
     )
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def settle_sphere(
     rng,
     r,
@@ -598,6 +605,7 @@ def settle_sphere(
     for k in range(3):
         supports[k] = NO_SUPPORT
     pending = -1  # a contact just touched, still to pass the adhesion test
+    rejoin = False  # pending was touched without moving from where contacts were released
     # One way out of the event loop (no return or break inside it), so that numba can prune the
     # reference counts of the array arguments: state leaves _MOVING when the sphere stops.
     state = _MOVING
@@ -618,23 +626,58 @@ def settle_sphere(
                 state = STUCK
                 continue
             pending = -1
+            # The sphere touched the new contact where it had just left others (a pocket of four
+            # or more spheres touching at one point), or without moving at all: the contacts it
+            # left still touch it, and so may side walls it never met as events (a sphere as
+            # wide as the box on top of another). The support problem must see them all at
+            # once, else it trades one for another without end.
+            while rejoin and n_released > 0 and n_contacts < MAX_CONTACTS:
+                n_released -= 1
+                contacts[n_contacts] = released[n_released]
+                n_contacts += 1
+            for wall in range(N_WALLS):
+                cid = _wall_id(wall)
+                if (
+                    rejoin
+                    and n_contacts < MAX_CONTACTS
+                    and abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r))
+                    <= WALL_TOUCH * r
+                    and not _member(cid, contacts, n_contacts)
+                ):
+                    contacts[n_contacts] = cid
+                    n_contacts += 1
+        rejoin = False
         for a in range(n_contacts):
             _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals, a)
         forbidden = 0
         if n_blocked > 0:
             forbidden = _forbidden_mask(blocked, n_blocked, contacts, n_contacts)
-        m, active[0], active[1], _, _, _, dx, dy, dz = solve_supports(
+        m, active[0], active[1], active[2], _, _, _, dx, dy, dz = solve_supports(
             normals, n_contacts, forbidden
         )
         if m < 0:
             counters[COUNT_DEGENERATE_SOLVES] += 1
             m = -1 - m
+            # No admissible motion, within rounding of the floor: a path that grazes a support
+            # on its way to the floor (a double root, found only to about 1e-8 rad) stopped
+            # short of it. Lowering the sphere onto the floor closes each contact by at most the
+            # drop times its normal's upward part, far below the overlap tolerance.
+            drop = pz - r
+            closing = 0.0
+            for a in range(n_contacts):
+                closing = max(closing, drop * normals[a, 2])
+            if drop <= FLOOR_SNAP * r and closing <= FLOOR_SNAP_OVERLAP * r:
+                pz = r
+                for a in range(min(n_contacts, 3)):
+                    supports[a] = contacts[a]
+                state = ON_BOTTOM
+                continue
             if n_blocked > 0:
                 state = FAILED  # every admissible motion from here is blocked: give up
                 continue
         if m == REST:
             for a in range(3):
-                supports[a] = contacts[a]
+                supports[a] = contacts[active[a]]
             state = RESTED
             continue
         # Contacts that carry no load are released here; the rest stay active.
@@ -668,7 +711,8 @@ def settle_sphere(
                 head,
                 next_in_cell,
             )
-            if pz - z_land > RELEASE_SKIP * r:
+            rejoin = pz - z_land <= RELEASE_SKIP * r
+            if not rejoin:
                 n_released = 0
                 n_blocked = 0
             pz = z_land
@@ -760,7 +804,7 @@ def settle_sphere(
                 n_released, centers, radii, wall_normals, wall_offsets
             )
             if blocker != NO_SUPPORT:
-                if n_blocked == MAX_BLOCKED:
+                if n_blocked == MAX_BLOCKED or n_contacts == MAX_CONTACTS:
                     state = FAILED
                     continue
                 # Keep it as a contact and solve again without this motion's subset.
@@ -867,11 +911,14 @@ def settle_sphere(
         if best_s > RELEASE_SKIP:
             n_released = 0
             n_blocked = 0
-        if kind == _EVENT_CONTACT:
+        if kind == _EVENT_CONTACT and n_contacts == MAX_CONTACTS:
+            state = FAILED  # more simultaneous contacts than a sphere can have but in a lattice
+        elif kind == _EVENT_CONTACT:
             contacts[n_contacts] = who
             n_contacts += 1
             n_released = _remove(who, released, n_released)
             pending = who
+            rejoin = best_s <= RELEASE_SKIP
         elif kind == _EVENT_RELEASE:
             n_released = _add_released(contacts[who], released, n_released)
             if who == 0 and m == 2:
@@ -884,7 +931,7 @@ def settle_sphere(
     return state
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def deposit(
     rng,
     n_start,
@@ -909,18 +956,24 @@ def deposit(
     next_in_cell,
     solid_volume,
     max_solid_volume,
+    max_overflows,
+    overflows,
     counters,
 ):
     """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
 
-    The bed is full when a sphere would come to rest sticking out above the box height: that sphere
-    is not kept. solid_volume[0] accumulates the deposited volume (max_solid_volume <= 0: no limit).
-    Returns (number of spheres now in the bed, stop reason).
+    A sphere that would come to rest sticking out above the box height is not kept; the bed is full
+    when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
+    the current run across calls. solid_volume[0] accumulates the deposited volume
+    (max_solid_volume <= 0: no limit). Returns (number of spheres now in the bed, stop reason).
     """
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     workspace = make_workspace()
-    for i in range(n_start, n_stop):
+    # One way out of the loop (no return inside it): see settle_sphere.
+    i = n_start
+    reason = STOP_CHUNK_DONE
+    while reason == STOP_CHUNK_DONE and i < n_stop:
         # Two kernels rather than one with a branch: each uses all its arrays on its one path,
         # which lets numba prune their reference counts (see settle_sphere).
         if size_mode == SIZES_DISCRETE:
@@ -953,28 +1006,33 @@ def deposit(
         if state == FAILED:
             centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
             radii[i] = r
-            return i, STOP_ERROR
-        if final[2] + r > box[2]:
-            return i, STOP_BED_FULL
-        centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
-        radii[i] = r
-        size_class[i] = c
-        status[i] = state
-        for k in range(3):
-            supports[i, k] = sup[k]
-        grid_insert(
-            i,
-            c,
-            final[0],
-            final[1],
-            final[2],
-            grid_sizes,
-            layout,
-            head,
-            column_top,
-            next_in_cell,
-        )
-        solid_volume[0] += 4.0 / 3.0 * math.pi * r * r * r
-        if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
-            return i + 1, STOP_SOLID_VOLUME
-    return n_stop, STOP_CHUNK_DONE
+            reason = STOP_ERROR
+        elif final[2] + r > box[2]:
+            overflows[0] += 1
+            if overflows[0] > max_overflows:
+                reason = STOP_BED_FULL
+        else:
+            overflows[0] = 0
+            centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
+            radii[i] = r
+            size_class[i] = c
+            status[i] = state
+            for k in range(3):
+                supports[i, k] = sup[k]
+            grid_insert(
+                i,
+                c,
+                final[0],
+                final[1],
+                final[2],
+                grid_sizes,
+                layout,
+                head,
+                column_top,
+                next_in_cell,
+            )
+            solid_volume[0] += 4.0 / 3.0 * math.pi * r * r * r
+            i += 1
+            if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
+                reason = STOP_SOLID_VOLUME
+    return i, reason

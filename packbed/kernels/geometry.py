@@ -9,7 +9,8 @@ first root of such a sinusoid, found in closed form (no time stepping).
 import math
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels.jit import inlined, kernel
 
 TWO_PI = 2.0 * math.pi
 
@@ -29,9 +30,15 @@ GRAM_TOL = 1e-14
 # |delta| below this: gravity is balanced by the active supports (equilibrium); rounding
 # leaves |delta| near 1e-12 at such points, so the margin is wide.
 DELTA_TOL = 1e-9
+# A normal within this (relative) of the plane through two others lies in it (the cone test of a
+# statically indeterminate rest).
+CONE_SIDE_TOL = 1e-12
+# Contacts a moving sphere can hold at one point (a sphere on a square of four with a wall
+# beside it has five; more means a degenerate input: the sphere stops with an error).
+MAX_CONTACTS = 8
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def entering_root(D, A, B, s_max, h_tol, skip_below):
     """First s in [0, s_max] where h(s) = D + A cos s + B sin s falls through zero, else inf.
 
@@ -72,7 +79,7 @@ def entering_root(D, A, B, s_max, h_tol, skip_below):
     return np.inf
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def may_enter(D, A, B, cos_end, sin_end, h_tol):
     """False when h(s) = D + A cos s + B sin s stays above h_tol on [0, s_end], s_end <= pi.
 
@@ -89,7 +96,7 @@ def may_enter(D, A, B, cos_end, sin_end, h_tol):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def lowest_point_angle(uz, vz):
     """Angle of the lowest point of the circle Q + rho (cos s u + sin s v), in (0, 2 pi)."""
     s = math.atan2(vz, uz) + math.pi
@@ -100,75 +107,98 @@ def lowest_point_angle(uz, vz):
     return s
 
 
-@njit(cache=True, error_model="numpy")
-def _solve3(n):
-    """Forces (f0, f1, f2) with f0 n0 + f1 n1 + f2 n2 = e_z, by Cramer's rule; ok False if the
-    three normals are coplanar."""
-    a00, a10, a20 = n[0, 0], n[0, 1], n[0, 2]
-    a01, a11, a21 = n[1, 0], n[1, 1], n[1, 2]
-    a02, a12, a22 = n[2, 0], n[2, 1], n[2, 2]
-    det = (
-        a00 * (a11 * a22 - a12 * a21)
-        - a01 * (a10 * a22 - a12 * a20)
-        + a02 * (a10 * a21 - a11 * a20)
-    )
-    if abs(det) < GRAM_TOL:
-        return False, 0.0, 0.0, 0.0
-    # right-hand side (0, 0, 1)
-    return (
-        True,
-        (a01 * a12 - a02 * a11) / det,
-        -(a00 * a12 - a02 * a10) / det,
-        (a00 * a11 - a01 * a10) / det,
-    )
+@kernel
+def solve3(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Forces (ok, fa, fb, fc) with fa a + fb b + fc c = e_z, by Cramer's rule; ok False if the
+    three normals are coplanar. Scalars in: see solve_supports."""
+    det = ax * (by * cz - bz * cy) - bx * (ay * cz - az * cy) + cx * (ay * bz - az * by)
+    ok = abs(det) >= GRAM_TOL
+    d = det if ok else 1.0  # one way out (see packbed.kernels.jit); the forces unused if not ok
+    # right-hand side (0, 0, 1): fa = (b x c)_z / det, fb = (c x a)_z / det, fc = (a x b)_z / det
+    return ok, (bx * cy - by * cx) / d, (cx * ay - cy * ax) / d, (ax * by - ay * bx) / d
 
 
-@njit(cache=True, error_model="numpy")
-def _min_separation(n, count, skip_a, skip_b, dx, dy, dz):
-    """Smallest n_k . delta over the contacts other than skip_a and skip_b (inf if none)."""
-    worst = np.inf
-    for k in range(count):
-        if k != skip_a and k != skip_b:
-            rate = n[k, 0] * dx + n[k, 1] * dy + n[k, 2] * dz
-            worst = min(worst, rate)
-    return worst
-
-
-@njit(cache=True, error_model="numpy")
+@kernel
 def subset_bit(i, j):
-    """Bit of a support subset of up to three contacts: {i} (j = -1) or the pair {i, j}, i < j."""
+    """Bit of a support subset of contacts (at most MAX_CONTACTS): {i} (j = -1) or the pair
+    {i, j}, i < j (bits MAX_CONTACTS and up, in the order (0, 1), (0, 2), ..., (1, 2), ...)."""
     if j < 0:
         return 1 << i
-    return 1 << (2 + i + j)  # pairs (0, 1), (0, 2), (1, 2): bits 3, 4, 5
+    return 1 << (MAX_CONTACTS + i * (2 * MAX_CONTACTS - i - 1) // 2 + j - i - 1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined
 def solve_supports(n, count, forbidden=0):
     """Which contacts carry the sphere, and where gravity then moves it.
 
-    n[:count] are unit contact normals (support towards moving centre). The quasi-static motion is
-    the projection of gravity (-e_z) onto the cone of directions that do not push into a contact:
-    delta = -e_z + sum f_k n_k with f_k > 0 on the active set and n_k . delta >= 0 elsewhere.
-    Returns (m, a0, a1, f0, f1, f2, dx, dy, dz): m active contacts, the indices into n of the first
-    two (-1 unused; a rest uses 0, 1, 2), their forces and delta. m is REST when three supports
-    hold the sphere with strictly positive forces, and -1 - m when no subset satisfies the
-    conditions (numerically degenerate input), with the least violating one given. Scalars out:
-    arrays crossing this per-event call would cost atomic reference counts. forbidden is a bit
-    mask of subsets the caller found blocked (see subset_bit): they are not chosen.
+    n[:count] are unit contact normals (support towards moving centre), count <= MAX_CONTACTS. The
+    quasi-static motion is the projection of gravity (-e_z) onto the cone of directions that do
+    not push into a contact: delta = -e_z + sum f_k n_k with f_k > 0 on the active set and
+    n_k . delta >= 0 elsewhere. Returns (m, a0, a1, a2, f0, f1, f2, dx, dy, dz): m active
+    contacts, the indices into n of the first two (-1 unused) or of the three a rest is recorded
+    on, their forces and delta. m is REST when gravity is balanced with the sphere held: three
+    supports with strictly positive forces, or (four or more contacts, statically indeterminate,
+    e.g. a sphere on a square of four) e_z strictly inside the cone of all the normals, recorded
+    on the three whose smallest force is largest (non-negative, by Caratheodory's theorem). m is
+    -1 - m when no subset satisfies the conditions (numerically degenerate input), with the least
+    violating one given. Scalars out: arrays crossing this per-event call would cost atomic
+    reference counts. forbidden is a bit mask of subsets the caller found blocked (see
+    subset_bit): they are not chosen.
     """
-    # The first admissible subset is taken: three supports (a stable rest when e_z lies strictly
-    # inside the cone of the normals), none, one, then two. The search ends in one return (no
-    # early returns): numba then prunes the reference count of n when it inlines this call.
+    # The first admissible subset is taken: a rest, then none, one, then two supports. The search
+    # ends in one return (no early returns), and the loops over the contacts are written out here
+    # rather than called: numba then prunes the reference count of n when it inlines this call
+    # (a call that LLVM declines to inline keeps them; it did on AMD Zen 3: packbed.kernels.jit).
     found = False
-    m, a0, a1, f0, f1, f2, dx, dy, dz = FREE_FALL, -1, -1, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0
-    if count == 3:
-        ok, g0, g1, g2 = _solve3(n)
-        if ok and g0 > FORCE_TOL and g1 > FORCE_TOL and g2 > FORCE_TOL:
-            found = True
-            m, a0, a1, f0, f1, f2, dz = REST, 0, 1, g0, g1, g2, 0.0
+    m, a0, a1, a2 = FREE_FALL, -1, -1, -1
+    f0, f1, f2, dx, dy, dz = 0.0, 0.0, 0.0, 0.0, 0.0, -1.0
+    # Rest on three supports: the triple whose smallest force is largest.
+    best_min = -np.inf
+    for i in range(count):
+        for j in range(i + 1, count):
+            for k in range(j + 1, count):
+                ok, g0, g1, g2 = solve3(
+                    n[i, 0], n[i, 1], n[i, 2], n[j, 0], n[j, 1], n[j, 2], n[k, 0], n[k, 1], n[k, 2]
+                )
+                smallest = min(g0, g1, g2)
+                if ok and smallest > best_min:
+                    best_min = smallest
+                    a0, a1, a2, f0, f1, f2 = i, j, k, g0, g1, g2
+    found = best_min > FORCE_TOL
+    if not found and count >= 4 and best_min >= -FORCE_TOL:
+        # Statically indeterminate: e_z strictly inside the cone of all the normals. The cone's
+        # faces lie in the planes through pairs of normals that have every other normal on one
+        # side; e_z must be strictly on the inner side of each, and there must be three or more.
+        faces = 0
+        inside = True
+        for i in range(count):
+            for j in range(i + 1, count):
+                wx = n[i, 1] * n[j, 2] - n[i, 2] * n[j, 1]
+                wy = n[i, 2] * n[j, 0] - n[i, 0] * n[j, 2]
+                wz = n[i, 0] * n[j, 1] - n[i, 1] * n[j, 0]
+                wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+                above = False
+                below = False
+                for k in range(count):
+                    side = (n[k, 0] * wx + n[k, 1] * wy + n[k, 2] * wz) / max(wn, GRAM_TOL)
+                    above = above or side > CONE_SIDE_TOL
+                    below = below or side < -CONE_SIDE_TOL
+                if wn > GRAM_TOL and above != below:
+                    faces += 1
+                    inward = wz / wn if above else -wz / wn
+                    inside = inside and inward > FORCE_TOL
+                elif wn > GRAM_TOL and not above:
+                    inside = False  # every normal in one plane: the cone is flat
+        found = inside and faces >= 3
+    if found:
+        m, dz = REST, 0.0
+    else:
+        a0, a1, a2, f0, f1, f2 = -1, -1, -1, 0.0, 0.0, 0.0
     best_violation = np.inf
     if not found:
-        best_violation = _min_separation(n, count, -1, -1, 0.0, 0.0, -1.0)
+        # Free fall: the smallest separation rate of gravity alone.
+        for k in range(count):
+            best_violation = min(best_violation, -n[k, 2])
         found = best_violation >= -SEPARATION_TOL
         if not found:
             m = -1 - FREE_FALL  # degenerate unless a subset below is admissible
@@ -180,7 +210,10 @@ def solve_supports(n, count, forbidden=0):
         ex = fi * n[i, 0]
         ey = fi * n[i, 1]
         ez = -1.0 + fi * n[i, 2]
-        worst = _min_separation(n, count, i, -1, ex, ey, ez)
+        worst = np.inf
+        for k in range(count):
+            if k != i:
+                worst = min(worst, n[k, 0] * ex + n[k, 1] * ey + n[k, 2] * ez)
         found = worst >= -SEPARATION_TOL
         if found or worst > best_violation:
             best_violation = worst
@@ -205,10 +238,13 @@ def solve_supports(n, count, forbidden=0):
             ex = fi * n[i, 0] + fj * n[j, 0]
             ey = fi * n[i, 1] + fj * n[j, 1]
             ez = -1.0 + fi * n[i, 2] + fj * n[j, 2]
-            worst = _min_separation(n, count, i, j, ex, ey, ez)
+            worst = np.inf
+            for k in range(count):
+                if k != i and k != j:
+                    worst = min(worst, n[k, 0] * ex + n[k, 1] * ey + n[k, 2] * ez)
             found = worst >= -SEPARATION_TOL
             if found or worst > best_violation:
                 best_violation = worst
                 m = TWO_SUPPORTS if found else -1 - TWO_SUPPORTS
                 a0, a1, f0, f1, dx, dy, dz = i, j, fi, fj, ex, ey, ez
-    return m, a0, a1, f0, f1, f2, dx, dy, dz
+    return m, a0, a1, a2, f0, f1, f2, dx, dy, dz

@@ -13,7 +13,8 @@ spheres never move, so the grids only grow.
 import math
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels.jit import kernel
 
 # Columns of the per-class tables: grid_sizes (float) and layout (int).
 CELL_SIZE, CLASS_RMAX = 0, 1
@@ -44,7 +45,7 @@ def make_grids(cell_sizes, class_rmax, box):
     return np.ascontiguousarray(grid_sizes), layout, head, column_top
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def cell_index(x, h, n):
     """Cell coordinate of position x along an axis of n cells of edge h (clamped to the grid)."""
     i = math.floor(x / h)
@@ -55,7 +56,7 @@ def cell_index(x, h, n):
     return i
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def grid_insert(i, c, x, y, z, grid_sizes, layout, head, column_top, next_in_cell):
     """Put settled sphere i of class c, centred at (x, y, z), into its grid and column record."""
     h = grid_sizes[c, CELL_SIZE]

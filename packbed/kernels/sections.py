@@ -16,12 +16,11 @@ vol(ball & {x >= a, y >= b, z >= c}), each the exact x-integral of a clipped qua
 from math import asin, atan2, pi, sqrt
 
 import numpy as np
-from numba import njit
 
-_JIT = {"cache": True, "error_model": "numpy"}
+from packbed.kernels.jit import kernel
 
 
-@njit(**_JIT)
+@kernel
 def _half_chord_integral(t, rho):
     """Integral of sqrt(rho^2 - s^2) for s from 0 to t, with t clamped to [-rho, rho]."""
     if t >= rho:
@@ -31,7 +30,7 @@ def _half_chord_integral(t, rho):
     return 0.5 * (t * sqrt(rho * rho - t * t) + rho * rho * asin(t / rho))
 
 
-@njit(**_JIT)
+@kernel
 def _quadrant_area_upper(a, b, rho):
     """Area of the disc of radius rho centred at the origin within {x <= a, y <= b}, b >= 0."""
     if b >= rho:
@@ -50,7 +49,7 @@ def _quadrant_area_upper(a, b, rho):
     return lower + upper
 
 
-@njit(**_JIT)
+@kernel
 def _quadrant_area(a, b, rho):
     """Area of the disc of radius rho centred at the origin within {x <= a, y <= b}."""
     if b >= 0.0:
@@ -60,7 +59,7 @@ def _quadrant_area(a, b, rho):
     return half - _quadrant_area_upper(a, -b, rho)
 
 
-@njit(**_JIT)
+@kernel
 def disc_rect_area(cu, cv, rho, u0, u1, v0, v1):
     """Exact area of the disc (centre (cu, cv), radius rho) inside the rectangle [u0,u1]x[v0,v1].
 
@@ -82,7 +81,7 @@ def disc_rect_area(cu, cv, rho, u0, u1, v0, v1):
     return min(max(area, 0.0), pi * rho * rho, (u1 - u0) * (v1 - v0))
 
 
-@njit(**_JIT)
+@kernel
 def sphere_plane_area(ca, cu, cv, r, a, u0, u1, v0, v1):
     """Area of the section of one sphere by the plane at ``a``, clipped to the window."""
     d = a - ca
@@ -92,7 +91,7 @@ def sphere_plane_area(ca, cu, cv, r, a, u0, u1, v0, v1):
     return disc_rect_area(cu, cv, sqrt(rho2), u0, u1, v0, v1)
 
 
-@njit(**_JIT)
+@kernel
 def _corner_antiderivative(x, b, c, r):
     """Antiderivative in x of the area of {y >= b, z >= c} in the section disc at x (b, c >= 0).
 
@@ -112,7 +111,7 @@ def _corner_antiderivative(x, b, c, r):
     return out
 
 
-@njit(**_JIT)
+@kernel
 def _corner_volume(a, b, c, r):
     """Volume of the ball of radius r at the origin in {x >= a, y >= b, z >= c}, a, b, c >= 0."""
     rest = r * r - b * b - c * c
@@ -121,7 +120,7 @@ def _corner_volume(a, b, c, r):
     return _corner_antiderivative(sqrt(rest), b, c, r) - _corner_antiderivative(a, b, c, r)
 
 
-@njit(**_JIT)
+@kernel
 def _reflections(b):
     """Terms (count, coefficients, bounds) replacing a half-space bound b by non-negative ones."""
     if b >= 0.0:
@@ -129,7 +128,7 @@ def _reflections(b):
     return 2, (2.0, -1.0), (0.0, -b)
 
 
-@njit(**_JIT)
+@kernel
 def _upper_volume(a, b, c, r):
     """Volume of the ball of radius r at the origin within {x >= a, y >= b, z >= c}, any signs.
 
@@ -150,7 +149,7 @@ def _upper_volume(a, b, c, r):
     return total
 
 
-@njit(**_JIT)
+@kernel
 def sphere_box_volume(ca, cu, cv, r, a0, a1, u0, u1, v0, v1):
     """Exact volume of one sphere inside the box [a0,a1] x [u0,u1] x [v0,v1].
 
@@ -180,7 +179,7 @@ def sphere_box_volume(ca, cu, cv, r, a0, a1, u0, u1, v0, v1):
     return min(max(total, 0.0), box)
 
 
-@njit(**_JIT)
+@kernel
 def _candidate_range(a, start, stop, lo, hi):
     """Indices [i0, i1) of the sorted group a[start:stop] with lo <= a <= hi."""
     seg = a[start:stop]
@@ -189,7 +188,7 @@ def _candidate_range(a, start, stop, lo, hi):
     return i0, i1
 
 
-@njit(**_JIT)
+@kernel
 def plane_solid_areas(a, u, v, r, group_start, group_rmax, positions, u0, u1, v0, v1):
     """Solid area of the plane at each of ``positions`` inside the window [u0,u1] x [v0,v1].
 
@@ -209,7 +208,7 @@ def plane_solid_areas(a, u, v, r, group_start, group_rmax, positions, u0, u1, v0
     return out
 
 
-@njit(**_JIT)
+@kernel
 def slab_solid_volumes(a, u, v, r, group_start, group_rmax, lows, highs, u0, u1, v0, v1):
     """Solid volume of each slab [lows[k], highs[k]] x window, grouped spheres as above."""
     out = np.zeros(lows.size)
