@@ -240,6 +240,7 @@ class CaseData:
     attrs: dict[str, Any] = field(default_factory=dict)
     distance: np.ndarray | None = None  # (m,) distance from the nearer wall, when folded
     z: np.ndarray | None = None  # (n_z,) height-profile positions
+    bands: np.ndarray | None = None  # (n_bands + 1,) edges of the height bands
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
 
 
@@ -253,8 +254,14 @@ DATASET_INFO = {
                              "spheres touching each side wall per area of its window face"),
     "stuck_fraction": ("1", "fraction of the spheres stuck by adhesion"),
     "rested_fraction": ("1", "fraction of the spheres at rest on three supports"),
-    "bulk_porosity": ("1", "porosity of the window's core, 3 diameters from walls, floor, top"),
-    "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]] of each packing"),
+    "bulk_porosity": ("1", "porosity of the window's core (3 diameters clear of side walls)"),
+    "bulk_porosity_bands": ("1", "porosity of the core in each height band (replica, band)"),
+    "porosity_drift": ("1", "change of core porosity across the window (slope x height)"),
+    "solid_fraction_z_by_class": ("1", "solid fraction of each class along z (replica, class, z)"),
+    "class_fraction": ("1", "volume fraction of each size class in the window core's solid"),
+    "composition_drift": ("1", "change of each class fraction across the window (slope x height)"),
+    "bed_top": (LENGTH_UNIT, "height of the highest sphere top max(z + r)"),
+    "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]], the case's own"),
     "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each packing"),
     "n_spheres": ("1", "spheres in the packing"),
     "n_by_class": ("1", "spheres per size class (replica, class)"),
@@ -321,15 +328,23 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
                                     "distance from the nearer wall")
     if case.z is not None:
         scales["z"] = _scale(g, "z", case.z, LENGTH_UNIT, "height above the floor", "z")
+    if case.bands is not None:
+        edges = g.create_dataset("z_band_edges", data=case.bands)
+        edges.attrs["units"] = LENGTH_UNIT
+        edges.attrs["description"] = "edges of the height bands the window is made of"
+        scales["band"] = _scale(g, "z_band", 0.5 * (case.bands[:-1] + case.bands[1:]),
+                                LENGTH_UNIT, "height of the middle of each band", "z_band")
     scales["wall"] = _scale(g, "wall", np.array(SIDE_WALLS, dtype=h5py.string_dtype()), "",
                             "side walls x = 0, x = lx, y = 0, y = ly", "wall")
+    # The scale of each profile's last axis (after replica, and class where there is one).
     axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
-               "wall_contact_density": "wall"}
+               "wall_contact_density": "wall", "bulk_porosity_bands": "band",
+               "solid_fraction_z_by_class": "z"}
     for name, values in case.per_packing.items():
         ds = _dataset(g, name, values)
         ds.dims[0].attach_scale(replica)
         if name in axis_of:
-            ds.dims[1].attach_scale(scales[axis_of[name]])
+            ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
     for name, (mean, se, count) in case.summaries.items():
         for suffix, values in (("_mean", mean), ("_se", se), ("_n", count)):
             ds = _dataset(g, name + suffix, values, info=name)
@@ -337,7 +352,7 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
             if suffix == "_n":
                 ds.attrs["units"] = "1"
             if name in axis_of:
-                ds.dims[0].attach_scale(scales[axis_of[name]])
+                ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
     timing = g.create_group("timing")
     for name, values in case.timing.items():
         ds = _dataset(timing, name, values)

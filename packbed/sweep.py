@@ -40,17 +40,28 @@ from packbed.config import (
 from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
 from packbed.packing import build_packing
 from packbed.profiles import (
+    AXES,
+    DEFAULT_MARGIN_DIAMETERS,
     SIDE_WALLS,
     Window,
-    bulk_porosity,
+    bed_top,
     contact_pairs,
-    default_window,
+    coordination_numbers,
     fold,
-    mean_coordination,
     porosity_profile,
-    wall_contact_density,
 )
 from packbed.stats import summarize
+from packbed.steady import (
+    band_edges,
+    band_figures,
+    core_porosity_bands,
+    drift,
+    significant,
+    steady_range,
+    wall_zone_porosity_bands,
+    window_profile,
+    window_sum,
+)
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -113,59 +124,161 @@ def estimate_spheres(case: Case) -> int:
     return max(1, round(n))
 
 
-def _window(case: Case, centers, radii, box):
-    """The measuring window: the profile module's default, with the config's y/z ranges if given."""
-    w = case.params.analysis.window
-    window = default_window(centers, radii, box)
-    if w.y is not None:
-        window = dataclasses.replace(window, y0=w.y[0], y1=w.y[1])
-    if w.z is not None:
-        window = dataclasses.replace(window, z0=w.z[0], z1=w.z[1])
-    return window
+def _margin(case: Case) -> float:
+    """The floor and side-wall margin: DEFAULT_MARGIN_DIAMETERS largest diameters."""
+    return DEFAULT_MARGIN_DIAMETERS * 2.0 * case.packing_spec().sizes.max_radius
 
 
-# The arrays analyse() returns for each packing (stacked over replicas in the results file).
-RESULT_ARRAYS = ("porosity", "porosity_z", "bulk_porosity", "mean_coordination",
-                 "wall_contact_density", "stuck_fraction", "rested_fraction", "window",
-                 "n_spheres", "n_by_class", "n_bottom", "n_stuck", "n_rested", "solid_volume")
+def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """(rect, core): the window's x-y rectangle (the margin clear of the side walls, or the
+    config's y range) and the bulk core inside it (rect, at least the margin from the walls)."""
+    p, m = case.params, _margin(case)
+    x = (m, p.container.lx - m)
+    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.container.ly - m)
+    core = (x, (max(y[0], m), min(y[1], p.container.ly - m)))
+    return (x, tuple(map(float, y))), core
+
+
+def band_edges_of(case: Case) -> np.ndarray:
+    """The case's height bands, about one largest diameter each: from the floor margin to the
+    container height, or spanning the config's analysis.window.z exactly."""
+    p, m = case.params, _margin(case)
+    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.container.height)
+    return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
+
+
+# The arrays analyse() returns for each packing: saved in the checkpoint store, gathered, and
+# turned into the results file's figures by measure() once the case's window is known.
+RESULT_ARRAYS = ("porosity_bands", "solid_volume_bands", "coordination_bands",
+                 "wall_contacts_bands", "porosity_z", "bed_top", "stuck_fraction",
+                 "rested_fraction", "n_spheres", "n_by_class", "n_bottom", "n_stuck",
+                 "n_rested", "solid_volume")
+# ... and, for mixtures, the solid fraction of each size class along z.
+CLASS_ARRAYS = ("solid_fraction_z_by_class",)
+BAND_ARRAYS = RESULT_ARRAYS[:4]
+
+
+def result_names(case: Case) -> tuple[str, ...]:
+    """The names of the arrays analyse() returns for a packing of this case."""
+    return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
+
+
 # Per-packing figures whose mean, standard error and count the results file also holds.
-SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "mean_coordination",
-              "wall_contact_density", "stuck_fraction", "rested_fraction")
+SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "bulk_porosity_bands",
+              "porosity_drift", "mean_coordination", "wall_contact_density", "stuck_fraction",
+              "rested_fraction", "solid_fraction_z_by_class", "class_fraction",
+              "composition_drift")
 
 
 def analyse(case: Case, packing, pairs=None) -> dict[str, np.ndarray]:
-    """Per-packing results (RESULT_ARRAYS): porosity profiles along x and z, bulk porosity,
-    structure figures (coordination, wall contacts, stuck and rested fractions), counts."""
+    """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
+    height band (x profile, core solid volume by class, coordination, wall contacts), the
+    height profile, bed top, stuck and rested fractions, counts."""
     p = case.params
     c, r = packing.centers, packing.radii
     box = (p.container.lx, p.container.ly, p.container.height)
-    window = _window(case, c, r, box)
+    rect, core = _rectangles(case)
     bin_width = p.analysis.bin_width
     if p.analysis.kind == "slab" and bin_width is None:
         bin_width = p.container.lx / (p.analysis.n_points - 1)
-    profile = porosity_profile(c, r, box, case.positions(), axis="x", window=window,
-                               kind=p.analysis.kind, bin_width=bin_width)
+    classes = n_classes(case)
+    bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
+                         kind=p.analysis.kind, bin_width=bin_width,
+                         size_class=packing.size_class, n_classes=classes,
+                         coordination=coordination_numbers(c, r, box, pairs=pairs))
     # The height profile over the window's x-y rectangle, floor to top included.
-    column = Window(x0=window.x0, x1=window.x1, y0=window.y0, y1=window.y1)
+    column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
     height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column)
-    walls = wall_contact_density(c, r, box, window=window)
     counts = packing.status_counts()
-    by_class = np.bincount(packing.size_class, minlength=n_classes(case)).astype(np.int64)
-    return {
-        "porosity": profile,
+    by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
+    out = {
+        **bands,
         "porosity_z": height_profile,
-        "bulk_porosity": np.float64(bulk_porosity(c, r, box, window=window)),
-        "mean_coordination": np.float64(mean_coordination(c, r, box, window=window,
-                                                          pairs=pairs)),
-        "wall_contact_density": np.array([walls[name] for name in SIDE_WALLS]),
+        "bed_top": np.float64(bed_top(c, r)),
         "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
         "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
-        "window": window.bounds(box),
         "n_spheres": np.int64(packing.n_spheres),
         "n_by_class": by_class,
         **{f"n_{name}": np.int64(value) for name, value in counts.items()},
         "solid_volume": np.float64(packing.solid_volume),
     }
+    if classes > 1:
+        solid = np.zeros((classes, height_profile.size))
+        for j in range(classes):
+            mine = packing.size_class == j
+            if np.any(mine):
+                solid[j] = 1.0 - porosity_profile(c[mine], r[mine], box, case.heights(),
+                                                  axis="z", window=column)
+        out["solid_fraction_z_by_class"] = solid
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """A case's window and what it gives: per-packing figures (the results file's datasets)
+    and the verdicts (case attributes) the summary reports."""
+
+    per_packing: dict[str, np.ndarray]
+    attrs: dict[str, object]
+
+
+def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measurement:
+    """The case's measuring window from all its packings' band figures (stacked in replica
+    order), and the window's figures for every packing: x profile, bulk porosity and its drift
+    with height, coordination, wall contacts, class composition and its drift.
+
+    The z range is the config's analysis.window.z, or else the steady range of the ensemble
+    (steady_range on the core porosity and the porosity within one largest diameter of the x
+    walls, where the first minimum lies); see
+    docs/profiles.md. Depends only on the packings, not on how they were computed."""
+    p, m = case.params, _margin(case)
+    edges = band_edges_of(case)
+    rect, core = _rectangles(case)
+    porosity_bands = core_porosity_bands(bands["solid_volume_bands"], edges, core)
+    if p.analysis.window.z is not None:
+        rule, k0, k1 = "given", 0, edges.size - 1
+        note = (f"window z = {edges[0]:g} to {edges[-1]:g} from the config "
+                "(analysis.window.z)")
+    else:
+        near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
+                                             p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
+        found = steady_range(edges, [porosity_bands, near_wall], tops, m)
+        rule = "steady" if found.steady else "no steady range"
+        k0, k1, note = found.k0, found.k1, found.reason
+    z0, z1 = float(edges[k0]), float(edges[k1])
+    height = z1 - z0
+    solid = window_sum(bands["solid_volume_bands"], k0, k1)
+    core_volume = (core[0][1] - core[0][0]) * (core[1][1] - core[1][0]) * height
+    coordination = window_sum(bands["coordination_bands"], k0, k1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_coord = coordination[:, 0] / coordination[:, 1]
+    faces = np.array([rect[1 - AXES.index(name[0])] for name in SIDE_WALLS])
+    face_area = (faces[:, 1] - faces[:, 0]) * height
+    n_rep = tops.size
+    bounds = np.array([[*rect[0]], [*rect[1]], [z0, z1]])
+    out = {
+        "porosity": window_profile(bands["porosity_bands"], edges, k0, k1),
+        "bulk_porosity": 1.0 - solid.sum(axis=1) / core_volume,
+        "bulk_porosity_bands": porosity_bands,
+        "porosity_drift": drift(porosity_bands, edges, k0, k1),
+        "mean_coordination": mean_coord,
+        "wall_contact_density": window_sum(bands["wall_contacts_bands"], k0, k1) / face_area,
+        "window": np.broadcast_to(bounds, (n_rep, 3, 2)).copy(),
+    }
+    bulk_se = summarize(out["bulk_porosity"]).sem
+    drifting = summarize(out["porosity_drift"])
+    attrs = {"window_rule": rule, "window_note": note,
+             "drift_warning": bool(significant(drifting.mean, drifting.sem, n_rep, bulk_se))}
+    classes = bands["solid_volume_bands"].shape[2]
+    if classes > 1:
+        band_solid = bands["solid_volume_bands"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            composition = band_solid / band_solid.sum(axis=2, keepdims=True)
+            out["class_fraction"] = solid / solid.sum(axis=1, keepdims=True)
+        out["composition_drift"] = drift(composition, edges, k0, k1)
+        changing = summarize(out["composition_drift"])
+        attrs["segregation_warning"] = bool(np.any(significant(changing.mean, changing.sem, n_rep)))
+    return Measurement(per_packing=out, attrs=attrs)
 
 
 def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
@@ -210,14 +323,18 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
     metas = [m for m, _ in rows]
     arrays = [a for _, a in rows]
     x = case.positions()
-    per_packing = {name: _stack(arrays, name) for name in RESULT_ARRAYS}
+    names = result_names(case)
+    stacked = {name: _stack(arrays, name) for name in names}
+    measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
+    per_packing = {**measured.per_packing, **stacked}
     per_packing["seed_entropy"] = np.array(
         [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
     summaries = {}
     for name in SUMMARIZED:
-        s = summarize(per_packing[name])
-        summaries[name] = (s.mean, s.sem, s.n)
+        if name in per_packing:
+            s = summarize(per_packing[name])
+            summaries[name] = (s.mean, s.sem, s.n)
     distance = None
     if case.params.analysis.fold:
         folded = fold(x, per_packing["porosity"], case.params.container.lx)
@@ -241,8 +358,9 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         z=case.heights(),
         per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
         particles=particles,
+        bands=band_edges_of(case),
         attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,
-               "swept": ", ".join(p for p, _ in case.swept)},
+               "swept": ", ".join(p for p, _ in case.swept), **measured.attrs},
     )
 
 
@@ -590,7 +708,8 @@ def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> No
     manifest = store.read_manifest()
 
     def rows(case: Case) -> list:
-        return [fresh.get((case.index, r)) or store.load(case.index, r, RESULT_ARRAYS)
+        names = result_names(case)
+        return [fresh.get((case.index, r)) or store.load(case.index, r, names)
                 for r in range(case.replicas)]
 
     data = (case_data(cfg, case, rows(case), store) for case in cases)
@@ -617,15 +736,46 @@ def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> No
     )
 
 
-def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> None:
-    data = read_results(output)
-    print(f"wrote {output} in {_hms(wall)}")
+def summary_lines(data: dict, cases: list[Case]) -> list[str]:
+    """What the summary says of each case: its porosity with its error bar, called bulk only
+    when the window is steady and does not drift, the window and the rule that chose it, and a
+    warning for a drift with height or a segregating mixture."""
+    lines = []
     for case in cases:
         g = f"/case_{case.index:03d}"
+        attrs = data[f"{g}@attrs"]
         mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
         spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
                   else "from one packing (no standard error)")
-        print(f"  case {case.index} ({case.label}): bulk porosity {float(mean):.4f} {spread}")
+        z0, z1 = data[f"{g}/window"][0, 2]
+        is_bulk = attrs["window_rule"] != "no steady range" and not attrs["drift_warning"]
+        what = "bulk porosity" if is_bulk else "porosity of the window (not a bulk value)"
+        lines.append(f"  case {case.index} ({case.label}): {what} {float(mean):.4f} {spread}, "
+                     f"z = {z0:g} to {z1:g}")
+        lines.append(f"    window: {attrs['window_note']}")
+        if attrs["drift_warning"]:
+            lines.append(f"    WARNING: the porosity drifts with height by "
+                         f"{float(data[f'{g}/porosity_drift_mean']):+.4f} +/- "
+                         f"{float(data[f'{g}/porosity_drift_se']):.4f} across the window, more "
+                         "than its standard error: see the height profile (plot --height)")
+        if attrs.get("segregation_warning"):
+            fractions = data[f"{g}/class_fraction_mean"]
+            change = data[f"{g}/composition_drift_mean"]
+            change_se = data[f"{g}/composition_drift_se"]
+            parts = ", ".join(f"class {j} {f:.3f} ({c:+.3f} +/- {e:.3f})"
+                              for j, (f, c, e) in enumerate(zip(fractions, change, change_se,
+                                                                strict=True)))
+            lines.append("    WARNING: segregating: the volume fractions of the size classes "
+                         f"change with height across the window ({parts}): its porosity "
+                         "describes no one material (plot --height --by-class)")
+    return lines
+
+
+def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> None:
+    data = read_results(output)
+    print(f"wrote {output} in {_hms(wall)}")
+    for line in summary_lines(data, cases):
+        print(line)
     for rank, t in enumerate(outcome.timings):
         print(f"  rank {rank}: {t.tasks} packings, busy {t.busy:.1f} s, idle {t.idle:.1f} s")
 

@@ -11,6 +11,7 @@ from packbed.check import CheckReport
 from packbed.config import DEFAULT_CONFIG_YAML, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
 from packbed.packing import build_packing
+from packbed.profiles import Window, porosity_profile
 
 CONFIG = """\
 name: t
@@ -46,7 +47,7 @@ def test_each_packing_has_its_own_seed():
     b = sweep.build_and_analyse(cfg, case0, 1)
     c = sweep.build_and_analyse(cfg, case0, 2)
     np.testing.assert_array_equal(a[0].centers, b[0].centers)
-    assert a[1]["porosity"].tobytes() == b[1]["porosity"].tobytes()
+    assert a[1]["porosity_bands"].tobytes() == b[1]["porosity_bands"].tobytes()
     assert a[0].n_spheres != c[0].n_spheres or not np.array_equal(a[0].centers, c[0].centers)
     rng = np.random.default_rng(np.random.SeedSequence([2016, 1, 3]))
     direct = build_packing(case1.packing_spec(), rng)
@@ -250,11 +251,15 @@ output: {save_particles: true}
     cfg = load_config(path)
     (case,) = expand_cases(cfg)
     for replica in range(2):
-        packing, arrays, _ = sweep.build_and_analyse(cfg, case, replica)
+        packing, _arrays, _ = sweep.build_and_analyse(cfg, case, replica)
         g = f"/case_000/particles/r{replica:06d}"
         np.testing.assert_array_equal(d[f"{g}/centers"], packing.centers)
         np.testing.assert_array_equal(d[f"{g}/supports"], packing.supports)
-        np.testing.assert_array_equal(d["/case_000/porosity"][replica], arrays["porosity"])
+        # The window's profile, assembled from its bands, is the profile of the whole window.
+        direct = porosity_profile(packing.centers, packing.radii, (1.0, 1.0, 1.0),
+                                  case.positions(), window=Window(y0=0.2, y1=0.8, z0=0.3, z1=0.6),
+                                  kind="slab", bin_width=0.1)
+        np.testing.assert_allclose(d["/case_000/porosity"][replica], direct, rtol=0, atol=1e-14)
     # x: the default window's 3 diameters clear of the x walls (not used by an x profile)
     np.testing.assert_allclose(d["/case_000/window"][0], [[0.3, 0.7], [0.2, 0.8], [0.3, 0.6]],
                                rtol=0, atol=1e-15)

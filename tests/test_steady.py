@@ -1,0 +1,134 @@
+"""Height bands, the steady-range rule, drift and the Student t thresholds (packbed.steady)."""
+
+import math
+
+import numpy as np
+import pytest
+from engine_helpers import make_packing
+
+from packbed import profiles as pr
+from packbed import steady as st
+
+
+def test_band_edges_take_the_nearest_whole_number_of_bands():
+    np.testing.assert_allclose(st.band_edges(0.3, 1.0, 0.1), np.linspace(0.3, 1.0, 8))
+    assert st.band_edges(2.4, 20.0, 0.8).size == 23  # 17.6 / 0.8 = 22 bands
+    assert st.band_edges(0.0, 0.01, 1.0).size == 2  # at least one band
+    with pytest.raises(ValueError, match="z0 < z1"):
+        st.band_edges(1.0, 1.0, 0.1)
+
+
+def _t_cdf(x, dof, n=200_001):
+    """P(T <= x) by the trapezoid rule on Student's density (an independent check)."""
+    t = np.linspace(0.0, x, n)
+    c = math.gamma((dof + 1) / 2) / (math.sqrt(dof * math.pi) * math.gamma(dof / 2))
+    density = c * (1.0 + t * t / dof) ** (-(dof + 1) / 2)
+    return 0.5 + float(np.sum((density[1:] + density[:-1]) * np.diff(t)) / 2.0)
+
+
+@pytest.mark.parametrize(("dof", "rtol"), [(1, 1e-9), (2, 1e-9), (3, 0.03), (10, 1e-3),
+                                           (100, 1e-6)])
+def test_critical_value_is_the_t_quantile_of_three_sigma(dof, rtol):
+    p = 0.5 * (1.0 + math.erf(3.0 / math.sqrt(2.0)))
+    x = st.critical_value(dof)
+    # the tail probability beyond x, against the normal tail beyond 3 sigma
+    assert 1.0 - _t_cdf(x, dof) == pytest.approx(1.0 - p, rel=rtol * x * 3)
+    assert st.critical_value(10**9) == pytest.approx(3.0, rel=1e-8)
+    assert st.critical_value(5, 2.0) < st.critical_value(5, 3.0)
+    with pytest.raises(ValueError, match="dof must be at least 1"):
+        st.critical_value(0)
+
+
+def _ensemble(profile, n=200, noise=0.01, seed=1):
+    rng = np.random.default_rng(seed)
+    return np.asarray(profile)[None, :] + noise * rng.standard_normal((n, len(profile)))
+
+
+EDGES = np.arange(0.0, 21.0)  # 20 bands of height 1
+TOPS = np.full(200, 22.0)  # candidates: bands ending <= 22 - 2 = 20, all 20
+
+
+def test_a_plateau_with_floor_layers_and_a_loose_top_is_cut_at_both():
+    profile = np.full(20, 0.42)
+    profile[0] = 0.45  # floor layering
+    profile[14:] = [0.43, 0.46, 0.55, 0.7, 0.85, 0.95]  # the loose top
+    found = st.steady_range(EDGES, [_ensemble(profile)], TOPS, 2.0)
+    assert found.steady
+    assert (found.k0, found.k1) == (1, 14)
+    assert "floor layers below z = 1" in found.reason
+    assert "loose top above z = 14" in found.reason
+
+
+def test_a_ramp_of_small_steps_ends_the_range():
+    """Each band 2.5 SE above the last: none alone departs by 3 SE from its neighbour, but two
+    in a row beyond 2 SE end the range."""
+    profile = np.full(20, 0.42)
+    se = 0.01 / math.sqrt(200)
+    profile[15:] += 2.5 * se * np.arange(1, 6)
+    found = st.steady_range(EDGES, [_ensemble(profile)], TOPS, 2.0)
+    assert found.steady
+    assert found.k1 in (15, 16)
+
+
+def test_a_lone_outlier_inside_does_not_end_the_range():
+    profile = np.full(20, 0.42)
+    profile[16] += 5 * 0.01 / math.sqrt(200)
+    found = st.steady_range(EDGES, [_ensemble(profile)], TOPS, 2.0)
+    assert (found.k0, found.k1, found.steady) == (0, 20, True)
+
+
+def test_a_bed_that_drifts_everywhere_has_no_steady_range():
+    profile = np.linspace(0.60, 0.50, 20)  # K = 1 beds densify up from the floor
+    found = st.steady_range(EDGES, [_ensemble(profile)], TOPS, 2.0)
+    assert not found.steady
+    assert (found.k0, found.k1) == (0, 20)
+    assert "not uniform" in found.reason
+
+
+def test_a_bed_too_shallow_for_its_top_has_no_steady_range():
+    found = st.steady_range(EDGES, [_ensemble(np.full(20, 0.4))], np.full(200, 4.5), 2.0)
+    assert not found.steady
+    assert (found.k0, found.k1) == (0, 2)
+    assert "too shallow" in found.reason
+
+
+def test_one_packing_uses_the_scatter_of_its_reference_bands():
+    profile = np.full(20, 0.42)
+    profile[15:] = [0.5, 0.6, 0.7, 0.8, 0.9]
+    found = st.steady_range(EDGES, [_ensemble(profile, n=1)], TOPS[:1], 2.0)
+    assert found.steady
+    assert found.k1 == 15
+
+
+def test_drift_of_a_linear_profile_is_its_change_across_the_window():
+    z = 0.5 * (EDGES[:-1] + EDGES[1:])
+    values = np.stack([0.4 + 0.001 * z, 0.5 - 0.002 * z])
+    np.testing.assert_allclose(st.drift(values, EDGES, 2, 12), [0.01, -0.02], rtol=1e-12)
+    assert np.isnan(st.drift(values, EDGES, 3, 4)).all()
+    assert st.significant(0.01, 0.001, 50, floor=0.002)
+    assert not st.significant(0.01, 0.001, 50, floor=0.02)  # within the figure's own SE
+    assert not st.significant(0.01, 0.004, 50)
+    assert not st.significant(0.01, np.nan, 1)
+
+
+def test_band_figures_add_up_to_the_whole_window():
+    packing = make_packing((0.05,), (1.0,), k=0.0, seed=3)
+    c, r, box = pr.packing_arrays(packing)
+    edges = st.band_edges(0.3, 0.7, 0.1)
+    rect = ((0.3, 0.7), (0.3, 0.7))
+    x = np.linspace(0.0, 1.0, 51)
+    coordination = pr.coordination_numbers(c, r, box)
+    bands = st.band_figures(c, r, box, edges, rect, rect, x, coordination=coordination)
+    window = pr.Window(x0=0.3, x1=0.7, y0=0.3, y1=0.7, z0=0.3, z1=0.7)
+    whole = pr.porosity_profile(c, r, box, x, window=window)
+    np.testing.assert_allclose(st.window_profile(bands["porosity_bands"][None], edges, 0, 4)[0],
+                               whole, rtol=0, atol=1e-13)
+    bulk = 1.0 - st.core_porosity_bands(bands["solid_volume_bands"], edges, rect)
+    assert np.mean(bulk) == pytest.approx(1.0 - pr.bulk_porosity(c, r, box, window=window,
+                                                                  margin=0.0), abs=1e-13)
+    count = bands["coordination_bands"].sum(axis=0)
+    assert count[0] / count[1] == pytest.approx(
+        pr.mean_coordination(c, r, box, window=window), rel=1e-12)
+    density = pr.wall_contact_density(c, r, box, window=window)
+    walls = bands["wall_contacts_bands"].sum(axis=0) / (0.4 * 0.4)
+    np.testing.assert_allclose(walls, [density[name] for name in pr.SIDE_WALLS], rtol=1e-12)
