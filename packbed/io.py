@@ -241,6 +241,7 @@ class CaseData:
     distance: np.ndarray | None = None  # (m,) distance from the nearer wall, when folded
     z: np.ndarray | None = None  # (n_z,) height-profile positions
     bands: np.ndarray | None = None  # (n_bands + 1,) edges of the height bands
+    datasets: dict[str, np.ndarray] = field(default_factory=dict)  # name -> case-wide array
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
 
 
@@ -261,6 +262,11 @@ DATASET_INFO = {
     "class_fraction": ("1", "volume fraction of each size class in the window core's solid"),
     "composition_drift": ("1", "change of each class fraction across the window (slope x height)"),
     "bed_top": (LENGTH_UNIT, "height of the highest sphere top max(z + r)"),
+    "adhesion_radii": (LENGTH_UNIT, "radii at which the hamaker adhesion is evaluated"),
+    "adhesion_force_ratio": ("1", "F/(m g) of a sphere (row radius) on a support (column)"),
+    "adhesion_K": ("1", "K = min(1, F/(m g)) of a sphere (row radius) on a support (column)"),
+    "adhesion_wall_force_ratio": ("1", "F/(m g) of a sphere on a wall (0 without wall adhesion)"),
+    "adhesion_K_wall": ("1", "K_wall = min(1, F/(m g)) of a sphere on a wall"),
     "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]], the case's own"),
     "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each packing"),
     "n_spheres": ("1", "spheres in the packing"),
@@ -318,6 +324,8 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
             data = np.asarray(value, dtype=h5py.string_dtype())
         ds = params.create_dataset(key_path.replace(".", "/"), data=data)
         ds.attrs["units"] = unit
+    for name, values in case.datasets.items():
+        _dataset(g, name, values)
     n_rep = int(case.attrs["replicas"])
     replica = g.create_dataset("replica", data=np.arange(n_rep, dtype=np.int64))
     replica.make_scale("replica")

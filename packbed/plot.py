@@ -1,7 +1,7 @@
 """Pictures of packbed files: near-wall porosity profiles, height profiles, cross-sections.
 
     python -m packbed.plot RESULTS.h5 -o profile.png [--reference] [--xmax 5] [--fraction 0]
-    python -m packbed.plot RESULTS.h5 -o height.pdf --height
+    python -m packbed.plot RESULTS.h5 -o height.pdf --height [--by-class]
     python -m packbed.plot BED.h5 -o section.png --section [--y 0.5]
 
 matplotlib is an optional extra (pip install 'packbed[plot]'): it is imported only when a picture
@@ -90,6 +90,19 @@ def _case_groups(data: dict[str, Any], cases) -> list[str]:
 
 def _label(data: dict[str, Any], group: str) -> str:
     return str(data[f"{group}@attrs"]["label"])
+
+
+def _legend_label(data: dict[str, Any], group: str) -> str:
+    """A case's legend entry: label, packings, and what the sweep found wrong with its window
+    (files of packbed < 0.3 carry no verdicts)."""
+    attrs = data[f"{group}@attrs"]
+    text = f"{attrs['label']} ({attrs['replicas']} packings)"
+    verdicts = [("no steady range: the dashes are not a bulk value",
+                 attrs.get("window_rule") == "no steady range"),
+                ("porosity drifts with height", bool(attrs.get("drift_warning", False))),
+                ("segregating", bool(attrs.get("segregation_warning", False)))]
+    found = [v for v, flagged in verdicts if flagged]
+    return text + (f" [{'; '.join(found)}]" if found else "")
 
 
 def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
@@ -222,7 +235,7 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
         end = min(int(np.searchsorted(s, xmax, side="right")) + 1, s.size)
         bulk = float(data[f"{group}/bulk_porosity_mean"])
         handles.append(_mean_with_band(ax, s[:end], mean[:end], se[:end], label, bulk))
-        labels.append(f"{label} ({data[f'{group}@attrs']['replicas']} packings)")
+        labels.append(_legend_label(data, group))
         diameters.append(diameter)
         if reference_bulk:
             s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
@@ -253,16 +266,20 @@ def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels) -> N
     _legend(ax, handles, labels)
 
 
-def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
-    """Porosity against height above the floor (in diameters), one curve +/- SE per case.
+def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = False) -> Figure:
+    """Porosity against height above the floor (in diameters), one curve +/- SE per case, the
+    window's z range dotted; with ``by_class`` the solid fraction of each size class instead
+    (mixtures: where the fines went).
 
     The sweep's stored height profile (or, for older files, one computed from the saved
-    particles); shows the ordered floor layers and the rough top that the default window leaves
-    out.
+    particles); shows the ordered floor layers and the rough top that the window leaves out.
     """
     path, data = _read_results(results)
     groups = _case_groups(data, cases)
     for group in groups:  # fail before any computing when neither profile nor particles exist
+        if by_class and f"{group}/solid_fraction_z_by_class_mean" not in data:
+            raise PlotError(f"{path}: case {int(group[-3:])} holds no height "
+                            "profile per size class (one class, or a file of packbed < 0.3)")
         if f"{group}/porosity_z_mean" not in data:
             _require_particles(path, data, group)
     fig = _new_figure((9.0, 4.5))
@@ -271,14 +288,40 @@ def height_figure(results, *, cases=None, fraction: int = 0) -> Figure:
     for group in groups:
         label = _label(data, group)
         diameter = _diameter(data, group, fraction)
-        z, mean, se = _height_profile(data, group)
+        if by_class:
+            z = data[f"{group}/z"]
+            mean = data[f"{group}/solid_fraction_z_by_class_mean"]
+            se = data[f"{group}/solid_fraction_z_by_class_se"]
+            radii = data.get(f"{group}/parameters/sizes/radii")
+            for j in range(mean.shape[0]):
+                size = f"r = {radii[j]:.4g} L" if radii is not None else f"radius bin {j}"
+                (line,) = ax.plot(z / diameter, mean[j], lw=1.3)
+                band = ax.fill_between(z / diameter, mean[j] - se[j], mean[j] + se[j],
+                                       color=line.get_color(), alpha=_BAND_ALPHA, lw=0)
+                handles.append((line, band))
+                labels.append(f"{_legend_label(data, group)}: class {j}, {size}")
+        else:
+            z, mean, se = _height_profile(data, group)
+            bulk = float(data[f"{group}/bulk_porosity_mean"])
+            handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
+            labels.append(_legend_label(data, group))
+        colour = handles[-1][0].get_color()
+        for edge in data[f"{group}/window"][0, 2]:
+            ax.axvline(edge / diameter, color=colour, ls=":", lw=0.9)
         tops.append(z[-1] / diameter)
-        bulk = float(data[f"{group}/bulk_porosity_mean"])
-        handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
-        labels.append(f"{label} ({data[f'{group}@attrs']['replicas']} packings)")
         diameters.append(diameter)
-    _finish_axes(ax, max(tops), f"height above the floor $z/d$ [diameters; "
-                 f"{_diameter_label(diameters, fraction)}]",
+    xlabel = (f"height above the floor $z/d$ [diameters; "
+              f"{_diameter_label(diameters, fraction)}]; window dotted")
+    if by_class:
+        ax.set_xlim(0.0, max(tops))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("solid fraction of the class [-]")
+        ax.set_title(f"{path.name}: solid fraction of each size class in the planes z = const, "
+                     "band $\\pm$1 SE", fontsize="medium")
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  fontsize="small")
+        return fig
+    _finish_axes(ax, max(tops), xlabel,
                  f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",
                  handles, labels)
     return fig
@@ -380,6 +423,7 @@ def _checked_output(output, overwrite: bool) -> Path:
 # Options that only some pictures use: option -> the pictures that take it.
 _OPTION_PICTURES = {"xmax": ("profile",), "reference": ("profile",),
                     "reference_bulk": ("profile",), "fraction": ("profile", "height"),
+                    "by_class": ("height",),
                     "y": ("section",), "replica": ("section",)}
 
 
@@ -412,6 +456,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="add Mueller's (1992) flat-wall correlation")
     parser.add_argument("--reference-bulk", action="store_true",
                         help="add Mueller's correlation rescaled to each case's bulk porosity")
+    parser.add_argument("--by-class", action="store_true",
+                        help="--height: the solid fraction of each size class (mixtures)")
     parser.add_argument("--y", type=float, metavar="Y",
                         help="--section: the plane's y [L] (default the middle, ly/2)")
     parser.add_argument("--replica", type=int, metavar="R",
@@ -431,7 +477,8 @@ def _figure(args: argparse.Namespace) -> Figure:
                               xmax=DEFAULT_XMAX if args.xmax is None else args.xmax,
                               reference=args.reference, reference_bulk=args.reference_bulk)
     if picture == "height":
-        return height_figure(args.input, cases=args.case, fraction=fraction)
+        return height_figure(args.input, cases=args.case, fraction=fraction,
+                             by_class=args.by_class)
     if args.case is not None and len(args.case) > 1:
         raise PlotError("--section draws one packing: give one --case")
     case = None if args.case is None else args.case[0]

@@ -211,9 +211,10 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
     that end at least cap_margin below the ensemble's mean top; their second quarter (at least
     two bands) is the reference plateau, above the floor layers and below the loose top; the
     window runs outwards from it, down and up, to the first bands that depart from the plateau
-    in any statistic (_ends). When the reference itself is not uniform (more than one of its
-    bands departs) or there are too few candidates, no range is steady: the window is all the
-    candidates (at least one band) and ``steady`` is False.
+    in any statistic (_ends), then loses end bands while the first statistic drifts across it
+    (_drifts). When the reference itself is not uniform (more than one of its bands departs, or
+    it drifts) or there are too few candidates, no range is steady: the window is all the
+    candidates, or the reference when it drifts, and ``steady`` is False.
     """
     edges = np.asarray(edges, dtype=np.float64)
     mean_top = float(np.mean(tops))
@@ -241,13 +242,34 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
             f"from their mean by more than {DEPARTURE_SE:g} SE)"), reference)
     k0 = _extent(t, reference[0] - 1, -1, ramp, departs) + 1
     k1 = _extent(t, reference[1], +1, ramp, departs)
+    # A slow drift that no single band shows: drop end bands, the one further from the plateau
+    # first, while the first statistic drifts across the window (_drifts).
+    core = np.asarray(statistics[0], dtype=np.float64)
+    while _drifts(core, edges, k0, k1):
+        ends = [k for k in (k0, k1 - 1) if not reference[0] <= k < reference[1]]
+        if not ends:
+            return SteadyRange(k0, k1, False, (
+                f"no steady range: the porosity drifts with height across the reference bands, "
+                f"z = {edges[k0]:g} to {edges[k1]:g}"), reference)
+        if max(ends, key=lambda k: abs(t[k])) == k0:
+            k0 += 1
+        else:
+            k1 -= 1
     ends = [f"the floor layers below z = {edges[k0]:g}" if k0 > 0 else None,
             f"the loose top above z = {edges[k1]:g}" if k1 < candidates else None]
-    left_out = "; ".join(e for e in ends if e) or "no band departs"
+    left_out = "; ".join(e for e in ends if e) or "nothing"
     return SteadyRange(k0, k1, True, (
-        f"steady from z = {edges[k0]:g} to {edges[k1]:g} (departing from the plateau: "
-        f"{left_out}; candidates end {cap_margin:g} below the mean bed top {mean_top:.4g})"),
-        reference)
+        f"steady from z = {edges[k0]:g} to {edges[k1]:g} (left out: {left_out}; candidates "
+        f"end {cap_margin:g} below the mean bed top {mean_top:.4g})"), reference)
+
+
+def _drifts(values: np.ndarray, edges: np.ndarray, k0: int, k1: int) -> bool:
+    """Whether per-packing band values (R, n_bands) drift across bands [k0, k1) beyond their
+    error bars: the test of the sweep's drift warning (significant, with the SE of the window's
+    mean as the floor)."""
+    change = summarize(drift(values, edges, k0, k1))
+    mean_se = summarize(np.mean(values[:, k0:k1], axis=1)).sem
+    return bool(significant(change.mean, change.sem, values.shape[0], mean_se))
 
 
 def window_sum(band_values, k0: int, k1: int) -> np.ndarray:

@@ -327,6 +327,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
     stacked = {name: _stack(arrays, name) for name in names}
     measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
     per_packing = {**measured.per_packing, **stacked}
+    case_datasets = derived_adhesion(case) or {}
     per_packing["seed_entropy"] = np.array(
         [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
@@ -358,7 +359,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         z=case.heights(),
         per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
         particles=particles,
-        bands=band_edges_of(case),
+        bands=band_edges_of(case), datasets=case_datasets,
         attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,
                "swept": ", ".join(p for p, _ in case.swept), **measured.attrs},
     )
@@ -510,6 +511,8 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ctx: parallel.Context,
     print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  label")
     for c, e in zip(cases, estimates, strict=True):
         print(f"{c.index:>4}  {c.replicas:>8}  {e:>15,}  {c.label}")
+        for line in adhesion_lines(c):
+            print(line)
     core_seconds = spheres / NOMINAL_SPHERES_PER_SECOND
     longest = max(estimates) / NOMINAL_SPHERES_PER_SECOND
     wall = max(core_seconds / ctx.size, longest)
@@ -736,10 +739,50 @@ def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> No
     )
 
 
+def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
+    """For a hamaker adhesion block: the radii it is evaluated at (each discrete size, or the
+    edges of the log-normal radius bins), the force ratio F/(m g) and the coefficient
+    K = min(1, F/(m g)) for each (moving, support) pair, and K_wall for each radius (0 without
+    wall adhesion). None for a constant K, which the parameters give already."""
+    adhesion = case.packing_spec().adhesion
+    if not hasattr(adhesion, "beta"):
+        return None
+    sizes = case.packing_spec().sizes
+    radii = np.asarray(sizes.radii if hasattr(sizes, "radii") else sizes.class_edges(),
+                       dtype=np.float64)
+    moving, support = radii[:, None], radii[None, :]
+    ratio = adhesion.beta * (2.0 * moving * support / (moving + support)) / moving**3
+    wall_ratio = adhesion.beta * 2.0 * radii / radii**3 if adhesion.wall else np.zeros_like(radii)
+    return {"adhesion_radii": radii, "adhesion_force_ratio": ratio,
+            "adhesion_K": np.minimum(1.0, ratio), "adhesion_wall_force_ratio": wall_ratio,
+            "adhesion_K_wall": np.minimum(1.0, wall_ratio)}
+
+
+def adhesion_lines(case: Case) -> list[str]:
+    """The derived adhesion of a hamaker case, for --dry-run and the summary, with a warning
+    where F/(m g) > 1 caps K at 1 (such spheres stick at their first contact)."""
+    derived = derived_adhesion(case)
+    if derived is None:
+        return []
+    radii, k, ratio = (derived[n] for n in ("adhesion_radii", "adhesion_K",
+                                             "adhesion_force_ratio"))
+    pairs = "; ".join(f"r = {radii[i]:.4g} on {radii[j]:.4g}: {k[i, j]:.4g}"
+                      for i in range(radii.size) for j in range(radii.size))
+    walls = ", ".join(f"{w:.4g}" for w in derived["adhesion_K_wall"])
+    lines = [f"    derived adhesion (hamaker): K (moving on support) {pairs}; K_wall {walls}"]
+    capped = ratio > 1.0
+    if np.any(capped) or np.any(derived["adhesion_wall_force_ratio"] > 1.0):
+        worst = max(float(ratio.max()), float(derived["adhesion_wall_force_ratio"].max()))
+        lines.append(f"    WARNING: F/(m g) up to {worst:.4g} > 1 caps K at 1: those spheres "
+                     "stick at their first contact (a ballistic bed); check length_scale and "
+                     "the Hamaker constant")
+    return lines
+
+
 def summary_lines(data: dict, cases: list[Case]) -> list[str]:
-    """What the summary says of each case: its porosity with its error bar, called bulk only
-    when the window is steady and does not drift, the window and the rule that chose it, and a
-    warning for a drift with height or a segregating mixture."""
+    """What the summary says of each case: its porosity with its error bar (not called bulk
+    where there is no steady range), the window and the rule that chose it, and a warning for a
+    drift with height or a segregating mixture."""
     lines = []
     for case in cases:
         g = f"/case_{case.index:03d}"
@@ -748,11 +791,14 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
                   else "from one packing (no standard error)")
         z0, z1 = data[f"{g}/window"][0, 2]
-        is_bulk = attrs["window_rule"] != "no steady range" and not attrs["drift_warning"]
-        what = "bulk porosity" if is_bulk else "porosity of the window (not a bulk value)"
-        lines.append(f"  case {case.index} ({case.label}): {what} {float(mean):.4f} {spread}, "
-                     f"z = {z0:g} to {z1:g}")
+        what = ("porosity of the window (not a bulk value)"
+                if attrs["window_rule"] == "no steady range" else "bulk porosity")
+        name = f"case {case.index}"
+        if case.label != name:
+            name += f" ({case.label})"
+        lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {z0:g} to {z1:g}")
         lines.append(f"    window: {attrs['window_note']}")
+        lines.extend(adhesion_lines(case))
         if attrs["drift_warning"]:
             lines.append(f"    WARNING: the porosity drifts with height by "
                          f"{float(data[f'{g}/porosity_drift_mean']):+.4f} +/- "

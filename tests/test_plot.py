@@ -12,6 +12,7 @@ from packbed import pack, sweep
 from packbed.io import read_results
 from packbed.plot import (
     MATPLOTLIB_MISSING,
+    PlotError,
     height_figure,
     main,
     profile_figure,
@@ -281,3 +282,34 @@ def test_missing_matplotlib_is_a_one_line_error(files, tmp_path, capsys, monkeyp
     monkeypatch.setitem(sys.modules, "matplotlib.figure", None)
     assert main([str(files["results"]), "-o", str(tmp_path / "fig.png")]) == 2
     assert capsys.readouterr().err == f"packbed.plot: error: {MATPLOTLIB_MISSING}\n"
+
+
+@pytest.fixture(scope="module")
+def mixture(tmp_path_factory):
+    """A binary sweep (two size classes): its results file."""
+    root = tmp_path_factory.mktemp("mixture")
+    config = root / "mix.yaml"
+    config.write_text("replicas: 3\nsizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"
+                      "analysis: {n_points: 51}\n")
+    out = root / "mix.h5"
+    assert sweep.main([str(config), "-o", str(out), "-q"]) == 0
+    return out
+
+
+def test_height_by_class_draws_each_class_solid_fraction_and_the_window(mixture, files):
+    data = read_results(mixture)
+    fig = height_figure(mixture, by_class=True)
+    ax = fig.axes[0]
+    curves = [line for line in ax.get_lines() if line.get_linestyle() == "-"]
+    mean = data["/case_000/solid_fraction_z_by_class_mean"]
+    assert len(curves) == 2
+    for j, line in enumerate(curves):
+        np.testing.assert_array_equal(line.get_ydata(), mean[j])
+        np.testing.assert_allclose(line.get_xdata(), data["/case_000/z"] / DIAMETER)
+    # the classes' solid fractions add up to the solid fraction of the height profile
+    np.testing.assert_allclose(mean.sum(axis=0), 1.0 - data["/case_000/porosity_z_mean"],
+                               atol=1e-12)
+    dotted = [line.get_xdata()[0] for line in ax.get_lines() if line.get_linestyle() == ":"]
+    np.testing.assert_allclose(dotted, data["/case_000/window"][0, 2] / DIAMETER)
+    with pytest.raises(PlotError, match="no height profile per size class"):
+        height_figure(files["results"], by_class=True)

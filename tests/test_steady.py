@@ -132,3 +132,17 @@ def test_band_figures_add_up_to_the_whole_window():
     density = pr.wall_contact_density(c, r, box, window=window)
     walls = bands["wall_contacts_bands"].sum(axis=0) / (0.4 * 0.4)
     np.testing.assert_allclose(walls, [density[name] for name in pr.SIDE_WALLS], rtol=1e-12)
+
+
+def test_a_slow_drift_is_trimmed_by_the_drift_test():
+    """A linear trend of 4 band SE over the bed: no band departs by 2 SE from the reference,
+    but the whole drifts beyond 3 SE of the drift: end bands go until it no longer does."""
+    se = 0.01 / math.sqrt(200)
+    profile = 0.42 + 4.0 * se * np.linspace(-0.5, 0.5, 20)
+    ensemble = _ensemble(profile, seed=5)
+    assert st._drifts(ensemble, EDGES, 0, 20)
+    found = st.steady_range(EDGES, [ensemble], TOPS, 2.0)
+    assert found.k1 - found.k0 < 20
+    assert found.k0 <= 5
+    assert found.k1 >= 10  # the reference bands stay
+    assert not st._drifts(ensemble, EDGES, found.k0, found.k1)

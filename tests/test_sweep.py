@@ -283,3 +283,72 @@ def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, 
     assert run(config, "-o", out, "--resume") == sweep.EXIT_OK  # nothing left to compute
     assert "resuming: 8 of 8 packings found" in capsys.readouterr().err
     assert result_differences(reference, out) == []
+
+
+def test_a_bed_too_shallow_for_its_adhesion_is_not_called_bulk(tmp_path, capsys):
+    """Unit column 0.8 high at K = 0.8: the loose top leaves no steady range; the file and the
+    summary say so."""
+    path = tmp_path / "shallow.yaml"
+    path.write_text("replicas: 3\ncontainer: {height: 0.8}\nadhesion: {K: 0.8}\n"
+                    "analysis: {n_points: 21}\n")
+    out = tmp_path / "shallow.h5"
+    assert run(path, "-o", out) == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    attrs = read_results(out)["/case_000@attrs"]
+    assert attrs["window_rule"] == "no steady range"
+    assert "too shallow" in attrs["window_note"]
+    assert "porosity of the window (not a bulk value)" in printed
+    assert "bulk porosity" not in printed
+    assert attrs["window_note"] in printed
+
+
+def test_a_mixture_reports_its_composition_and_a_segregation_flag(tmp_path):
+    path = tmp_path / "mix.yaml"
+    path.write_text("replicas: 3\nsizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"
+                    "analysis: {n_points: 21}\n")
+    out = tmp_path / "mix.h5"
+    assert run(path, "-o", out, "-q") == sweep.EXIT_OK
+    d = read_results(out)
+    fractions = d["/case_000/class_fraction"]
+    assert fractions.shape == (3, 2)
+    np.testing.assert_allclose(fractions.sum(axis=1), 1.0, rtol=1e-12)
+    assert d["/case_000/composition_drift"].shape == (3, 2)
+    assert d["/case_000/solid_fraction_z_by_class"].shape == (3, 2, 21)
+    assert isinstance(d["/case_000@attrs"]["segregation_warning"], np.bool_)
+
+
+HAMAKER = """\
+replicas: 2
+sizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}
+adhesion: {hamaker: {hamaker_constant: 6.5e-20, separation: 4.0e-10, density: 2500,
+                     length_scale: LENGTH, wall: true}}
+analysis: {n_points: 21}
+"""
+
+
+def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys):
+    # 1 L = 1 mm: 50 um glass beads (r = 0.025) on each other, F/mg = 1054: capped
+    (case,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0e-3")))
+    derived = sweep.derived_adhesion(case)
+    adhesion = case.packing_spec().adhesion
+    for i, a in enumerate((0.05, 0.025)):
+        assert derived["adhesion_K_wall"][i] == adhesion.coefficient(a, None)
+        for j, b in enumerate((0.05, 0.025)):
+            assert derived["adhesion_K"][i, j] == adhesion.coefficient(a, b)
+    assert derived["adhesion_force_ratio"][1, 1] == pytest.approx(1054, rel=1e-3)
+    assert any("caps K at 1" in line for line in sweep.adhesion_lines(case))
+    # 1 L = 1 m: metre-sized spheres hardly adhere, no warning
+    (big,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0")))
+    assert not any("WARNING" in line for line in sweep.adhesion_lines(big))
+    assert sweep.derived_adhesion(expand_cases(load_config(CONFIG))[0]) is None
+    path = tmp_path / "h.yaml"
+    path.write_text(HAMAKER.replace("LENGTH", "1.0e-3"))
+    assert run(path, "-o", tmp_path / "h.h5") == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    assert "derived adhesion (hamaker)" in printed
+    assert "caps K at 1" in printed
+    d = read_results(tmp_path / "h.h5")
+    np.testing.assert_array_equal(d["/case_000/adhesion_K"], derived["adhesion_K"])
+    assert "case 0 (case 0)" not in printed
+    assert run(path, "--dry-run") == sweep.EXIT_OK
+    assert "caps K at 1" in capsys.readouterr().out
