@@ -94,7 +94,7 @@ def _label(data: dict[str, Any], group: str) -> str:
 
 def _legend_label(data: dict[str, Any], group: str) -> str:
     """A case's legend entry: label, packings, and what the sweep found wrong with its window
-    (files of packbed < 0.3 carry no verdicts)."""
+    (files of earlier versions carry no verdicts)."""
     attrs = data[f"{group}@attrs"]
     text = f"{attrs['label']} ({attrs['replicas']} packings)"
     verdicts = [("no steady range: the dashes are not a bulk value",
@@ -279,7 +279,7 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
     for group in groups:  # fail before any computing when neither profile nor particles exist
         if by_class and f"{group}/solid_fraction_z_by_class_mean" not in data:
             raise PlotError(f"{path}: case {int(group[-3:])} holds no height "
-                            "profile per size class (one class, or a file of packbed < 0.3)")
+                            "profile per size class (one class, or written by an earlier packbed)")
         if f"{group}/porosity_z_mean" not in data:
             _require_particles(path, data, group)
     fig = _new_figure((9.0, 4.5))
