@@ -178,7 +178,10 @@ def _departures(statistic: np.ndarray, candidates: int, reference: tuple[int, in
         # One packing: the scatter of its reference bands stands for a band's noise.
         sigma = np.full(candidates, np.std(departure[0, r0:r1], ddof=1))
         dof = r1 - r0 - 1
-    return s.mean / sigma, dof
+    # No scatter at all (identical bands): no departure, or an infinite one.
+    t = np.where(s.mean == 0.0, 0.0, np.copysign(np.inf, s.mean))
+    np.divide(s.mean, sigma, out=t, where=sigma > 0.0)
+    return t, dof
 
 
 def _ends(t: np.ndarray, k: int, step: int, ramp: float, departs: float) -> bool:
@@ -238,7 +241,7 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
     if inside.size > 1:
         return SteadyRange(0, candidates, False, (
             f"no steady range: the reference bands, z = {edges[reference[0]]:g} to "
-            f"{edges[reference[1]]:g}, is not uniform ({inside.size} of its bands depart "
+            f"{edges[reference[1]]:g}, are not uniform ({inside.size} of them depart "
             f"from their mean by more than {DEPARTURE_SE:g} SE)"), reference)
     k0 = _extent(t, reference[0] - 1, -1, ramp, departs) + 1
     k1 = _extent(t, reference[1], +1, ramp, departs)

@@ -804,6 +804,17 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
                          f"{float(data[f'{g}/porosity_drift_mean']):+.4f} +/- "
                          f"{float(data[f'{g}/porosity_drift_se']):.4f} across the window, more "
                          "than its standard error: see the height profile (plot --height)")
+        if f"{g}/class_fraction_mean" in data:
+            fractions, fse = data[f"{g}/class_fraction_mean"], data[f"{g}/class_fraction_se"]
+            poured = getattr(case.params.sizes, "fractions", None)  # None: log-normal
+            text = "    solids in the window by size class: " + ", ".join(
+                f"{f:.3f} +/- {e:.3f}" for f, e in zip(fractions, fse, strict=True))
+            if poured:
+                text += f" (poured: {', '.join(f'{p:g}' for p in poured)}"
+                if np.any(significant(fractions - np.asarray(poured), fse, case.replicas)):
+                    text += "; the window holds another mixture than was poured"
+                text += ")"
+            lines.append(text)
         if attrs.get("segregation_warning"):
             fractions = data[f"{g}/class_fraction_mean"]
             change = data[f"{g}/composition_drift_mean"]
@@ -820,6 +831,13 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
 def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> None:
     data = read_results(output)
     print(f"wrote {output} in {_hms(wall)}")
+    total = sum(c.replicas for c in cases)
+    compute = sum(float(np.sum(data[f"/case_{c.index:03d}/timing/{name}"]))
+                  for c in cases for name in ("build_seconds", "analysis_seconds"))
+    sessions = int(data["/run@attrs"]["n_sessions"])
+    print(f"  {total} packings in all, {len(outcome.results)} computed by this run"
+          f"{f' (run {sessions} of {sessions})' if sessions > 1 else ''}; compute time of all "
+          f"of them {_hms(compute)} (build and analysis, summed over ranks and runs)")
     for line in summary_lines(data, cases):
         print(line)
     for rank, t in enumerate(outcome.timings):

@@ -281,7 +281,10 @@ def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, 
     assert not out.exists()
     assert len(CheckpointStore.for_output(out).keys()) == 8
     assert run(config, "-o", out, "--resume") == sweep.EXIT_OK  # nothing left to compute
-    assert "resuming: 8 of 8 packings found" in capsys.readouterr().err
+    printed = capsys.readouterr()
+    assert "resuming: 8 of 8 packings found" in printed.err
+    # the summary counts every packing of every run, not only this run's (none)
+    assert "8 packings in all, 0 computed by this run (run 2 of 2)" in printed.out
     assert result_differences(reference, out) == []
 
 
@@ -352,3 +355,29 @@ def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys)
     assert "case 0 (case 0)" not in printed
     assert run(path, "--dry-run") == sweep.EXIT_OK
     assert "caps K at 1" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("gradient", "flagged"), [(0.2, True), (0.0, False)])
+def test_segregation_is_flagged_when_the_window_composition_changes_with_height(gradient,
+                                                                                  flagged):
+    """Band figures of 30 made-up packings of a binary case whose fines' share of the solid
+    grows with height (or not), with noise: measure() flags the change."""
+    (case,) = expand_cases(load_config("replicas: 30\nanalysis: {n_points: 11}\n"
+                                       "sizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"))
+    edges = sweep.band_edges_of(case)
+    rng = np.random.default_rng(7)
+    n_rep, n_bands = 30, edges.size - 1
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    fines = 0.3 + gradient * (middle - 0.5) + 0.01 * rng.standard_normal((n_rep, n_bands))
+    solid = 0.58 * 0.16 * np.diff(edges)  # the core is 0.4 x 0.4
+    bands = {
+        "porosity_bands": 0.42 + 0.01 * rng.standard_normal((n_rep, n_bands, 11)),
+        "solid_volume_bands": solid[None, :, None] * np.stack([1.0 - fines, fines], axis=2),
+        "coordination_bands": np.ones((n_rep, n_bands, 2)),
+        "wall_contacts_bands": np.ones((n_rep, n_bands, 4)),
+    }
+    measured = sweep.measure(case, bands, np.full(n_rep, 1.0))
+    assert measured.attrs["segregation_warning"] == flagged
+    change = measured.per_packing["composition_drift"][:, 1]
+    height = np.diff(measured.per_packing["window"][0, 2])[0]
+    assert np.mean(change) == pytest.approx(gradient * height, abs=0.01)

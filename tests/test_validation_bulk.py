@@ -6,12 +6,14 @@ beds at higher K); Jullien & Meakin, Europhys. Lett. 4 (1987) 1385 and Lubachevs
 Roy, arXiv cond-mat/9207014 (ballistic deposition, K = 1: about 0.146-0.15, contact number 2).
 """
 
+import math
+
 import numpy as np
 import pytest
 from engine_helpers import core_packing_fraction, make_packing
 
 from packbed.packing import ON_BOTTOM
-from packbed.profiles import bulk_porosity, contact_pairs, packing_arrays
+from packbed.profiles import Window, bulk_porosity, contact_pairs, packing_arrays
 
 
 def _core(packing, diameters=3):
@@ -60,14 +62,23 @@ def test_bulk_porosity_increases_with_k():
     assert all(np.diff(porosity) > 0), dict(zip(ks, porosity, strict=True))
 
 
-@pytest.mark.parametrize(("k", "paper", "tolerance"), [(0.0, 0.25, 0.015), (0.3, 0.38, 0.04)])
-def test_binary_bulk_porosity_of_fig_4(k, paper, tolerance):
+# Fig. 4 beds measured by the sweep (jobs/fig4.yaml with 12 packings per case, seeds
+# [2016, case, 0..11]): the steady window, the bulk porosity +/- SE, and the spread of one packing
+# (SE x sqrt(12)). K = 0: z = [0.3, 0.5], 0.2476 +/- 0.0009; K = 0.3: z = [0.3, 0.6],
+# 0.3957 +/- 0.0043 (3.6 SE looser than the paper's 0.38).
+FIG4 = {0.0: ((0.3, 0.5), 0.0009 * math.sqrt(12)), 0.3: ((0.3, 0.6), 0.0043 * math.sqrt(12))}
+
+
+@pytest.mark.parametrize(("k", "paper"), [(0.0, 0.25), (0.3, 0.38)])
+def test_binary_bulk_porosity_of_fig_4(k, paper):
     """Binary r1/r2 = 10 (r1 = 0.05), 24 vol % fines: the paper's bulk porosity 0.25 at K = 0
-    and 0.38 at K = 0.3 (Fig. 4). Measured here over 12 packings: 0.249 +/- 0.001 and
-    0.406 +/- 0.008 (the sticky fines make K = 0.3 beds vary more), so two packings are held to
-    a band that covers their spread. Exact porosity of the default window's core."""
+    and 0.38 at K = 0.3 (Fig. 4). Two packings in the steady window the sweep finds for these
+    beds, held to the paper within 3 standard errors of their mean (the spread of one packing,
+    measured over 12, over sqrt(2))."""
+    (z0, z1), spread = FIG4[k]
+    window = Window(x0=0.3, x1=0.7, y0=0.3, y1=0.7, z0=z0, z1=z1)
     values = []
     for seed in (31, 32):
         packing = make_packing((0.05, 0.005), (0.76, 0.24), k=k, seed=seed)
-        values.append(bulk_porosity(*packing_arrays(packing)))
-    assert float(np.mean(values)) == pytest.approx(paper, abs=tolerance), values
+        values.append(bulk_porosity(*packing_arrays(packing), window=window, margin=0.3))
+    assert float(np.mean(values)) == pytest.approx(paper, abs=3.0 * spread / math.sqrt(2)), values
