@@ -268,7 +268,7 @@ class StoppingConfig:
 
 @dataclass(frozen=True)
 class WindowConfig:
-    """Measuring window (null: the profile module's default, clear of floor and top)."""
+    """Measuring window (null: y 3 diameters clear of the y walls, z the steady range)."""
 
     y: tuple[float, float] | None = _param(None, "[lo, hi] range of y", _optional(_range_pair),
                                            unit="L", vector=True)
@@ -627,7 +627,7 @@ def _check_measurable(params: CaseTemplate) -> None:
         raise _bad("container", {"lx": box.lx, "ly": box.ly, "height": box.height},
                    f"every side longer than {2.0 * margin:g}: the bulk porosity is measured "
                    f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of every "
-                   "wall, the floor and the top (or use smaller spheres)")
+                   "side wall and above the floor (or use smaller spheres)")
 
 
 def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:

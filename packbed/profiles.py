@@ -247,6 +247,18 @@ def solid_volume(centers, radii, bounds) -> float:
     return float(vol[0])
 
 
+def band_solid_volumes(centers, radii, edges, rect) -> np.ndarray:
+    """Exact solid volume in each band z from edges[k] to edges[k + 1] (ascending) inside the
+    x-y rectangle rect ((x0, x1), (y0, y1)): one pass of the slab kernel along z."""
+    c, r = _spheres(centers, radii)
+    e = np.ascontiguousarray(edges, dtype=np.float64)
+    (x0, x1), (y0, y1) = rect
+    s = _sorted_along(c, r, "z")
+    return _sections.slab_solid_volumes(s.a, s.u, s.v, s.r, s.group_start, s.group_rmax,
+                                        e[:-1], e[1:], float(x0), float(x1), float(y0),
+                                        float(y1))
+
+
 def bulk_porosity(
     centers, radii, box, window: Window | None = None, margin: float | None = None
 ) -> float:

@@ -17,12 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from packbed.kernels import bands as _bands
 from packbed.profiles import (
     AXES,
     SIDE_WALLS,
     Window,
+    band_solid_volumes,
     porosity_profile,
-    solid_volume,
     wall_contacts,
 )
 from packbed.stats import summarize
@@ -96,35 +97,47 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     positions = np.asarray(positions, dtype=np.float64)
     porosity = np.ones((n_bands, positions.size))
     volume = np.zeros((n_bands, n_classes))
-    coord = np.zeros((n_bands, 2))
+    coord = np.zeros((n_bands, 2))  # stays 0 without coordination numbers
     walls = np.zeros((n_bands, len(SIDE_WALLS)))
     (x0, x1), (y0, y1) = rect
     core_xy = np.asarray(core, dtype=np.float64)
     touching = wall_contacts(c, r, box)
     band_of = np.searchsorted(edges, c[:, 2], side="right") - 1
     in_rect = (c[:, 0] >= x0) & (c[:, 0] <= x1) & (c[:, 1] >= y0) & (c[:, 1] <= y1)
-    for k in range(n_bands):
-        z0, z1 = float(edges[k]), float(edges[k + 1])
-        cut = _in_band(c[:, 2] - r, c[:, 2] + r, z0, z1)
-        if np.any(cut):
-            porosity[k] = porosity_profile(c[cut], r[cut], box, positions, axis="x",
-                                           window=Window(y0=y0, y1=y1, z0=z0, z1=z1),
-                                           kind=kind, bin_width=bin_width)
-            bounds = np.vstack((core_xy, [z0, z1]))
-            for j in range(n_classes):
-                mine = cut & (classes == j)
-                if np.any(mine):
-                    volume[k, j] = solid_volume(c[mine], r[mine], bounds)
-        centred = in_rect & (band_of == k)
-        if coordination is not None:
-            coord[k] = float(np.sum(coordination[centred])), float(np.count_nonzero(centred))
-        for w, name in enumerate(SIDE_WALLS):
-            axis = AXES.index(name[0])
-            other = 1 - axis
-            lo, hi = rect[other]
-            in_face = ((c[:, other] >= lo) & (c[:, other] <= hi) & (c[:, 2] >= z0)
-                       & (c[:, 2] < z1))
-            walls[k, w] = float(np.count_nonzero(touching[name] & in_face))
+    plane = kind == "plane"
+    if plane:
+        if bin_width is not None:
+            raise ValueError("bin_width applies to kind='slab' only")
+        if np.any(np.diff(positions) < 0.0):
+            raise ValueError("positions must be in ascending order")
+        areas = np.zeros((n_bands, positions.size))
+        _bands.band_plane_areas(c[:, 0], c[:, 1], c[:, 2], r, positions, float(y0), float(y1),
+                                edges, areas)
+        porosity = 1.0 - areas / ((y1 - y0) * np.diff(edges))[:, None]
+    else:
+        for k in range(n_bands):
+            z0, z1 = float(edges[k]), float(edges[k + 1])
+            cut = _in_band(c[:, 2] - r, c[:, 2] + r, z0, z1)
+            if np.any(cut):
+                porosity[k] = porosity_profile(c[cut], r[cut], box, positions, axis="x",
+                                               window=Window(y0=y0, y1=y1, z0=z0, z1=z1),
+                                               kind=kind, bin_width=bin_width)
+    for j in range(n_classes):
+        mine = classes == j
+        if np.any(mine):
+            volume[:, j] = band_solid_volumes(c[mine], r[mine], edges, core_xy)
+    # Centres counted in the band that holds them, lower edge included.
+    counted = (band_of >= 0) & (band_of < n_bands)
+    if coordination is not None:
+        centred = in_rect & counted
+        coord[:, 0] = np.bincount(band_of[centred], weights=coordination[centred],
+                                  minlength=n_bands)
+        coord[:, 1] = np.bincount(band_of[centred], minlength=n_bands)
+    for w, name in enumerate(SIDE_WALLS):
+        other = 1 - AXES.index(name[0])
+        lo, hi = rect[other]
+        in_face = touching[name] & counted & (c[:, other] >= lo) & (c[:, other] <= hi)
+        walls[:, w] = np.bincount(band_of[in_face], minlength=n_bands)
     return {"porosity_bands": porosity, "solid_volume_bands": volume,
             "coordination_bands": coord, "wall_contacts_bands": walls}
 

@@ -146,3 +146,27 @@ def test_a_slow_drift_is_trimmed_by_the_drift_test():
     assert found.k0 <= 5
     assert found.k1 >= 10  # the reference bands stay
     assert not st._drifts(ensemble, EDGES, found.k0, found.k1)
+
+
+@pytest.mark.parametrize("kind", ["plane", "slab"])
+def test_each_band_profile_is_the_profile_of_its_own_window(kind):
+    """The one-pass band kernel (plane) and the per-band slab path against porosity_profile of
+    each band's window, with discs cut by the y edges and by the band edges."""
+    packing = make_packing((0.05, 0.02), (0.7, 0.3), k=0.0, seed=4)
+    c, r, box = pr.packing_arrays(packing)
+    edges = st.band_edges(0.25, 0.75, 0.1)
+    rect = ((0.3, 0.7), (0.27, 0.71))
+    x = np.linspace(0.0, 1.0, 41)
+    width = None if kind == "plane" else 0.025
+    bands = st.band_figures(c, r, box, edges, rect, rect, x, kind=kind, bin_width=width,
+                            size_class=packing.size_class, n_classes=2)
+    for k in range(edges.size - 1):
+        window = pr.Window(y0=0.27, y1=0.71, z0=edges[k], z1=edges[k + 1])
+        np.testing.assert_allclose(bands["porosity_bands"][k],
+                                   pr.porosity_profile(c, r, box, x, window=window, kind=kind,
+                                                       bin_width=width), rtol=0, atol=1e-13)
+        bounds = np.array([[0.3, 0.7], [0.27, 0.71], [edges[k], edges[k + 1]]])
+        for j in range(2):
+            mine = packing.size_class == j
+            assert bands["solid_volume_bands"][k, j] == pytest.approx(
+                pr.solid_volume(c[mine], r[mine], bounds), rel=1e-12, abs=1e-15)

@@ -1,0 +1,46 @@
+"""Sections of spheres by the planes x = const, split into horizontal bands (packbed.steady).
+
+One pass over the spheres adds each section's area, clipped to the y range and to each band it
+reaches, to its (band, plane) cell. A disc whose y extent lies inside the y range is clipped by
+the band's z edges only: the area between two chords, 2 (S(hi) - S(lo)) with S the half-chord
+integral, two arcsines. Only the discs cut by a y edge take the general disc-rectangle area. This
+is what makes the x profile of every band cost about as much as the profile of one window: cut
+into bands one diameter high, nearly every disc is cut by a band edge.
+"""
+
+from math import sqrt
+
+import numpy as np
+from numba import njit
+
+from packbed.kernels.sections import _half_chord_integral, disc_rect_area
+
+
+@njit(cache=True, error_model="numpy")
+def band_plane_areas(x, y, z, r, positions, y0, y1, edges, out):
+    """Add to out[k, p] the solid area of the plane x = positions[p] inside [y0, y1] x
+    [edges[k], edges[k + 1]], over the spheres (x, y, z, r). positions and edges ascending;
+    spheres are summed in index order."""
+    n_bands = edges.size - 1
+    for i in range(r.size):
+        ri = r[i]
+        if y[i] + ri <= y0 or y[i] - ri >= y1:
+            continue
+        p0 = np.searchsorted(positions, x[i] - ri)
+        p1 = np.searchsorted(positions, x[i] + ri, side="right")
+        k0 = max(np.searchsorted(edges, z[i] - ri, side="right") - 1, 0)
+        k1 = min(np.searchsorted(edges, z[i] + ri), n_bands)
+        for p in range(p0, p1):
+            d = positions[p] - x[i]
+            rho2 = ri * ri - d * d
+            if rho2 <= 0.0:
+                continue
+            rho = sqrt(rho2)
+            inside = y[i] - rho >= y0 and y[i] + rho <= y1
+            for k in range(k0, k1):
+                if inside:
+                    area = 2.0 * (_half_chord_integral(edges[k + 1] - z[i], rho)
+                                  - _half_chord_integral(edges[k] - z[i], rho))
+                else:
+                    area = disc_rect_area(y[i], z[i], rho, y0, y1, edges[k], edges[k + 1])
+                out[k, p] += area
