@@ -2,6 +2,11 @@
 
     python -m packbed.pack --radius 0.05 --K 0 --seed 1 -o bed.h5
     python -m packbed.pack --radius 0.05 0.005 --fraction 0.76 0.24 --K 0.3 -o binary.h5
+    python -m packbed.pack --config my.yaml [--case I] [--replica R] -o bed.h5
+
+With --config, the packing is exactly the one a sweep of that config builds and analyses as case
+I, replica R (its parameters, Hamaker adhesion included, and its seed
+SeedSequence([base_seed, I, R])).
 
 Writes FILE.h5 (datasets centers (N, 3) and radii (N,) at the root, in deposition order, inputs
 and counts as attributes) and FILE.xdmf beside it, which ParaView opens directly.
@@ -13,6 +18,7 @@ import argparse
 import shlex
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -53,18 +59,22 @@ def _parser() -> argparse.ArgumentParser:
         metavar="F",
         help="solid volume fraction of each radius (default: equal)",
     )
-    parser.add_argument("--K", type=float, default=0.0, help="sphere-sphere adhesion (0..1)")
-    parser.add_argument("--K-wall", type=float, default=0.0, help="sphere-wall adhesion (0..1)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--K", type=float, help="sphere-sphere adhesion (0..1, default 0)")
+    parser.add_argument("--K-wall", type=float, help="sphere-wall adhesion (0..1, default 0)")
+    parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument(
         "--box",
         type=float,
         nargs=3,
-        default=(1.0, 1.0, 1.0),
         metavar=("LX", "LY", "H"),
-        help="container and bed height (unit cube)",
+        help="container and bed height (default: the unit cube)",
     )
     parser.add_argument("--max-spheres", type=int, help="stop after this many spheres")
+    parser.add_argument("--config", metavar="CONFIG.yaml",
+                        help="build a packing of this sweep config instead (replaces the "
+                             "options above)")
+    parser.add_argument("--case", type=int, help="--config: the case index (default 0)")
+    parser.add_argument("--replica", type=int, help="--config: the replica (default 0)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.h5")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing file")
     parser.add_argument("--no-check", action="store_true", help="skip the independent check")
@@ -72,7 +82,42 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+# The options that define a packing by hand, which --config replaces.
+_HAND_OPTIONS = ("radius", "lognormal", "fraction", "K", "K_wall", "seed", "box", "max_spheres")
+
+
+def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
+    """Spec, random stream and file attributes of packing (case, replica) of a sweep config."""
+    from packbed.config import ConfigError, expand_cases, load_config
+    from packbed.sweep import seed_entropy
+
+    given = [f"--{name.replace('_', '-')}" for name in _HAND_OPTIONS
+             if getattr(args, name) is not None]
+    if given:
+        raise ValueError(f"--config replaces {', '.join(given)}")
+    try:
+        cfg = load_config(Path(args.config))
+        cases = expand_cases(cfg)
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    index = 0 if args.case is None else args.case
+    if not 0 <= index < len(cases):
+        raise ValueError(f"--case {index}: the config has cases 0..{len(cases) - 1}")
+    case = cases[index]
+    replica = 0 if args.replica is None else args.replica
+    if not 0 <= replica < case.replicas:
+        raise ValueError(f"--replica {replica}: case {index} has replicas "
+                         f"0..{case.replicas - 1}")
+    entropy = seed_entropy(cfg, case, replica)
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    attrs = {"seed_entropy": entropy, "config_source": cfg.source, "case": index,
+             "case_label": case.label, "replica": replica}
+    return case.packing_spec(), rng, attrs
+
+
 def _spec(args) -> PackingSpec:
+    if args.case is not None or args.replica is not None:
+        raise ValueError("--case and --replica go with --config")
     if args.lognormal is not None:
         if args.fraction is not None:
             raise ValueError("--fraction goes with --radius, not with --lognormal")
@@ -83,8 +128,8 @@ def _spec(args) -> PackingSpec:
         sizes = DiscreteSizes(radii, fractions)
     return PackingSpec(
         sizes=sizes,
-        box=Box(*args.box),
-        adhesion=ConstantAdhesion(args.K, args.K_wall),
+        box=Box(*(args.box or (1.0, 1.0, 1.0))),
+        adhesion=ConstantAdhesion(args.K or 0.0, args.K_wall or 0.0),
         max_spheres=args.max_spheres,
     )
 
@@ -93,7 +138,12 @@ def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, build, check and write the packing; returns the exit status."""
     args = _parser().parse_args(argv)
     try:
-        spec = _spec(args)
+        if args.config is not None:
+            spec, rng, attrs = _from_config(args)
+        else:
+            spec = _spec(args)
+            seed = args.seed or 0
+            rng, attrs = np.random.default_rng(seed), {"seed": seed}
     except ValueError as exc:
         print(f"packbed.pack: {exc}", file=sys.stderr)
         return 2
@@ -101,8 +151,6 @@ def main(argv: list[str] | None = None) -> int:
 
     out = args.output
     if not args.overwrite:
-        from pathlib import Path
-
         for path in (Path(out), Path(out).with_suffix(".xdmf")):
             if path.exists():
                 print(
@@ -120,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
 
-    packing = build_packing(spec, np.random.default_rng(args.seed), progress=progress)
+    packing = build_packing(spec, rng, progress=progress)
     if not args.no_check:
         report = check(packing)
         if not report.ok:
@@ -132,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     command = shlex.join([sys.executable, "-m", "packbed.pack", *(argv or sys.argv[1:])])
     try:
         write_packing(
-            out, packing, command=command, overwrite=args.overwrite, attrs={"seed": args.seed}
+            out, packing, command=command, overwrite=args.overwrite, attrs=attrs
         )
     except OutputExistsError as exc:
         print(f"packbed.pack: {exc}", file=sys.stderr)

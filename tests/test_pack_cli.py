@@ -76,3 +76,28 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
     assert done.returncode == 2
     assert "adhesion.K = 1.5" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
+    from packbed import sweep
+    from packbed.config import expand_cases, load_config
+
+    config = tmp_path / "c.yaml"
+    config.write_text("replicas: 3\nadhesion: {hamaker: {hamaker_constant: 1.0e-19, "
+                      "separation: 4.0e-10, density: 2500, length_scale: 0.01}}\n"
+                      "container: {height: [0.8, 1.0]}\n")
+    out = tmp_path / "bed.h5"
+    assert main(["--config", str(config), "--case", "1", "--replica", "2", "--quiet",
+                 "-o", str(out)]) == 0
+    cfg = load_config(config)
+    packing, _, _ = sweep.build_and_analyse(cfg, expand_cases(cfg)[1], 2)
+    with h5py.File(out, "r") as f:
+        np.testing.assert_array_equal(f["centers"][()], packing.centers)
+        assert f.attrs["seed_entropy"].tolist() == [2016, 1, 2]
+        assert f.attrs["spec.adhesion.type"] == "HamakerAdhesion"
+    for argv, message in ((["--case", "2"], "cases 0..1"), (["--replica", "3"], "replicas 0..2"),
+                          (["--K", "0.3"], "--config replaces --K")):
+        assert main(["--config", str(config), *argv, "-o", str(tmp_path / "x.h5")]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["--case", "1", "-o", str(tmp_path / "x.h5")]) == 2
+    assert "go with --config" in capsys.readouterr().err
