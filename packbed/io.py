@@ -240,6 +240,8 @@ class CaseData:
     attrs: dict[str, Any] = field(default_factory=dict)
     distance: np.ndarray | None = None  # (m,) distance from the nearer wall, when folded
     z: np.ndarray | None = None  # (n_z,) height-profile positions
+    bands: np.ndarray | None = None  # (n_bands + 1,) edges of the height bands
+    datasets: dict[str, np.ndarray] = field(default_factory=dict)  # name -> case-wide array
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
 
 
@@ -253,8 +255,19 @@ DATASET_INFO = {
                              "spheres touching each side wall per area of its window face"),
     "stuck_fraction": ("1", "fraction of the spheres stuck by adhesion"),
     "rested_fraction": ("1", "fraction of the spheres at rest on three supports"),
-    "bulk_porosity": ("1", "porosity of the window's core, 3 diameters from walls, floor, top"),
-    "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]] of each packing"),
+    "bulk_porosity": ("1", "porosity of the window's core (3 diameters clear of side walls)"),
+    "bulk_porosity_bands": ("1", "porosity of the core in each height band (replica, band)"),
+    "porosity_drift": ("1", "change of core porosity across the window (slope x height)"),
+    "solid_fraction_z_by_class": ("1", "solid fraction of each class along z (replica, class, z)"),
+    "class_fraction": ("1", "volume fraction of each size class in the window core's solid"),
+    "composition_drift": ("1", "change of each class fraction across the window (slope x height)"),
+    "bed_top": (LENGTH_UNIT, "height of the highest sphere top max(z + r)"),
+    "adhesion_radii": (LENGTH_UNIT, "radii at which the hamaker adhesion is evaluated"),
+    "adhesion_force_ratio": ("1", "F/(m g) of a sphere (row radius) on a support (column)"),
+    "adhesion_K": ("1", "K = min(1, F/(m g)) of a sphere (row radius) on a support (column)"),
+    "adhesion_wall_force_ratio": ("1", "F/(m g) of a sphere on a wall (0 without wall adhesion)"),
+    "adhesion_K_wall": ("1", "K_wall = min(1, F/(m g)) of a sphere on a wall"),
+    "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]], the case's own"),
     "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each packing"),
     "n_spheres": ("1", "spheres in the packing"),
     "n_by_class": ("1", "spheres per size class (replica, class)"),
@@ -311,6 +324,8 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
             data = np.asarray(value, dtype=h5py.string_dtype())
         ds = params.create_dataset(key_path.replace(".", "/"), data=data)
         ds.attrs["units"] = unit
+    for name, values in case.datasets.items():
+        _dataset(g, name, values)
     n_rep = int(case.attrs["replicas"])
     replica = g.create_dataset("replica", data=np.arange(n_rep, dtype=np.int64))
     replica.make_scale("replica")
@@ -321,15 +336,23 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
                                     "distance from the nearer wall")
     if case.z is not None:
         scales["z"] = _scale(g, "z", case.z, LENGTH_UNIT, "height above the floor", "z")
+    if case.bands is not None:
+        edges = g.create_dataset("z_band_edges", data=case.bands)
+        edges.attrs["units"] = LENGTH_UNIT
+        edges.attrs["description"] = "edges of the height bands the window is made of"
+        scales["band"] = _scale(g, "z_band", 0.5 * (case.bands[:-1] + case.bands[1:]),
+                                LENGTH_UNIT, "height of the middle of each band", "z_band")
     scales["wall"] = _scale(g, "wall", np.array(SIDE_WALLS, dtype=h5py.string_dtype()), "",
                             "side walls x = 0, x = lx, y = 0, y = ly", "wall")
+    # The scale of each profile's last axis (after replica, and class where there is one).
     axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
-               "wall_contact_density": "wall"}
+               "wall_contact_density": "wall", "bulk_porosity_bands": "band",
+               "solid_fraction_z_by_class": "z"}
     for name, values in case.per_packing.items():
         ds = _dataset(g, name, values)
         ds.dims[0].attach_scale(replica)
         if name in axis_of:
-            ds.dims[1].attach_scale(scales[axis_of[name]])
+            ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
     for name, (mean, se, count) in case.summaries.items():
         for suffix, values in (("_mean", mean), ("_se", se), ("_n", count)):
             ds = _dataset(g, name + suffix, values, info=name)
@@ -337,7 +360,7 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
             if suffix == "_n":
                 ds.attrs["units"] = "1"
             if name in axis_of:
-                ds.dims[0].attach_scale(scales[axis_of[name]])
+                ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
     timing = g.create_group("timing")
     for name, values in case.timing.items():
         ds = _dataset(timing, name, values)

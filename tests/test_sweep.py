@@ -11,6 +11,7 @@ from packbed.check import CheckReport
 from packbed.config import DEFAULT_CONFIG_YAML, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
 from packbed.packing import build_packing
+from packbed.profiles import Window, porosity_profile
 
 CONFIG = """\
 name: t
@@ -46,7 +47,7 @@ def test_each_packing_has_its_own_seed():
     b = sweep.build_and_analyse(cfg, case0, 1)
     c = sweep.build_and_analyse(cfg, case0, 2)
     np.testing.assert_array_equal(a[0].centers, b[0].centers)
-    assert a[1]["porosity"].tobytes() == b[1]["porosity"].tobytes()
+    assert a[1]["porosity_bands"].tobytes() == b[1]["porosity_bands"].tobytes()
     assert a[0].n_spheres != c[0].n_spheres or not np.array_equal(a[0].centers, c[0].centers)
     rng = np.random.default_rng(np.random.SeedSequence([2016, 1, 3]))
     direct = build_packing(case1.packing_spec(), rng)
@@ -250,11 +251,15 @@ output: {save_particles: true}
     cfg = load_config(path)
     (case,) = expand_cases(cfg)
     for replica in range(2):
-        packing, arrays, _ = sweep.build_and_analyse(cfg, case, replica)
+        packing, _arrays, _ = sweep.build_and_analyse(cfg, case, replica)
         g = f"/case_000/particles/r{replica:06d}"
         np.testing.assert_array_equal(d[f"{g}/centers"], packing.centers)
         np.testing.assert_array_equal(d[f"{g}/supports"], packing.supports)
-        np.testing.assert_array_equal(d["/case_000/porosity"][replica], arrays["porosity"])
+        # The window's profile, assembled from its bands, is the profile of the whole window.
+        direct = porosity_profile(packing.centers, packing.radii, (1.0, 1.0, 1.0),
+                                  case.positions(), window=Window(y0=0.2, y1=0.8, z0=0.3, z1=0.6),
+                                  kind="slab", bin_width=0.1)
+        np.testing.assert_allclose(d["/case_000/porosity"][replica], direct, rtol=0, atol=1e-14)
     # x: the default window's 3 diameters clear of the x walls (not used by an x profile)
     np.testing.assert_allclose(d["/case_000/window"][0], [[0.3, 0.7], [0.2, 0.8], [0.3, 0.6]],
                                rtol=0, atol=1e-15)
@@ -276,5 +281,103 @@ def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, 
     assert not out.exists()
     assert len(CheckpointStore.for_output(out).keys()) == 8
     assert run(config, "-o", out, "--resume") == sweep.EXIT_OK  # nothing left to compute
-    assert "resuming: 8 of 8 packings found" in capsys.readouterr().err
+    printed = capsys.readouterr()
+    assert "resuming: 8 of 8 packings found" in printed.err
+    # the summary counts every packing of every run, not only this run's (none)
+    assert "8 packings in all, 0 computed by this run (run 2 of 2)" in printed.out
     assert result_differences(reference, out) == []
+
+
+def test_a_bed_too_shallow_for_its_adhesion_is_not_called_bulk(tmp_path, capsys):
+    """Unit column 0.8 high at K = 0.8: the loose top leaves no steady range; the file and the
+    summary say so."""
+    path = tmp_path / "shallow.yaml"
+    path.write_text("replicas: 3\ncontainer: {height: 0.8}\nadhesion: {K: 0.8}\n"
+                    "analysis: {n_points: 21}\n")
+    out = tmp_path / "shallow.h5"
+    assert run(path, "-o", out) == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    attrs = read_results(out)["/case_000@attrs"]
+    assert attrs["window_rule"] == "no steady range"
+    assert "too shallow" in attrs["window_note"]
+    assert "porosity of the window (not a bulk value)" in printed
+    assert "bulk porosity" not in printed
+    assert attrs["window_note"] in printed
+
+
+def test_a_mixture_reports_its_composition_and_a_segregation_flag(tmp_path):
+    path = tmp_path / "mix.yaml"
+    path.write_text("replicas: 3\nsizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"
+                    "analysis: {n_points: 21}\n")
+    out = tmp_path / "mix.h5"
+    assert run(path, "-o", out, "-q") == sweep.EXIT_OK
+    d = read_results(out)
+    fractions = d["/case_000/class_fraction"]
+    assert fractions.shape == (3, 2)
+    np.testing.assert_allclose(fractions.sum(axis=1), 1.0, rtol=1e-12)
+    assert d["/case_000/composition_drift"].shape == (3, 2)
+    assert d["/case_000/solid_fraction_z_by_class"].shape == (3, 2, 21)
+    assert isinstance(d["/case_000@attrs"]["segregation_warning"], np.bool_)
+
+
+HAMAKER = """\
+replicas: 2
+sizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}
+adhesion: {hamaker: {hamaker_constant: 6.5e-20, separation: 4.0e-10, density: 2500,
+                     length_scale: LENGTH, wall: true}}
+analysis: {n_points: 21}
+"""
+
+
+def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys):
+    # 1 L = 1 mm: 50 um glass beads (r = 0.025) on each other, F/mg = 1054: capped
+    (case,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0e-3")))
+    derived = sweep.derived_adhesion(case)
+    adhesion = case.packing_spec().adhesion
+    for i, a in enumerate((0.05, 0.025)):
+        assert derived["adhesion_K_wall"][i] == adhesion.coefficient(a, None)
+        for j, b in enumerate((0.05, 0.025)):
+            assert derived["adhesion_K"][i, j] == adhesion.coefficient(a, b)
+    assert derived["adhesion_force_ratio"][1, 1] == pytest.approx(1054, rel=1e-3)
+    assert any("caps K at 1" in line for line in sweep.adhesion_lines(case))
+    # 1 L = 1 m: metre-sized spheres hardly adhere, no warning
+    (big,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0")))
+    assert not any("WARNING" in line for line in sweep.adhesion_lines(big))
+    assert sweep.derived_adhesion(expand_cases(load_config(CONFIG))[0]) is None
+    path = tmp_path / "h.yaml"
+    path.write_text(HAMAKER.replace("LENGTH", "1.0e-3"))
+    assert run(path, "-o", tmp_path / "h.h5") == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    assert "derived adhesion (hamaker)" in printed
+    assert "caps K at 1" in printed
+    d = read_results(tmp_path / "h.h5")
+    np.testing.assert_array_equal(d["/case_000/adhesion_K"], derived["adhesion_K"])
+    assert "case 0 (case 0)" not in printed
+    assert run(path, "--dry-run") == sweep.EXIT_OK
+    assert "caps K at 1" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("gradient", "flagged"), [(0.2, True), (0.0, False)])
+def test_segregation_is_flagged_when_the_window_composition_changes_with_height(gradient,
+                                                                                  flagged):
+    """Band figures of 30 made-up packings of a binary case whose fines' share of the solid
+    grows with height (or not), with noise: measure() flags the change."""
+    (case,) = expand_cases(load_config("replicas: 30\nanalysis: {n_points: 11}\n"
+                                       "sizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"))
+    edges = sweep.band_edges_of(case)
+    rng = np.random.default_rng(7)
+    n_rep, n_bands = 30, edges.size - 1
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    fines = 0.3 + gradient * (middle - 0.5) + 0.01 * rng.standard_normal((n_rep, n_bands))
+    solid = 0.58 * 0.16 * np.diff(edges)  # the core is 0.4 x 0.4
+    bands = {
+        "porosity_bands": 0.42 + 0.01 * rng.standard_normal((n_rep, n_bands, 11)),
+        "solid_volume_bands": solid[None, :, None] * np.stack([1.0 - fines, fines], axis=2),
+        "coordination_bands": np.ones((n_rep, n_bands, 2)),
+        "wall_contacts_bands": np.ones((n_rep, n_bands, 4)),
+    }
+    measured = sweep.measure(case, bands, np.full(n_rep, 1.0))
+    assert measured.attrs["segregation_warning"] == flagged
+    change = measured.per_packing["composition_drift"][:, 1]
+    height = np.diff(measured.per_packing["window"][0, 2])[0]
+    assert np.mean(change) == pytest.approx(gradient * height, abs=0.01)
