@@ -4,6 +4,7 @@
     python -m packbed.bench --case mono     # one case
     python -m packbed.bench --scaling       # spheres/s from 1e4 to 1e7 spheres
     python -m packbed.bench --refcounts     # reference-count operations left in the kernels
+    python -m packbed.bench --compare-targets --case mono   # host vs generic, side by side
 
 Each case runs in a fresh process so that peak_rss_mb is that case's own; bytes_per_sphere is the
 growth of the resident set over the warmed-up interpreter, divided by the number of spheres. The
@@ -184,11 +185,7 @@ def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
     from concurrent.futures import ThreadPoolExecutor
 
     def inspect(target: str, caches: str) -> dict:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(caches, target), _FRESH_CACHE: "1"}
-        env.pop("NUMBA_CPU_NAME", None)
-        env.pop("NUMBA_CPU_FEATURES", None)
-        if target != "host":
-            env.update(NUMBA_CPU_NAME=target, NUMBA_CPU_FEATURES="")
+        env = {**_target_environment(target, os.path.join(caches, target)), _FRESH_CACHE: "1"}
         done = subprocess.run(
             [sys.executable, "-m", "packbed.bench", "--refcounts"],
             env=env, capture_output=True, text=True, check=False,
@@ -211,6 +208,39 @@ def _print_refcounts(targets) -> int:
     return 0
 
 
+def _target_environment(target: str, cache_dir: str) -> dict:
+    """Environment of a child process that compiles for target ("host": this CPU) into its own
+    numba cache (a cache holds one target's code)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    env.pop("NUMBA_CPU_NAME", None)
+    env.pop("NUMBA_CPU_FEATURES", None)
+    if target != "host":
+        env.update(NUMBA_CPU_NAME=target, NUMBA_CPU_FEATURES="")
+    return env
+
+
+def compare_targets(name: str, targets: tuple[str, ...], rounds: int, seed: int) -> list[dict]:
+    """Run one case compiled for each target (host and generic by default), the targets
+    alternating over `rounds` rounds in one run, so that the figures are side by side on one
+    machine at one time; each child compiles once (left out of its timing) and builds `repeat`
+    times."""
+    lines = []
+    with tempfile.TemporaryDirectory() as caches:
+        for round_ in range(rounds):
+            for target in targets:
+                env = _target_environment(target, os.path.join(caches, target))
+                done = subprocess.run(
+                    [sys.executable, "-m", "packbed.bench", "--case", name, "--seed", str(seed)],
+                    env=env, capture_output=True, text=True, check=True,
+                )
+                line = json.loads(done.stdout)
+                line["target_requested"] = target
+                line["round"] = round_
+                lines.append(line)
+                print(json.dumps(line), flush=True)
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m packbed.bench", description=__doc__.splitlines()[0]
@@ -229,9 +259,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="print the reference-count operations left in the kernels for each "
                         "CPU target (JSON; compiles them afresh, about 20 s per target)")
     parser.add_argument("--target", action="append", choices=REFCOUNT_TARGETS,
-                        help="with --refcounts: a CPU target to compile for (repeatable; "
-                        "default: all of " + ", ".join(REFCOUNT_TARGETS) + ")")
+                        help="with --refcounts or --compare-targets: a CPU target to compile "
+                        "for (repeatable; default: all of " + ", ".join(REFCOUNT_TARGETS)
+                        + " for --refcounts, host and generic for --compare-targets)")
+    parser.add_argument("--compare-targets", action="store_true",
+                        help="run the case (default mono) compiled for each --target (default: "
+                        "host and generic), alternating, --rounds times: one JSON line each")
+    parser.add_argument("--rounds", type=int, default=3, help="with --compare-targets")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
+    if args.compare_targets:
+        targets = tuple(args.target or ("host", "generic"))
+        compare_targets((args.case or ["mono"])[0], targets, args.rounds, args.seed)
+        return 0
     if args.repeat is not None and args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
     if args.refcounts:
