@@ -521,6 +521,7 @@ def build_packing(
             "random_ties": int(counters[_dep.COUNT_RANDOM_TIES]),
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
             "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
+            "level_snaps": int(counters[_dep.COUNT_LEVEL_SNAPS]),
         },
     )
 

@@ -275,3 +275,18 @@ def test_a_flat_box_fills_a_monolayer_when_overflows_are_dropped():
     assert longer.n_spheres == filled.n_spheres
     coverage = filled.n_spheres * math.pi * R**2 / (box.lx * box.ly)
     assert 0.5 < coverage < 0.7
+
+
+@pytest.mark.parametrize(("seed", "k"), [(26, 0.0), (58, 0.3), (63, 0.3), (79, 0.3), (85, 0.0)])
+def test_a_sphere_wedged_at_the_equator_of_its_support_falls_on(seed, k):
+    """Issue 8's campaign, a box two diameters wide: a sphere rolling down a support in a wall
+    plane meets the other wall exactly at the support's equator, where the slot is its width (a
+    double root, stopped about 1e-8 rad short, with no admissible motion left); it stalled until
+    it is lowered to the equator (counters["level_snaps"]) and falls on."""
+    spec = PackingSpec(
+        sizes=DiscreteSizes((R,), (1.0,)), box=Box(4 * R, 4 * R, 1.0), adhesion=ConstantAdhesion(k)
+    )
+    packing = build_packing(spec, np.random.default_rng(seed))
+    assert packing.stop_reason == "bed_full"
+    assert packing.counters["level_snaps"] >= 1
+    check(packing).raise_if_failed()

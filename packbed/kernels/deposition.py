@@ -74,7 +74,8 @@ COUNT_RANDOM_TIES = 1
 COUNT_DEGENERATE_SOLVES = 2
 COUNT_FAILED_SPHERE = 3
 COUNT_BLOCKED_ARCS = 4
-N_COUNTERS = 5
+COUNT_LEVEL_SNAPS = 5
+N_COUNTERS = 6
 # Arcs found blocked at one point (second-order re-entry) before the sphere gives up.
 MAX_BLOCKED = 6
 # An arc is made parallel to a wall the sphere touches (gap within WALL_SNAP_GAP radii) when its
@@ -84,8 +85,9 @@ WALL_SNAP_U = 1e-12
 WALL_SNAP_V = 1e-6
 
 MAX_EVENTS_PER_SPHERE = 10_000
-# A sphere left with no admissible motion at most FLOOR_SNAP radii above the floor is put on it,
-# when that closes no contact by more than FLOOR_SNAP_OVERLAP radii (see settle_sphere).
+# A sphere left with no admissible motion at most FLOOR_SNAP radii above the floor or the equator
+# of a sphere it touches is lowered to it, when that closes no contact by more than
+# FLOOR_SNAP_OVERLAP radii (see settle_sphere).
 FLOOR_SNAP = 1e-7
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
@@ -658,19 +660,28 @@ def settle_sphere(
         if m < 0:
             counters[COUNT_DEGENERATE_SOLVES] += 1
             m = -1 - m
-            # No admissible motion, within rounding of the floor: a path that grazes a support
-            # on its way to the floor (a double root, found only to about 1e-8 rad) stopped
-            # short of it. Lowering the sphere onto the floor closes each contact by at most the
-            # drop times its normal's upward part, far below the overlap tolerance.
-            drop = pz - r
+            # No admissible motion, within rounding above the floor or the equator of a sphere it
+            # touches: a path that grazes a wall or a support where it reaches that level (a
+            # double root, found only to about 1e-8 rad) stopped short of it, wedged in a slot
+            # of exactly its width. Lowering the sphere to that level closes each contact by at
+            # most the drop times its normal's upward part, far below the overlap tolerance;
+            # from a support's equator it falls free, and on the floor it stops.
+            level = r
+            for a in range(n_contacts):
+                cid = contacts[a]
+                if cid >= 0 and centers[cid, 2] < pz and centers[cid, 2] > level:
+                    level = centers[cid, 2]
+            drop = pz - level
             closing = 0.0
             for a in range(n_contacts):
                 closing = max(closing, drop * normals[a, 2])
-            if drop <= FLOOR_SNAP * r and closing <= FLOOR_SNAP_OVERLAP * r:
-                pz = r
-                for a in range(min(n_contacts, 3)):
-                    supports[a] = contacts[a]
-                state = ON_BOTTOM
+            if 0.0 < drop <= FLOOR_SNAP * r and closing <= FLOOR_SNAP_OVERLAP * r:
+                pz = level
+                counters[COUNT_LEVEL_SNAPS] += 1
+                if level == r:
+                    for a in range(min(n_contacts, 3)):
+                        supports[a] = contacts[a]
+                    state = ON_BOTTOM
                 continue
             if n_blocked > 0:
                 state = FAILED  # every admissible motion from here is blocked: give up
