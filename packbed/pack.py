@@ -62,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
         help="solid volume fraction of each radius (default: equal)",
     )
     parser.add_argument("--K", type=float, help="sphere-sphere adhesion (0..1, default 0)")
-    parser.add_argument("--K-wall", type=float, help="sphere-wall adhesion (0..1, default 0)")
+    parser.add_argument("--K-wall", type=float, help="sphere-wall adhesion: 0 or 1 (default 0)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument(
         "--box",

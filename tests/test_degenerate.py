@@ -290,3 +290,18 @@ def test_a_sphere_wedged_at_the_equator_of_its_support_falls_on(seed, k):
     assert packing.stop_reason == "bed_full"
     assert packing.counters["level_snaps"] >= 1
     check(packing).raise_if_failed()
+
+
+def test_a_fine_grazing_to_the_floor_on_a_coarse_support_stops_on_it():
+    """Issue 8, found by an outside try: 0.1 % fines 100 times smaller, seed 2: a fine rolling
+    in the groove of a coarse and a fine sphere by the wall y = 0 stopped 1.7e-7 of its own
+    radius above the floor (the graze is found to a fraction of the arc's radius, which is the
+    coarse sphere's), beyond a snap measured in the fine's radius."""
+    spec = PackingSpec(
+        sizes=DiscreteSizes((0.05, 0.0005), (0.999, 0.001)), box=Box(0.4, 0.4, 0.4),
+        max_spheres=19_960,
+    )
+    packing = build_packing(spec, np.random.default_rng(2))
+    assert packing.n_spheres == 19_960
+    assert packing.counters["level_snaps"] >= 1
+    check(packing).raise_if_failed()

@@ -85,9 +85,9 @@ WALL_SNAP_U = 1e-12
 WALL_SNAP_V = 1e-6
 
 MAX_EVENTS_PER_SPHERE = 10_000
-# A sphere left with no admissible motion at most FLOOR_SNAP radii above the floor or the equator
-# of a sphere it touches is lowered to it, when that closes no contact by more than
-# FLOOR_SNAP_OVERLAP radii (see settle_sphere).
+# A sphere left with no admissible motion at most FLOOR_SNAP times (its radius plus that of its
+# largest support) above the floor or the equator of a sphere it touches is lowered to it, when
+# that closes no contact by more than FLOOR_SNAP_OVERLAP of its radius (see settle_sphere).
 FLOOR_SNAP = 1e-7
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
@@ -666,16 +666,21 @@ def settle_sphere(
             # of exactly its width. Lowering the sphere to that level closes each contact by at
             # most the drop times its normal's upward part, far below the overlap tolerance;
             # from a support's equator it falls free, and on the floor it stops.
+            # The shortfall scales with the radius of the arc, r plus the support's radius: a
+            # fine rolling on a coarse sphere misses by up to 2e-7 of its own radius.
             level = r
+            scale = r
             for a in range(n_contacts):
                 cid = contacts[a]
-                if cid >= 0 and centers[cid, 2] < pz and centers[cid, 2] > level:
-                    level = centers[cid, 2]
+                if cid >= 0:
+                    scale = max(scale, r + radii[cid])
+                    if centers[cid, 2] < pz and centers[cid, 2] > level:
+                        level = centers[cid, 2]
             drop = pz - level
             closing = 0.0
             for a in range(n_contacts):
                 closing = max(closing, drop * normals[a, 2])
-            if 0.0 < drop <= FLOOR_SNAP * r and closing <= FLOOR_SNAP_OVERLAP * r:
+            if 0.0 < drop <= FLOOR_SNAP * scale and closing <= FLOOR_SNAP_OVERLAP * r:
                 pz = level
                 counters[COUNT_LEVEL_SNAPS] += 1
                 if level == r:
