@@ -6,11 +6,15 @@
 #   sbatch --nodes=4 --time=2-00:00:00 jobs/sweep.sbatch my.yaml results/my.h5
 #
 # SLURM sends SIGUSR1 to this script 10 minutes before the time limit (--signal=B:USR1@600);
-# the script passes it on to the sweep, whose ranks finish the packing in hand, save it and exit
-# with status 75; the script then requeues the job, and the next run picks up where this one
-# stopped (--resume is always given: it starts afresh when there is nothing to resume). Every
-# finished packing is on disk at once (OUT.h5.partial/), so even a node failure loses only the
-# packings in hand. Size the signal margin to the longest packing of the sweep (--dry-run).
+# the script touches the stop file OUT.h5.stop, which rank 0 of the sweep checks every second
+# (a file, not a signal passed on: it cannot be lost while Python or MPI is still starting);
+# the ranks finish the packings in hand, save them and exit with status 75; the script then
+# requeues the job, and the next run picks up where this one stopped (--resume is always given:
+# it starts afresh when there is nothing to resume). SIGTERM (scancel, or the time limit itself)
+# reaches every rank from SLURM directly, so the script does not pass it on; it only touches the
+# stop file too, and does not requeue: a cancelled job stays cancelled. Every finished packing
+# is on disk at once (OUT.h5.partial/), so even a node failure loses only the packings in hand.
+# Size the signal margin to the longest packing of the sweep (--dry-run); see docs/cluster.md.
 #
 #SBATCH --job-name=packbed
 #SBATCH --nodes=1
@@ -29,6 +33,16 @@ set -uo pipefail
 CONFIG=${1:?usage: sbatch jobs/sweep.sbatch CONFIG.yaml [OUT.h5]}
 OUT=${2:-$(basename "${CONFIG%.*}").h5}
 MAX_RESTARTS=${PACKBED_MAX_RESTARTS:-50}
+STOP_FILE=$OUT.stop
+rm -f "$STOP_FILE"
+# The traps first: SLURM may signal early (it checks the signal times only every few seconds).
+requeue=0
+stop_sweep() {
+    echo "$(date -Is) $1 received: asking the sweep to stop after the packings in hand"
+    touch "$STOP_FILE"
+}
+trap 'requeue=1; stop_sweep USR1' USR1
+trap 'stop_sweep TERM' TERM
 
 # One thread per rank: the ranks are the parallelism.
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
@@ -40,7 +54,7 @@ export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THRE
 # mpiexec of the mpich wheel starts its ranks through SLURM itself; with an mpi4py built on the
 # cluster's MPI use srun instead: PACKBED_LAUNCHER=srun sbatch jobs/sweep.sbatch ...
 if [ "${PACKBED_LAUNCHER:-mpiexec}" = srun ]; then
-    LAUNCH=(srun --mpi="${PACKBED_SRUN_MPI:-pmix}" --cpu-bind=cores)
+    LAUNCH=(srun --mpi="${PACKBED_SRUN_MPI:-pmix}" --cpu-bind=cores --kill-on-bad-exit=1)
 else
     LAUNCH=(mpiexec -n "$SLURM_NTASKS")
 fi
@@ -48,14 +62,7 @@ fi
 echo "$(date -Is) job $SLURM_JOB_ID (restart ${SLURM_RESTART_COUNT:-0}): $SLURM_NTASKS ranks on" \
      "$SLURM_JOB_NUM_NODES node(s): $CONFIG -> $OUT"
 
-stop_sweep() {
-    echo "$(date -Is) $1 received: asking the sweep to stop after the packings in hand"
-    kill -s "$1" "$pid" 2>/dev/null
-}
-trap 'stop_sweep USR1' USR1
-trap 'stop_sweep TERM' TERM
-
-"${LAUNCH[@]}" python -m packbed.sweep "$CONFIG" -o "$OUT" --resume &
+"${LAUNCH[@]}" python -m packbed.sweep "$CONFIG" -o "$OUT" --resume --stop-file "$STOP_FILE" &
 pid=$!
 # A trapped signal interrupts `wait`; wait again until the sweep has really ended.
 while :; do
@@ -64,7 +71,8 @@ while :; do
     kill -0 "$pid" 2>/dev/null || break
 done
 
-if [ "$rc" -eq 75 ]; then
+rm -f "$STOP_FILE"
+if [ "$rc" -eq 75 ] && [ "$requeue" -eq 1 ]; then
     if [ "${SLURM_RESTART_COUNT:-0}" -ge "$MAX_RESTARTS" ]; then
         echo "$(date -Is) stopped, and already requeued $MAX_RESTARTS times: not requeueing"
     else

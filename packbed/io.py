@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import shutil
 import socket
-import zipfile
+import struct
+import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -31,7 +33,7 @@ PACKING_SCHEMA_VERSION = 1
 RESULTS_SCHEMA = "packbed.sweep"
 RESULTS_SCHEMA_VERSION = 1
 CHECKPOINT_SCHEMA = "packbed.sweep.checkpoint"
-CHECKPOINT_SCHEMA_VERSION = 1
+CHECKPOINT_SCHEMA_VERSION = 2
 
 # Length unit of packbed geometry: the container's unit (the paper's container size, L = 1).
 LENGTH_UNIT = "L"
@@ -408,6 +410,8 @@ def result_differences(a, b) -> list[str]:
         if RUN_DEPENDENT.search(key):
             continue
         va, vb = da[key], db[key]
+        if isinstance(va, np.generic):  # a scalar dataset: compare bits (NaN equals NaN)
+            va, vb = np.asarray(va), np.asarray(vb)
         if key.endswith("@attrs"):
             same = va.keys() == vb.keys() and all(
                 np.array_equal(va[k], vb[k]) for k in va)
@@ -423,24 +427,80 @@ def result_differences(a, b) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# The checkpoint store: one .npz per finished packing in OUT.h5.partial/
+# The checkpoint store: append-only logs, one per rank and run, in OUT.h5.partial/
 
 
-_ENTRY = re.compile(r"^c(\d{5})_r(\d{6})\.npz$")
+_LOG = re.compile(r"^s(\d{4})_r(\d{6})\.log$")
+_MAGIC = b"PBCK"
+# A record: magic, case, replica, payload length, CRC-32 of the case, replica and payload; then
+# the payload: the length of a JSON index (uint32), the index {"meta": ..., "arrays": [[name,
+# dtype, shape], ...]}, and the arrays' bytes in that order (C order). Not .npz: decoding a zip
+# archive took 10 ms per packing, 1,000 s of rank 0's final assembly for 100,000 packings.
+_HEADER = struct.Struct("<4sIIQI")
+_INDEX_LENGTH = struct.Struct("<I")
+
+
+def _encode(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> bytes:
+    """The payload of one record (see _HEADER)."""
+    values = {name: np.asarray(value) for name, value in arrays.items()}  # tobytes: C order
+    for name, value in values.items():
+        if value.dtype.hasobject:
+            raise ValueError(f"checkpoint array {name!r} has dtype object")
+    index = json.dumps({"meta": dict(meta),
+                        "arrays": [[name, value.dtype.str, list(value.shape)]
+                                   for name, value in values.items()]}).encode()
+    return b"".join([_INDEX_LENGTH.pack(len(index)), index,
+                     *(value.tobytes() for value in values.values())])
+
+
+def _decode(payload: bytearray, names: Iterable[str] | None
+            ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(meta, arrays) from a payload; the arrays are views of it (names: only these)."""
+    (length,) = _INDEX_LENGTH.unpack_from(payload)
+    index = json.loads(payload[_INDEX_LENGTH.size:_INDEX_LENGTH.size + length])
+    wanted = None if names is None else set(names)
+    offset = _INDEX_LENGTH.size + length
+    arrays = {}
+    for name, dtype, shape in index["arrays"]:
+        dtype = np.dtype(dtype)
+        count = math.prod(shape)
+        if wanted is None or name in wanted:
+            arrays[name] = np.frombuffer(payload, dtype, count, offset).reshape(shape)
+        offset += count * dtype.itemsize
+    if wanted is not None and wanted - arrays.keys():
+        raise KeyError(f"not in the checkpoint: {sorted(wanted - arrays.keys())}")
+    return index["meta"], arrays
+
+
+@dataclass(frozen=True)
+class _Record:
+    path: Path
+    offset: int  # of the payload
+    length: int
+    crc: int
 
 
 class CheckpointStore:
-    """Finished packings of a sweep, one file each, so that a killed run loses nothing.
+    """Finished packings of a sweep, saved at once so that a killed run loses nothing finished.
 
-    Each entry is written to a temporary name, flushed to disk and renamed, so an entry either
-    exists whole or not at all; any rank may write entries (the directory must then be on a file
-    system all ranks see). manifest.json identifies the sweep the entries belong to.
+    Each rank appends its packings to its own log for the run, sNNNN_rNNNNNN.log (session,
+    rank), one length-prefixed, checksummed record per packing, flushed and fsync'ed before the
+    next packing starts: the number of files grows with ranks and resumed runs, not with
+    packings (parallel file systems handle 100,000 small files in a directory badly). Only the
+    record being written when a process dies can be incomplete, and it is the last of its log:
+    the scan ignores a tail that is short or fails its checksum (that packing is computed
+    again), and every load checks the checksum, so nothing half-written is ever read. A new run
+    writes new logs, never after a torn tail. The directory must be on a file system every rank
+    sees; manifest.json identifies the sweep the records belong to.
     """
 
     MANIFEST = "manifest.json"
 
     def __init__(self, directory):
         self.directory = Path(directory)
+        self._log: Path | None = None
+        self._records: dict[tuple[int, int], _Record] | None = None
+        self._torn: list[str] = []
 
     @staticmethod
     def for_output(output) -> CheckpointStore:
@@ -471,53 +531,106 @@ class CheckpointStore:
         _write_text_atomic(self.directory / self.MANIFEST, json.dumps(data, indent=1) + "\n",
                            overwrite=True)
 
-    def _entry(self, case: int, replica: int) -> Path:
-        return self.directory / f"c{case:05d}_r{replica:06d}.npz"
+    def start_log(self, session: int, rank: int) -> None:
+        """Append this process's saves to the log of (session, rank), created on first save."""
+        self._log = self.directory / f"s{session:04d}_r{rank:06d}.log"
 
     def save(self, case: int, replica: int, meta: Mapping[str, Any],
              arrays: Mapping[str, np.ndarray]) -> None:
-        """Store one finished packing: JSON-able meta and named arrays, durably and atomically."""
-        path = self._entry(case, replica)
-        tmp = _temporary(path)
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, __meta__=np.asarray(json.dumps(dict(meta))), **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
+        """Append one finished packing (JSON-able meta, named arrays) to this process's log and
+        fsync it: on return it survives a crash of the process or the node."""
+        if self._log is None:
+            raise RuntimeError("CheckpointStore.save before start_log")
+        payload = _encode(meta, arrays)
+        crc = _checksum(case, replica, payload)
+        created = not self._log.exists()
+        with open(self._log, "ab") as fh:
+            offset = fh.seek(0, os.SEEK_END) + _HEADER.size
+            fh.write(_HEADER.pack(_MAGIC, case, replica, len(payload), crc) + payload)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if created:
+            _fsync_directory(self.directory)
+        if self._records is not None:
+            self._records.setdefault((case, replica), _Record(self._log, offset, len(payload),
+                                                              crc))
+
+    def _scan(self, fresh: bool = False) -> dict[tuple[int, int], _Record]:
+        """Every complete record of every log, by (case, replica); the first copy wins. The
+        index is kept for load(); fresh: read the logs again (other processes append)."""
+        if self._records is not None and not fresh:
+            return self._records
+        records: dict[tuple[int, int], _Record] = {}
+        torn = []
+        for path in sorted(p for p in self.directory.iterdir() if _LOG.match(p.name)):
+            found, problem = self._scan_log(path)
+            for key, record in found:
+                records.setdefault(key, record)
+            if problem is not None:
+                torn.append(f"{path.name}: {problem}")
+        self._records, self._torn = records, torn
+        return records
+
+    @staticmethod
+    def _scan_log(path: Path) -> tuple[list, str | None]:
+        """The records of one log and what is wrong with its tail (None when nothing)."""
+        found: list[tuple[tuple[int, int], _Record]] = []
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            offset = 0
+            while offset < size:
+                header = fh.read(_HEADER.size)
+                if len(header) < _HEADER.size:
+                    return found, f"incomplete record at byte {offset} ignored"
+                magic, case, replica, length, crc = _HEADER.unpack(header)
+                start = offset + _HEADER.size
+                if magic != _MAGIC or start + length > size:
+                    return found, f"incomplete record at byte {offset} ignored"
+                record = _Record(path, start, length, crc)
+                if start + length == size and not _intact(fh, record, case, replica):
+                    return found, f"record at byte {offset} fails its checksum: ignored"
+                found.append(((case, replica), record))
+                offset = start + length
+                fh.seek(offset)
+        return found, None
 
     def keys(self) -> list[tuple[int, int]]:
-        """(case, replica) of every stored packing, sorted."""
-        found = []
-        for p in self.directory.iterdir():
-            m = _ENTRY.match(p.name)
-            if m:
-                found.append((int(m.group(1)), int(m.group(2))))
-        return sorted(found)
+        """(case, replica) of every stored packing, sorted (as on disk now)."""
+        return sorted(self._scan(fresh=True))
+
+    def torn_tails(self) -> list[str]:
+        """What the scan ignored, one line per log ('s0000_r000003.log: incomplete ...')."""
+        self._scan(fresh=True)
+        return list(self._torn)
 
     def load(self, case: int, replica: int, names: Iterable[str] | None = None
              ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        """(meta, arrays) of one entry; names: only these arrays (default all)."""
-        with open(self._entry(case, replica), "rb") as fh, np.load(fh, allow_pickle=False) as z:
-            meta = json.loads(str(z["__meta__"]))
-            wanted = [n for n in z.files if n != "__meta__"] if names is None else list(names)
-            return meta, {n: z[n] for n in wanted}
+        """(meta, arrays) of one stored packing; names: only these arrays (default all)."""
+        records = self._scan()
+        record = records.get((case, replica)) or self._scan(fresh=True)[case, replica]
+        payload = bytearray(record.length)
+        with open(record.path, "rb") as fh:
+            fh.seek(record.offset)
+            fh.readinto(payload)
+        if _checksum(case, replica, payload) != record.crc:
+            raise ValueError(f"{record.path}: the record of case {case} replica {replica} "
+                             "fails its checksum")
+        return _decode(payload, names)
 
-    def discard_unreadable(self) -> list[tuple[int, int]]:
-        """Rename entries that cannot be read (e.g. cut short by a node failure) to *.bad, so
-        they are computed again; return their keys."""
-        bad = []
-        for key in self.keys():
-            try:
-                self.load(*key)
-            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-                path = self._entry(*key)
-                os.replace(path, path.with_name(path.name + ".bad"))
-                bad.append(key)
-        return bad
+    def files(self) -> list[Path]:
+        """The logs, sorted (for counting: they grow with ranks and runs, not packings)."""
+        return sorted(p for p in self.directory.iterdir() if _LOG.match(p.name))
 
     def remove(self) -> None:
         shutil.rmtree(self.directory)
+
+
+def _checksum(case: int, replica: int, payload: bytes) -> int:
+    """CRC-32 of a record's key and payload."""
+    return zlib.crc32(payload, zlib.crc32(struct.pack("<II", case, replica)))
+
+
+def _intact(fh, record: _Record, case: int, replica: int) -> bool:
+    """Whether a record's payload, read from the open log fh, matches its checksum."""
+    fh.seek(record.offset)
+    return _checksum(case, replica, fh.read(record.length)) == record.crc

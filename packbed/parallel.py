@@ -215,9 +215,10 @@ def run_tasks(ctx: Context, costs: Sequence[int],
 
     compute(task, poll) runs on whichever rank takes the task; it should call poll() now and
     then during long work (poll passes a stop request on to the other ranks and, on rank 0,
-    reports progress). stop_requested() is checked before each task and in poll: once true on
-    any rank, no rank starts another task. on_progress(done, work, cost_done) runs on rank 0.
-    The results come back on rank 0 whatever rank computed them.
+    reports progress). stop_requested() is checked on every rank before the first task, then
+    before each task and in poll: once true on any rank, no rank starts another task.
+    on_progress(done, work, cost_done) runs on rank 0. The results come back on rank 0 whatever
+    rank computed them.
     """
     order = sorted(range(len(costs)), key=lambda i: (-costs[i], i))
     queue = TaskQueue(ctx, len(order))
@@ -231,6 +232,10 @@ def run_tasks(ctx: Context, costs: Sequence[int],
         if ctx.is_root and on_progress is not None:
             on_progress(*queue.counters())
 
+    # A stop asked for before the tasks begin, on any rank (a rank may start its loop before
+    # the one that has the request), means that no rank starts a task.
+    if not ctx.all_true(not stop_requested()):
+        queue.stopped = True
     # No try/finally around the loop: freeing the window is collective, and after an exception
     # the caller aborts the whole job instead.
     while True:

@@ -2,6 +2,7 @@
 
     mpiexec -n N python -m packbed.sweep [CONFIG.yaml] [-o OUT.h5] [--resume] [--overwrite]
                                          [--dry-run] [--print-config] [--quiet] [--verbose]
+                                         [--stop-file PATH]
 
 Packing (case c, replica r) is built from SeedSequence([base_seed, c, r]) on whichever rank takes
 it, checked, analysed, and saved at once to the checkpoint store OUT.h5.partial/; rank 0 assembles
@@ -37,7 +38,14 @@ from packbed.config import (
     expand_cases,
     load_config,
 )
-from packbed.io import PARTICLE_ARRAYS, CaseData, CheckpointStore, read_results, write_results
+from packbed.io import (
+    CHECKPOINT_SCHEMA_VERSION,
+    PARTICLE_ARRAYS,
+    CaseData,
+    CheckpointStore,
+    read_results,
+    write_results,
+)
 from packbed.packing import build_packing
 from packbed.profiles import (
     SIDE_WALLS,
@@ -76,7 +84,7 @@ class TaskError(RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """A second stop signal: drop the packing in hand and end the job at once."""
+    """A second stop signal: drop the packings in hand and end the job at once."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,6 +291,9 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
                         help="print the cases and tasks with size estimates; compute nothing")
     parser.add_argument("--print-config", action="store_true",
                         help="print the built-in default config (YAML with comments) and exit")
+    parser.add_argument("--stop-file", type=Path, metavar="PATH",
+                        help="stop as on SIGUSR1 once PATH exists (rank 0 checks about once a "
+                             "second); jobs/sweep.sbatch uses OUTPUT.stop")
     loud = parser.add_mutually_exclusive_group()
     loud.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     loud.add_argument("-v", "--verbose", action="store_true",
@@ -335,13 +346,29 @@ class Progress:
 
 
 class StopSignals:
-    """SIGTERM/SIGUSR1: the first asks to stop after the packing in hand, a second drops it."""
+    """SIGTERM/SIGUSR1, or a stop file: the first asks to stop after the packings in hand; a
+    second signal at least REPEAT_SECONDS later drops them and ends the job at once (130).
+
+    Installed first thing in main(), before MPI starts, so a signal during start-up or the
+    resume scan is kept and honoured when the tasks begin. Copies of one signal arriving within
+    REPEAT_SECONDS count once: under SLURM the time limit and scancel signal every rank directly
+    and again through the launcher (mpiexec and srun pass on the TERM they receive themselves).
+    The stop file (--stop-file, which jobs/sweep.sbatch touches on SIGUSR1) works before Python
+    has even started: rank 0 checks for it when the tasks begin and about once a second.
+    """
 
     SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+    REPEAT_SECONDS = 5.0
+    FILE_CHECK_SECONDS = 1.0
 
-    def __init__(self, rank: int, quiet: bool):
-        self.rank, self.quiet = rank, quiet
+    def __init__(self):
+        self.rank: int | None = None  # set once known; messages come from rank 0 only
+        self.quiet = False
+        self.stop_file: Path | None = None
         self.received: str | None = None
+        self._at = -math.inf
+        self._announced = False
+        self._file_checked = -math.inf
 
     def __enter__(self) -> StopSignals:
         self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
@@ -351,17 +378,39 @@ class StopSignals:
         for s, handler in self._previous.items():
             signal.signal(s, handler)
 
-    def _handle(self, signum, frame) -> None:
-        name = signal.Signals(signum).name
-        if self.received is not None:
-            raise Interrupted(f"second stop signal ({name}): dropped the packing in hand")
-        self.received = name
+    def configure(self, rank: int, quiet: bool, stop_file: Path | None) -> None:
+        """Set what is known after start-up; announce a signal that came before."""
+        self.rank, self.quiet, self.stop_file = rank, quiet, stop_file
+        self._announce()
+
+    def _announce(self) -> None:
+        if self.received is None or self._announced or self.rank is None:
+            return
+        self._announced = True
         if self.rank == 0 and not self.quiet:
-            sys.stderr.write(f"{name} received: finishing the packings in hand, then saving "
-                             "and stopping (send it again to stop at once)\n")
+            sys.stderr.write(f"{self.received} received: finishing the packings in hand, then "
+                             f"saving and stopping (a second signal, {self.REPEAT_SECONDS:g} s "
+                             "or more later, stops at once)\n")
             sys.stderr.flush()
 
+    def _handle(self, signum, frame) -> None:
+        now = time.monotonic()
+        name = signal.Signals(signum).name
+        if self.received is not None and now - self._at < self.REPEAT_SECONDS:
+            return  # the same stop delivered again (directly and through the launcher)
+        if self.received is not None:
+            raise Interrupted(f"second stop signal ({name}): dropped the packing in hand")
+        self.received, self._at = name, now
+        self._announce()
+
     def __call__(self) -> bool:
+        if self.received is None and self.stop_file is not None and self.rank == 0:
+            now = time.monotonic()
+            if now - self._file_checked >= self.FILE_CHECK_SECONDS:
+                self._file_checked = now
+                if self.stop_file.exists():
+                    self.received, self._at = f"stop file {self.stop_file}", now
+                    self._announce()
         return self.received is not None
 
 
@@ -456,12 +505,16 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         if manifest.get("config_fingerprint") != fingerprint:
             raise SweepError(f"{store.directory} holds checkpoints of a different config: "
                              "use --overwrite to discard them and start afresh")
+        if manifest.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
+            raise SweepError(f"{store.directory} is a checkpoint store of format "
+                             f"{manifest.get('schema_version')}, this packbed writes "
+                             f"{CHECKPOINT_SCHEMA_VERSION}: use --overwrite to discard it and "
+                             "start afresh")
         if manifest.get("packbed_version") != __version__:
             raise SweepError(f"{store.directory} was written by packbed "
                              f"{manifest.get('packbed_version')}, this is {__version__}: "
                              "use --overwrite to discard it and start afresh")
-        notes = [f"unreadable checkpoint of case {c} replica {r} set aside (computed again)"
-                 for c, r in store.discard_unreadable()]
+        notes = [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
         manifest["sessions"].append(session_info)
         store.write_manifest(manifest)
         done = store.keys()
@@ -478,8 +531,9 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
     return _Prepared(notes=["nothing to resume: starting afresh"] if args.resume else [])
 
 
-def _run(ctx: parallel.Context, argv: list[str]) -> int:
+def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     args = build_parser(ctx.rank).parse_args(argv)
+    stop.configure(ctx.rank, args.quiet, args.stop_file)
     say = (lambda *a: print(*a, file=sys.stderr, flush=True)) if (
         ctx.is_root and not args.quiet) else (lambda *a: None)
     if args.print_config:
@@ -525,6 +579,7 @@ def _run(ctx: parallel.Context, argv: list[str]) -> int:
     if prepared.complete:
         return EXIT_OK
     store = CheckpointStore.for_output(args.output)
+    store.start_log(prepared.session, ctx.rank)
     if not ctx.all_true(store.exists()):
         if ctx.is_root:
             sys.stderr.write(f"packbed.sweep: error: some ranks cannot see {store.directory}: "
@@ -552,16 +607,14 @@ def _run(ctx: parallel.Context, argv: list[str]) -> int:
         return parallel.TaskResult(meta=meta, arrays=arrays, work=packing.n_spheres)
 
     started = time.perf_counter()
+    outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
+                                 on_progress=progress)
+    wall = time.perf_counter() - started
+    code = EXIT_OK
     # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
-    with StopSignals(ctx.rank, args.quiet) as stop:
-        outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
-                                     on_progress=progress)
-        wall = time.perf_counter() - started
-        code = EXIT_OK
-        if ctx.is_root:
-            code = _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress,
-                           wall)
-        return ctx.bcast_int(code)
+    if ctx.is_root:
+        code = _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress, wall)
+    return ctx.bcast_int(code)
 
 
 def _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress, wall) -> int:
@@ -633,23 +686,44 @@ def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> Non
 def main(argv: list[str] | None = None) -> int:
     """Entry point; every exception on any rank ends the whole job with a message."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    ctx = parallel.start()
-    try:
-        return _run(ctx, argv)
-    except SystemExit:
-        raise
-    except BrokenPipeError:  # output piped into e.g. head: not an error of the sweep
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_FAILED
-    except KeyboardInterrupt as exc:
-        message = str(exc) or "interrupted"
-        ctx.abort(f"packbed.sweep: {message}; finished packings are kept: resume with "
-                  f"{_resume_command(ctx, argv)}")
+    # The stop handlers first: a signal while MPI starts or rank 0 scans the store is kept.
+    with StopSignals() as stop:
+        ctx = parallel.start()
+        try:
+            return _run(ctx, argv, stop)
+        except SystemExit:
+            raise
+        except BrokenPipeError:  # output piped into e.g. head: not an error of the sweep
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_FAILED
+        except KeyboardInterrupt as exc:
+            return _stop_at_once(ctx, argv, str(exc) or "interrupted (SIGINT)")
+        except BaseException as exc:
+            first_line = (str(exc).splitlines() or [type(exc).__name__])[0]
+            ctx.abort(f"packbed.sweep: error: {first_line}", exc)
+            return EXIT_FAILED
+
+
+def _stop_at_once(ctx: parallel.Context, argv: list[str], message: str) -> int:
+    """Ctrl-C or a second stop signal: one message from rank 0, status 130 from the job.
+
+    Every rank gets the signal (mpiexec and srun pass it on), each at a different point of its
+    work, so there is no collective to end on: rank 0 prints and leaves without MPI_Finalize,
+    which makes the launcher end the other ranks (srun needs --kill-on-bad-exit, which
+    jobs/sweep.sbatch gives); the other ranks leave silently a moment later if still alive.
+    """
+    for s in (*StopSignals.SIGNALS, signal.SIGINT):
+        signal.signal(s, signal.SIG_IGN)  # the launcher's own TERM to the ranks comes next
+    if ctx.is_root:
+        sys.stderr.write(f"packbed.sweep: {message}; finished packings are kept: resume with "
+                         f"{_resume_command(ctx, argv)}\n")
+        sys.stderr.flush()
+    if ctx.comm is None:
         return EXIT_SIGINT
-    except BaseException as exc:
-        first_line = (str(exc).splitlines() or [type(exc).__name__])[0]
-        ctx.abort(f"packbed.sweep: error: {first_line}", exc)
-        return EXIT_FAILED
+    if not ctx.is_root:
+        time.sleep(2.0)
+    sys.stdout.flush()
+    os._exit(EXIT_SIGINT)
 
 
 if __name__ == "__main__":

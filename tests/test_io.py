@@ -15,6 +15,7 @@ from packbed.io import (
     OutputExistsError,
     read_packing,
     read_results,
+    result_differences,
     write_packing,
     write_results,
 )
@@ -161,6 +162,21 @@ def test_results_are_written_atomically(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]
 
 
+def test_result_differences_compares_scalars_bit_for_bit(tmp_path):
+    """A one-replica case has NaN standard errors: equal files must still compare equal."""
+    def case(mean):
+        c = _case(0, replicas=1)
+        c.summaries["bulk_porosity"] = (np.float64(mean), np.float64(np.nan), np.int64(1))
+        return c
+
+    _write(tmp_path / "a.h5", [case(np.nan)])
+    _write(tmp_path / "b.h5", [case(np.nan)])
+    _write(tmp_path / "c.h5", [case(0.5)])
+    assert result_differences(tmp_path / "a.h5", tmp_path / "b.h5") == []
+    assert result_differences(tmp_path / "a.h5", tmp_path / "c.h5") == [
+        "/case_000/bulk_porosity_mean"]
+
+
 def test_checkpoint_store_round_trip_is_exact(tmp_path):
     store = CheckpointStore.for_output(tmp_path / "out.h5")
     assert store.directory == tmp_path / "out.h5.partial"
@@ -170,6 +186,9 @@ def test_checkpoint_store_round_trip_is_exact(tmp_path):
         store.create({})
     arrays = {"porosity": np.random.default_rng(0).random(7), "bulk": np.float64(0.1 + 0.2),
               "counts": np.arange(3, dtype=np.int64), "window": np.eye(3)[:, :2]}
+    with pytest.raises(RuntimeError, match="before start_log"):
+        store.save(0, 0, {}, arrays)
+    store.start_log(session=0, rank=1)
     store.save(2, 11, {"rank": 1, "build_seconds": 0.25}, arrays)
     store.save(0, 3, {"rank": 0}, arrays)
     assert store.keys() == [(0, 3), (2, 11)]
@@ -178,8 +197,11 @@ def test_checkpoint_store_round_trip_is_exact(tmp_path):
     assert loaded.keys() == arrays.keys()
     for name, value in arrays.items():
         assert loaded[name].dtype == np.asarray(value).dtype
+        assert loaded[name].shape == np.asarray(value).shape
         assert loaded[name].tobytes() == np.asarray(value).tobytes()
     assert store.load(0, 3, ["counts"])[1].keys() == {"counts"}
+    store.save(1, 0, {}, arrays)  # a save after a scan is found without scanning again
+    assert CheckpointStore(store.directory).keys() == store.keys() == [(0, 3), (1, 0), (2, 11)]
     manifest = store.read_manifest()
     assert manifest["config_fingerprint"] == "abc"
     assert manifest["schema"] == "packbed.sweep.checkpoint"
@@ -188,16 +210,51 @@ def test_checkpoint_store_round_trip_is_exact(tmp_path):
     assert not store.directory.exists()
 
 
-def test_a_cut_short_checkpoint_is_set_aside(tmp_path):
+def test_the_store_has_a_file_per_rank_and_run_not_per_packing(tmp_path):
+    for session in range(2):
+        for rank in range(3):
+            writer = CheckpointStore(tmp_path / "s")
+            if session == rank == 0:
+                writer.create({"sessions": []})
+            writer.start_log(session, rank)
+            for replica in range(rank * 100 + session * 50, rank * 100 + session * 50 + 50):
+                writer.save(0, replica, {"rank": rank}, {"porosity": np.full(5, replica)})
+    store = CheckpointStore(tmp_path / "s")
+    assert len(store.keys()) == 300
+    assert [p.name for p in store.files()] == [f"s{s:04d}_r{r:06d}.log" for s in range(2)
+                                               for r in range(3)]
+    assert len(list(store.directory.iterdir())) == 7  # and the manifest
+    assert store.load(0, 170)[1]["porosity"].tolist() == [170] * 5
+
+
+def test_a_record_cut_short_at_any_byte_is_ignored_and_the_rest_kept(tmp_path):
+    """A SIGKILL or a node failure while a record is written leaves a torn tail: at every cut
+    the earlier records load and the torn one is not read."""
     store = CheckpointStore(tmp_path / "s")
     store.create({"sessions": []})
+    store.start_log(0, 0)
     for replica in range(3):
-        store.save(0, replica, {}, {"porosity": np.ones(100)})
-    entry = store.directory / "c00000_r000001.npz"
-    entry.write_bytes(entry.read_bytes()[:200])
-    assert store.discard_unreadable() == [(0, 1)]
-    assert store.keys() == [(0, 0), (0, 2)]
-    assert (store.directory / "c00000_r000001.npz.bad").exists()
+        if replica == 2:
+            start = store.files()[0].stat().st_size  # where the last record begins
+        store.save(0, replica, {}, {"porosity": np.full(100, float(replica))})
+    log = store.files()[0]
+    whole = log.read_bytes()
+    for cut in [*range(start + 1, start + 80), *range(start + 80, len(whole), 97)]:
+        log.write_bytes(whole[:cut])
+        reader = CheckpointStore(store.directory)
+        assert reader.keys() == [(0, 0), (0, 1)], cut
+        torn = f"s0000_r000000.log: incomplete record at byte {start} ignored"
+        assert reader.torn_tails() == [torn], cut
+        assert reader.load(0, 1)[1]["porosity"][0] == 1.0
+    corrupt = bytearray(whole)
+    corrupt[-5] ^= 0xFF  # the length is right but the data is not (e.g. zeros after a crash)
+    log.write_bytes(bytes(corrupt))
+    reader = CheckpointStore(store.directory)
+    assert reader.keys() == [(0, 0), (0, 1)]
+    torn = f"s0000_r000000.log: record at byte {start} fails its checksum: ignored"
+    assert reader.torn_tails() == [torn]
+    log.write_bytes(whole)
+    assert CheckpointStore(store.directory).keys() == [(0, 0), (0, 1), (0, 2)]
 
 
 def test_manifest_of_another_tool_is_refused(tmp_path):

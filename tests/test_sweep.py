@@ -192,12 +192,89 @@ def test_sigterm_stops_cleanly_and_resume_gives_the_uninterrupted_file(
 
 def test_a_second_signal_drops_the_packing_in_hand(tmp_path, config, capsys, monkeypatch):
     out = tmp_path / "t.h5"
+    monkeypatch.setattr(sweep.StopSignals, "REPEAT_SECONDS", 0.0)  # any repeat is a second one
     _signal_self_during(monkeypatch, {2}, times=2)
     assert run(config, "-o", out) == sweep.EXIT_SIGINT
     err = capsys.readouterr().err
     assert "second stop signal (SIGTERM): dropped the packing in hand" in err
-    assert "resume with" in err
+    assert err.count("resume with") == 1
     assert CheckpointStore.for_output(out).keys() == [(0, 0)]
+
+
+def test_one_signal_delivered_twice_counts_once(tmp_path, config, capsys, monkeypatch):
+    """SLURM signals a rank directly and through the launcher: the copy is not a second stop."""
+    out = tmp_path / "t.h5"
+    _signal_self_during(monkeypatch, {2}, times=2)
+    assert run(config, "-o", out) == sweep.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert err.count("SIGTERM received") == 1
+    assert "second stop signal" not in err
+    assert len(CheckpointStore.for_output(out).keys()) == 2  # the one in hand was finished
+
+
+def test_a_signal_during_the_resume_scan_is_honoured(tmp_path, config, capsys, monkeypatch):
+    out = tmp_path / "t.h5"
+    with monkeypatch.context() as m:
+        _signal_self_during(m, {3})
+        assert run(config, "-o", out, "-q") == sweep.EXIT_INTERRUPTED
+    real = sweep._prepare_store
+
+    def prepare(*args, **kwargs):
+        prepared = real(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGUSR1)  # rank 0 has scanned the store, tasks not begun
+        return prepared
+
+    monkeypatch.setattr(sweep, "_prepare_store", prepare)
+    assert run(config, "-o", out, "--resume") == sweep.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "resuming: 3 of 8 packings found" in err
+    assert "SIGUSR1 received" in err
+    assert "stopped by a signal with 3 of 8 packings saved" in err
+    assert len(CheckpointStore.for_output(out).keys()) == 3
+
+
+def test_a_signal_during_the_final_assembly_lets_the_file_be_written(tmp_path, config, capsys,
+                                                                     monkeypatch):
+    """Nothing is left to compute: the sweep finishes the results file and exits 0."""
+    reference = tmp_path / "ref.h5"
+    assert run(config, "-o", reference, "-q") == sweep.EXIT_OK
+    real = sweep.case_data
+
+    def case_data(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "case_data", case_data)
+    out = tmp_path / "t.h5"
+    assert run(config, "-o", out) == sweep.EXIT_OK
+    assert "SIGTERM received" in capsys.readouterr().err
+    assert result_differences(reference, out) == []
+    assert not CheckpointStore.for_output(out).directory.exists()
+
+
+def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path, config, capsys,
+                                                                      monkeypatch):
+    out, stop_file = tmp_path / "t.h5", tmp_path / "t.h5.stop"
+    stop_file.touch()  # as jobs/sweep.sbatch does when SIGUSR1 comes before Python has started
+    assert run(config, "-o", out, "--stop-file", stop_file) == sweep.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert f"stop file {stop_file} received" in err
+    assert "stopped by a signal with 0 of 8 packings saved" in err
+    stop_file.unlink()
+    real = sweep.analyse
+    count = [0]
+
+    def analyse(case, packing, pairs=None):
+        count[0] += 1
+        if count[0] == 2:
+            stop_file.touch()
+        return real(case, packing, pairs)
+
+    monkeypatch.setattr(sweep, "analyse", analyse)
+    monkeypatch.setattr(sweep.StopSignals, "FILE_CHECK_SECONDS", 0.0)
+    assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == (
+        sweep.EXIT_INTERRUPTED)
+    assert len(CheckpointStore.for_output(out).keys()) == 2
 
 
 def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,

@@ -88,6 +88,17 @@ def test_same_datasets_on_1_2_and_3_ranks(workdir, reference, ranks):
     assert "spheres/s" in result.stderr
 
 
+def test_32_ranks_on_2_cores_give_the_file_of_1_rank(workdir, reference):
+    """Many ranks, oversubscribed: correctness of the hand-out and the gather, not speed."""
+    out = workdir / "n32.h5"
+    result = _run(32, workdir / "cli.yaml", "-o", out, "-q", timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result_differences(reference, out) == []
+    data = read_results(out)
+    assert data["/run@attrs"]["n_ranks"] == 32
+    assert data["/run/rank_packings"].sum() == 40
+
+
 def test_a_killed_run_resumes_to_the_same_file(workdir, reference):
     out = workdir / "killed.h5"
     proc = subprocess.Popen(_command(2, workdir / "cli.yaml", "-o", out, "-q"), env=_env(),
@@ -123,6 +134,42 @@ def test_sigterm_stops_every_rank_and_says_how_to_resume(workdir, reference):
     assert resume[-1] == "--resume"
     assert not out.exists()
     result = _run(2, *resume[6:])  # the printed command's arguments
+    assert result.returncode == 0, result.stderr
+    assert result_differences(reference, out) == []
+
+
+def test_ctrl_c_gives_one_message_from_rank_0_and_status_130(workdir):
+    out = workdir / "sigint.h5"
+    proc = subprocess.Popen(_command(2, workdir / "cli.yaml", "-o", out, "-q"), env=_env(),
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_checkpoints(out, 2, proc)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C: mpiexec passes SIGINT on to every rank
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == sweep.EXIT_SIGINT, err
+    assert "MPI_Abort" not in err
+    assert err.count("resume with") == 1
+    assert err.startswith("packbed.sweep: interrupted (SIGINT); finished packings are kept")
+    assert len(CheckpointStore.for_output(out).keys()) >= 2
+
+
+def test_one_sigterm_delivered_twice_to_every_rank_counts_once(workdir, reference):
+    """As under SLURM at the time limit: to each rank directly and through the launcher."""
+    out = workdir / "term2.h5"
+    proc = subprocess.Popen(_command(2, workdir / "cli.yaml", "-o", out), env=_env(),
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_checkpoints(out, 2, proc)
+    found = subprocess.run(["pgrep", "-f", "packbed.sweep.*term2.h5"], capture_output=True,
+                           text=True, check=False).stdout.split()
+    ranks = sorted({int(pid) for pid in found} - {proc.pid})  # the ranks, not mpiexec
+    assert len(ranks) == 2
+    for pid in ranks:
+        os.kill(pid, signal.SIGTERM)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == sweep.EXIT_INTERRUPTED, err
+    assert "second stop signal" not in err
+    assert "MPI_Abort" not in err
+    result = _run(2, workdir / "cli.yaml", "-o", out, "--resume")
     assert result.returncode == 0, result.stderr
     assert result_differences(reference, out) == []
 
