@@ -1,11 +1,11 @@
 """Rank 0's final assembly at scale: 100,000 short packings from 16 ranks (docs/performance.md).
 
 Computing 100,000 packings takes hours on two cores, so this fills the checkpoint store as a
-16-rank run would have left it (N records in 16 logs, written by CheckpointStore.save, each with
-the arrays of one of a few real packings of the config), then runs the sweep with --resume: it
-finds every packing and only assembles the results file. Printed: the time to save the records
-(fsync each), the store's file count and size, and for the assembly, in one process and under
-`mpiexec -n RANKS`, the wall time and rank 0's peak memory.
+16-rank run would have left it: N records in 16 logs, written by CheckpointStore.save from 16
+processes, each record with the arrays of one of a few real packings of the config. Then it runs
+the sweep with --resume, which finds every packing and only assembles the results file. Printed:
+the time to save the records (fsync each), the store's file count and size, and for the assembly,
+in one process and under `mpiexec -n RANKS`, the wall time and rank 0's peak memory.
 
     python scripts/bench_assembly.py [--packings 100000] [--ranks 16] [--dir /tmp/bench]
 """
@@ -13,6 +13,7 @@ finds every packing and only assembles the results file. Printed: the time to sa
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import resource
 import shutil
 import subprocess
@@ -35,23 +36,30 @@ analysis: {{n_points: 51}}
 DISTINCT = 8  # real packings whose arrays the records repeat
 
 
-def fill(directory: Path, config: Path, n: int, ranks: int) -> float:
-    """Write the store of a finished-but-not-assembled run; return the seconds of the saves."""
+def _fill_log(directory: Path, config: Path, n: int, ranks: int, rank: int) -> None:
+    """Rank rank's log: its share of the N records, as the rank would have saved them."""
     cfg = load_config(config)
     case = expand_cases(cfg)[0]
     built = [sweep.build_and_analyse(cfg, case, r)[1:] for r in range(DISTINCT)]
+    store = CheckpointStore.for_output(directory / "out.h5")
+    store.start_log(0, rank)
+    for replica in range(rank, n, ranks):
+        arrays, meta = built[replica % DISTINCT]
+        store.save(0, replica, {**meta, "replica": replica, "rank": rank, "session": 0}, arrays)
+
+
+def fill(directory: Path, config: Path, n: int, ranks: int) -> float:
+    """Write the store of a finished-but-not-assembled run, one process per rank as in a real
+    run (their fsyncs overlap); return the seconds of the saves."""
+    cfg = load_config(config)
     store = CheckpointStore.for_output(directory / "out.h5")
     store.create({"packbed_version": __version__, "config_fingerprint": config_fingerprint(cfg),
                   "config_source": cfg.source, "n_packings": n,
                   "sessions": [{"started": datetime.now(timezone.utc).isoformat(),
                                 "n_ranks": ranks, "slurm_job_id": ""}]})
     started = time.perf_counter()
-    for rank in range(ranks):
-        store.start_log(0, rank)
-        for replica in range(rank, n, ranks):
-            arrays, meta = built[replica % DISTINCT]
-            store.save(0, replica, {**meta, "replica": replica, "rank": rank, "session": 0},
-                       arrays)
+    with multiprocessing.get_context("spawn").Pool(ranks) as pool:
+        pool.starmap(_fill_log, [(directory, config, n, ranks, rank) for rank in range(ranks)])
     return time.perf_counter() - started
 
 
@@ -69,7 +77,7 @@ def main() -> int:
     store = CheckpointStore.for_output(args.dir / "out.h5")
     size = sum(p.stat().st_size for p in store.files())
     print(f"saved {args.packings:,} records in {seconds:.1f} s "
-          f"({args.packings / seconds:,.0f} per s, fsync each); store: "
+          f"from {args.ranks} processes ({args.packings / seconds:,.0f} per s, fsync each); store: "
           f"{len(list(store.directory.iterdir()))} files, {size / 1e6:,.1f} MB")
     shutil.copytree(store.directory, args.dir / "copy.partial")
 
@@ -80,7 +88,7 @@ def main() -> int:
     assert code == sweep.EXIT_OK, code
     assert read_results(args.dir / "out.h5")["/run@attrs"]["n_packings_this_session"] == 0
     print(f"assembly in one process: {wall:.1f} s, peak memory {peak:,.0f} MB (this process, "
-          f"including the fill), results file {(args.dir / 'out.h5').stat().st_size / 1e6:.1f} MB")
+          f"not the fill's), results file {(args.dir / 'out.h5').stat().st_size / 1e6:.1f} MB")
 
     (args.dir / "copy.partial").rename(args.dir / "mpi.h5.partial")
     started = time.perf_counter()

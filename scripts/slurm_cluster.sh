@@ -98,6 +98,8 @@ node_ready() {
 start() {
     [ "$(id -u)" -eq 0 ] || die "needs root (daemons, apt-get, $CONF)"
     mkdir -p "$DIR"
+    # slurmd finds slurmctld by this name: make it resolve on machines (containers) where not.
+    getent hosts "$HOST" >/dev/null || echo "127.0.0.1 $HOST" >>/etc/hosts
     install_packages
     start_munge
     write_conf
