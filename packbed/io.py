@@ -465,7 +465,8 @@ def _decode(payload: bytearray, names: Iterable[str] | None
         dtype = np.dtype(dtype)
         count = math.prod(shape)
         if wanted is None or name in wanted:
-            arrays[name] = np.frombuffer(payload, dtype, count, offset).reshape(shape)
+            # One object a view (frombuffer then reshape made two): rank 0 keeps 100,000s.
+            arrays[name] = np.ndarray(tuple(shape), dtype, buffer=payload, offset=offset)
         offset += count * dtype.itemsize
     if wanted is not None and wanted - arrays.keys():
         raise KeyError(f"not in the checkpoint: {sorted(wanted - arrays.keys())}")

@@ -4,6 +4,7 @@ SIGUSR1, a job array, and the srun launcher."""
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -26,32 +27,45 @@ SMALL = ("name: small\nreplicas: 6\nsizes: {radii: [0.05]}\nadhesion: {K: [0.0, 
 # About 200 packings of 7,500 spheres: some 20 s on the 2 cores.
 MEDIUM = ("name: medium\nreplicas: 100\nsizes: {radii: [0.025]}\nadhesion: {K: [0.0, 0.3]}\n"
           "analysis: {n_points: 51}\n")
-# Twice MEDIUM, some 40 s: more than a run under --time=1 --signal=B:USR1@30 gets (SLURM checks
-# the signal times every 30 s, so USR1 comes 0 to 30 s after the start).
-LONG = MEDIUM.replace("medium", "long").replace("replicas: 100", "replicas: 200")
+# slurmctld sends the --signal warning at its first check (every 30 s) with end - now <= the
+# warning time + 30 s: with --time=1 --signal=B:USR1@30 that is the first check after the start,
+# 0 to 30 s in, and after a requeue, whose start falls just after a check, within 2 s, every
+# time (measured: 10 runs, nothing computed). @10 gives every run 20 to 50 s before USR1 and at
+# least 10 s before the time limit. The test sizes its sweep to LONG_SECONDS on this machine
+# (from the time MEDIUM's reference takes, start-up included, so the work is some 75 s: more
+# than one run gets, however fast the machine is).
+TIME_LIMIT = ["--time=1", "--signal=B:USR1@10"]
+LONG_SECONDS = 90.0
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory, cluster):
     """A directory with the configs and their plain-mpiexec results (the references)."""
     directory = tmp_path_factory.mktemp("slurm")
-    for name, text in (("small", SMALL), ("medium", MEDIUM), ("long", LONG)):
+    for name, text in (("small", SMALL), ("medium", MEDIUM)):
         (directory / f"{name}.yaml").write_text(text)
     return directory
 
 
+class References:
+    """reference(name): the results file of plain `mpiexec -n 2`, computed once per config;
+    reference.seconds[name]: how long that took."""
+
+    def __init__(self, work):
+        self.work, self.done, self.seconds = work, {}, {}
+
+    def __call__(self, name: str):
+        if name not in self.done:
+            self.done[name] = self.work / f"{name}-ref.h5"
+            started = time.monotonic()
+            run_plain(self.work / f"{name}.yaml", self.done[name])
+            self.seconds[name] = time.monotonic() - started
+        return self.done[name]
+
+
 @pytest.fixture(scope="module")
 def reference(work):
-    """reference(name): the results file of plain `mpiexec -n 2`, computed once per config."""
-    done = {}
-
-    def get(name: str):
-        if name not in done:
-            done[name] = work / f"{name}-ref.h5"
-            run_plain(work / f"{name}.yaml", done[name])
-        return done[name]
-
-    return get
+    return References(work)
 
 
 def _log(work, job: str) -> str:
@@ -74,11 +88,16 @@ def test_sbatch_gives_the_file_of_plain_mpiexec(work, reference):
 
 
 def test_the_time_limit_stops_requeues_and_resumes_to_the_same_file(work, reference):
-    """--time=1 --signal=B:USR1@30 on some 40 s of work: the job stops cleanly (75), requeues
-    itself and resumes until done; every packing is computed exactly once."""
+    """TIME_LIMIT on LONG_SECONDS of work: the job stops cleanly (75), requeues itself and
+    resumes until done; every packing is computed exactly once."""
+    reference("medium")
+    replicas = math.ceil(100 * LONG_SECONDS / reference.seconds["medium"])
+    (work / "long.yaml").write_text(MEDIUM.replace("medium", "long").replace(
+        "replicas: 100", f"replicas: {replicas}"))
+    total = 2 * replicas
     out = work / "long.h5"
     job = sbatch(SWEEP, work / "long.yaml", out, cwd=work,
-                 options=["--time=1", "--signal=B:USR1@30"])
+                 options=TIME_LIMIT)
     info = wait_for(job, timeout=540)
     log = _log(work, job)
     assert (info["JobState"], info["ExitCode"]) == ("COMPLETED", "0:0"), log
@@ -89,11 +108,11 @@ def test_the_time_limit_stops_requeues_and_resumes_to_the_same_file(work, refere
     assert "second stop signal" not in log
     assert "MPI_Abort" not in log
     # Saved at each stop, found at each resume: nothing lost, nothing computed again.
-    saved = [int(n) for n in re.findall(r"stopped by a signal with (\d+) of 400", log)]
-    found = [int(n) for n in re.findall(r"resuming: (\d+) of 400 packings found", log)]
+    saved = [int(n) for n in re.findall(rf"stopped by a signal with (\d+) of {total}", log)]
+    found = [int(n) for n in re.findall(rf"resuming: (\d+) of {total} packings found", log)]
     assert len(saved) == len(found) == runs - 1, log
     assert found == saved, log
-    new = np.diff([0, *saved, 400])
+    new = np.diff([0, *saved, total])
     assert np.bincount(_sessions(out), minlength=runs).tolist() == new.tolist()
     assert result_differences(reference("long"), out) == []
 
