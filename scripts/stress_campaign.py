@@ -33,8 +33,8 @@ from packbed.packing import (
 _R = 0.05
 
 
-def _fines(ratio: float, fraction: float) -> tuple:
-    return DiscreteSizes((_R, _R / ratio), (1.0 - fraction, fraction)), Box(0.4, 0.4, 0.25), None
+def _fines(ratio: float, fraction: float, height: float = 0.25) -> tuple:
+    return DiscreteSizes((_R, _R / ratio), (1.0 - fraction, fraction)), Box(0.4, 0.4, height), None
 
 
 REGIMES = {
@@ -43,6 +43,8 @@ REGIMES = {
         for ratio in (10, 30, 100)
         for percent in (0.1, 1, 5)
     },
+    # The bed of an outside try that stalled (seed 2): a taller box, more fines per packing.
+    "fines-r100-0.1pc-tall": _fines(100, 0.1 / 100, height=0.4),
     # A first layer of spheres stopped early: the floor is a loose square-ish lattice.
     "floor-layer": (DiscreteSizes((_R,), (1.0,)), Box(0.4, 0.4, 0.4), 12),
     **{

@@ -18,6 +18,12 @@ from packbed.packing import Box
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _trapezoid(y, x):
+    """Trapezoid rule (np.trapezoid exists only from numpy 2.0; pyproject promises 1.24)."""
+    y, x = np.asarray(y), np.asarray(x)
+    return float(np.sum((y[1:] + y[:-1]) * np.diff(x)) / 2.0)
+
+
 def rejection_packing(radii, box, rng, *, low=None, high=None, others=None, max_tries=200_000):
     """Random non-overlapping spheres by simple rejection (random sequential addition).
 
@@ -245,7 +251,7 @@ def test_profile_integrates_to_window_fraction(random_bed):
     eps = pr.porosity_profile(c, r, box, x, window=window)
     bounds = window.bounds(box)
     fraction = pr.solid_volume(c, r, bounds) / np.prod(bounds[:, 1] - bounds[:, 0])
-    assert np.trapezoid(1.0 - eps, x) == pytest.approx(fraction, abs=1e-7)
+    assert _trapezoid(1.0 - eps, x) == pytest.approx(fraction, abs=1e-7)
     # and one slab spanning the box gives the same, exactly
     whole = pr.porosity_profile(c, r, box, [0.5], window=window, kind="slab", bin_width=1.0)
     assert 1.0 - whole[0] == pytest.approx(fraction, abs=1e-14)
@@ -260,7 +266,7 @@ def test_plane_and_slab_consistent(random_bed):
     for k, p in enumerate(centres):
         x = np.linspace(p - width / 2, p + width / 2, 4001)
         plane = pr.porosity_profile(c, r, box, x, window=window)
-        assert slab[k] == pytest.approx(np.trapezoid(plane, x) / width, abs=1e-7)
+        assert slab[k] == pytest.approx(_trapezoid(plane, x) / width, abs=1e-7)
     thin = pr.porosity_profile(c, r, box, centres, window=window, kind="slab", bin_width=1e-6)
     plane = pr.porosity_profile(c, r, box, centres, window=window)
     np.testing.assert_allclose(thin, plane, rtol=0, atol=1e-6)
