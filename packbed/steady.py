@@ -229,8 +229,9 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
     window runs outwards from it, down and up, to the first bands that depart from the plateau
     in any statistic (_ends), then loses end bands while the first statistic drifts across it
     (_drifts). When the reference itself is not uniform (more than one of its bands departs, or
-    it drifts) or there are too few candidates, no range is steady: the window is all the
-    candidates, or the reference when it drifts, and ``steady`` is False.
+    it drifts) or there are too few candidates, no range is steady and ``steady`` is False: the
+    window is then always the reference bands (all the candidates when there are too few), one
+    rule whichever test failed, so that the same data give the same window.
     """
     edges = np.asarray(edges, dtype=np.float64)
     mean_top = float(np.mean(tops))
@@ -252,7 +253,7 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
     ramp, departs = (critical_value(found[0][1], x) for x in (RAMP_SE, DEPARTURE_SE))
     inside = np.flatnonzero(np.abs(t[reference[0]:reference[1]]) > departs) + reference[0]
     if inside.size > 1:
-        return SteadyRange(0, candidates, False, (
+        return SteadyRange(*reference, False, (
             f"no steady range: the reference bands, z = {edges[reference[0]]:g} to "
             f"{edges[reference[1]]:g}, are not uniform ({inside.size} of them depart "
             f"from their mean by more than {DEPARTURE_SE:g} SE)"), reference)

@@ -81,8 +81,26 @@ def test_a_bed_that_drifts_everywhere_has_no_steady_range():
     profile = np.linspace(0.60, 0.50, 20)  # K = 1 beds densify up from the floor
     found = st.steady_range(EDGES, [_ensemble(profile)], TOPS, 2.0)
     assert not found.steady
-    assert (found.k0, found.k1) == (0, 20)
+    assert (found.k0, found.k1) == found.reference == (5, 10)  # the fallback: the reference
     assert "not uniform" in found.reason
+
+
+def test_without_a_steady_range_the_window_is_the_reference_whichever_test_failed():
+    """A bed whose reference bands are not uniform and one whose reference only drifts (no band
+    departs) both get the reference bands: one fallback rule, not one per failed test (issue
+    10b: two ensembles of one bed got windows 0.12-0.84 and 0.28-0.48, 13 SE apart)."""
+    uneven = np.full(20, 0.42)
+    uneven[[5, 9]] += [0.01, -0.01]  # two reference bands depart by about 14 SE
+    se = 0.01 / math.sqrt(200)
+    sloped = 0.42 + 12.0 * se * np.linspace(-0.5, 0.5, 20)  # drifts, no band departs
+    reasons = []
+    for profile, seed in ((uneven, 1), (sloped, 5)):
+        found = st.steady_range(EDGES, [_ensemble(profile, seed=seed)], TOPS, 2.0)
+        assert not found.steady
+        assert (found.k0, found.k1) == found.reference == (5, 10)
+        reasons.append(found.reason)
+    assert "not uniform" in reasons[0]
+    assert "drifts" in reasons[1]
 
 
 def test_a_bed_too_shallow_for_its_top_has_no_steady_range():
