@@ -174,10 +174,10 @@ class SteadyRange:
 
 
 def _departures(statistic: np.ndarray, candidates: int, reference: tuple[int, int]
-                ) -> tuple[np.ndarray, int]:
-    """(t, dof): each candidate band's departure from the plateau in standard errors (the
+                ) -> tuple[np.ndarray, int, np.ndarray]:
+    """(t, dof, mean): each candidate band's departure from the plateau in standard errors (the
     ensemble mean of band - the packing's own plateau, the mean of its reference bands, over
-    its SE) and the degrees of freedom of that SE."""
+    its SE), the degrees of freedom of that SE and the mean departure itself."""
     values = statistic[:, :candidates]
     r0, r1 = reference
     plateau = np.mean(values[:, r0:r1], axis=1)  # the bands are equally high
@@ -194,7 +194,13 @@ def _departures(statistic: np.ndarray, candidates: int, reference: tuple[int, in
     # No scatter at all (identical bands): no departure, or an infinite one.
     t = np.where(s.mean == 0.0, 0.0, np.copysign(np.inf, s.mean))
     np.divide(s.mean, sigma, out=t, where=sigma > 0.0)
-    return t, dof
+    return t, dof, s.mean
+
+
+def fmt_z(z: float) -> str:
+    """A height as the summaries print it: 4 significant digits (band edges such as 0.531429
+    come from linspace)."""
+    return f"{float(z):.4g}"
 
 
 def _ends(t: np.ndarray, k: int, step: int, ramp: float, departs: float) -> bool:
@@ -219,11 +225,12 @@ def _extent(t: np.ndarray, start: int, step: int, ramp: float, departs: float) -
     return k
 
 
-def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
+def steady_range(edges, statistics, tops, cap_margin: float, names=None) -> SteadyRange:
     """The steady z range of an ensemble, in whole bands (docs/profiles.md gives the rule).
 
     statistics: per-packing band figures (R, n_bands) each (here the core porosity and the
-    near-wall porosity); tops: each packing's bed top max(z + r). Candidates are the bands
+    near-wall porosity), named by ``names`` in the reason (default "statistic 0", ...); tops:
+    each packing's bed top max(z + r). Candidates are the bands
     that end at least cap_margin below the ensemble's mean top; their second quarter (at least
     two bands) is the reference plateau, above the floor layers and below the loose top; the
     window runs outwards from it, down and up, to the first bands that depart from the plateau
@@ -234,6 +241,8 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
     rule whichever test failed, so that the same data give the same window.
     """
     edges = np.asarray(edges, dtype=np.float64)
+    names = list(names) if names is not None else [f"statistic {i}"
+                                                   for i in range(len(statistics))]
     mean_top = float(np.mean(tops))
     cap = mean_top - cap_margin
     candidates = int(np.count_nonzero(edges[1:] <= cap))
@@ -241,22 +250,22 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
         k1 = max(1, candidates)
         return SteadyRange(0, k1, False, (
             f"no steady range: fewer than {MIN_CANDIDATE_BANDS} bands between the floor margin "
-            f"z = {edges[0]:g} and {cap_margin:g} below the mean bed top {mean_top:.4g} "
+            f"z = {fmt_z(edges[0])} and {cap_margin:.4g} below the mean bed top {mean_top:.4g} "
             "(the bed is too shallow for its adhesion)"), (0, k1))
     r0 = candidates // 4
     reference = (r0, max(r0 + 2, (candidates + 1) // 2))
     # The larger departure (in SE) of the statistics, band by band (all have the same dof).
     found = [_departures(np.asarray(v, dtype=np.float64), candidates, reference)
              for v in statistics]
-    each = np.stack([t for t, _ in found])
-    t = each[np.argmax(np.abs(each), axis=0), np.arange(candidates)]
+    each = np.stack([t for t, _, _ in found])
+    which = np.argmax(np.abs(each), axis=0)
+    t = each[which, np.arange(candidates)]
     ramp, departs = (critical_value(found[0][1], x) for x in (RAMP_SE, DEPARTURE_SE))
     inside = np.flatnonzero(np.abs(t[reference[0]:reference[1]]) > departs) + reference[0]
     if inside.size > 1:
-        return SteadyRange(*reference, False, (
-            f"no steady range: the reference bands, z = {edges[reference[0]]:g} to "
-            f"{edges[reference[1]]:g}, are not uniform ({inside.size} of them depart "
-            f"from their mean by more than {DEPARTURE_SE:g} SE)"), reference)
+        return SteadyRange(*reference, False, _not_uniform(
+            edges, reference, inside, [names[which[k]] for k in inside],
+            [found[which[k]][2][k] for k in inside], t[inside], departs), reference)
     k0 = _extent(t, reference[0] - 1, -1, ramp, departs) + 1
     k1 = _extent(t, reference[1], +1, ramp, departs)
     # A slow drift that no single band shows: drop end bands, the one further from the plateau
@@ -266,18 +275,39 @@ def steady_range(edges, statistics, tops, cap_margin: float) -> SteadyRange:
         ends = [k for k in (k0, k1 - 1) if not reference[0] <= k < reference[1]]
         if not ends:
             return SteadyRange(k0, k1, False, (
-                f"no steady range: the porosity drifts with height across the reference bands, "
-                f"z = {edges[k0]:g} to {edges[k1]:g}"), reference)
+                f"no steady range: the {names[0]} drifts with height across the reference "
+                f"bands, z = {fmt_z(edges[k0])} to {fmt_z(edges[k1])}"), reference)
         if max(ends, key=lambda k: abs(t[k])) == k0:
             k0 += 1
         else:
             k1 -= 1
-    ends = [f"the floor layers below z = {edges[k0]:g}" if k0 > 0 else None,
-            f"the loose top above z = {edges[k1]:g}" if k1 < candidates else None]
+    ends = [f"the floor layers below z = {fmt_z(edges[k0])}" if k0 > 0 else None,
+            f"the loose top above z = {fmt_z(edges[k1])}" if k1 < candidates else None]
     left_out = "; ".join(e for e in ends if e) or "nothing"
     return SteadyRange(k0, k1, True, (
-        f"steady from z = {edges[k0]:g} to {edges[k1]:g} (left out: {left_out}; candidates "
-        f"end {cap_margin:g} below the mean bed top {mean_top:.4g})"), reference)
+        f"steady from z = {fmt_z(edges[k0])} to {fmt_z(edges[k1])} (left out: {left_out}; "
+        f"candidates end {cap_margin:.4g} below the mean bed top {mean_top:.4g})"), reference)
+
+
+def _not_uniform(edges, reference, bands, names, departures, t, departs: float) -> str:
+    """The reason for a reference that is not uniform: which statistic departs in which band,
+    by how much and by how many SE (departs: the threshold in SE)."""
+    r0, r1 = reference
+    parts = [f"the {name} of z = {fmt_z(edges[k])} to {fmt_z(edges[k + 1])} by {d:+.4f} "
+             f"({abs(tk):.1f} SE)"
+             for k, name, d, tk in zip(bands, names, departures, t, strict=True)]
+    where = f"z = {fmt_z(edges[r0])} to {fmt_z(edges[r1])}"
+    if r1 - r0 == 2:
+        # Two bands depart from their own mean by equal and opposite amounts: they differ.
+        head = (f"the two reference bands, {where}, differ: each departs from their mean by "
+                f"more than {departs:.3g} SE")
+    elif bands.size == r1 - r0:
+        head = (f"all {r1 - r0} reference bands, {where}, depart from their mean by more than "
+                f"{departs:.3g} SE")
+    else:
+        head = (f"{bands.size} of the {r1 - r0} reference bands, {where}, depart from their "
+                f"mean by more than {departs:.3g} SE")
+    return f"no steady range: not uniform: {head}: " + ", ".join(parts)
 
 
 def _drifts(values: np.ndarray, edges: np.ndarray, k0: int, k1: int) -> bool:

@@ -56,6 +56,7 @@ from packbed.steady import (
     band_figures,
     core_porosity_bands,
     drift,
+    fmt_z,
     significant,
     steady_range,
     wall_zone_porosity_bands,
@@ -237,12 +238,13 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     porosity_bands = core_porosity_bands(bands["solid_volume_bands"], edges, core)
     if p.analysis.window.z is not None:
         rule, k0, k1 = "given", 0, edges.size - 1
-        note = (f"window z = {edges[0]:g} to {edges[-1]:g} from the config "
+        note = (f"window z = {fmt_z(edges[0])} to {fmt_z(edges[-1])} from the config "
                 "(analysis.window.z)")
     else:
         near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
                                              p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
-        found = steady_range(edges, [porosity_bands, near_wall], tops, m)
+        found = steady_range(edges, [porosity_bands, near_wall], tops, m,
+                             names=("core porosity", "near-wall porosity"))
         rule = "steady" if found.steady else "no steady range"
         k0, k1, note = found.k0, found.k1, found.reason
     z0, z1 = float(edges[k0]), float(edges[k1])
@@ -798,7 +800,8 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         name = f"case {case.index}"
         if case.label != name:
             name += f" ({case.label})"
-        lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {z0:g} to {z1:g}")
+        lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
+                     f"{fmt_z(z1)}")
         lines.append(f"    window: {attrs['window_note']}")
         lines.extend(adhesion_lines(case))
         if attrs["drift_warning"]:

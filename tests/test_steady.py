@@ -1,6 +1,7 @@
 """Height bands, the steady-range rule, drift and the Student t thresholds (packbed.steady)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -188,3 +189,45 @@ def test_each_band_profile_is_the_profile_of_its_own_window(kind):
             mine = packing.size_class == j
             assert bands["solid_volume_bands"][k, j] == pytest.approx(
                 pr.solid_volume(c[mine], r[mine], bounds), rel=1e-12, abs=1e-15)
+
+
+def test_a_reference_that_is_not_uniform_is_named_with_its_statistic_bands_and_size():
+    """The reason names the statistic that departs, the bands, the departure and its SE."""
+    core = _ensemble(np.full(20, 0.42), seed=2)
+    wall = np.full(20, 0.50)
+    wall[[6, 8]] += [0.01, -0.01]  # the near-wall porosity departs, about 14 SE each
+    found = st.steady_range(EDGES, [core, _ensemble(wall, seed=3)], TOPS, 2.0,
+                            names=("core porosity", "near-wall porosity"))
+    assert not found.steady
+    assert "2 of the 5 reference bands, z = 5 to 10, depart" in found.reason
+    assert "the near-wall porosity of z = 6 to 7 by +0.0" in found.reason
+    assert "the near-wall porosity of z = 8 to 9 by -0.0" in found.reason
+    assert "core porosity" not in found.reason
+    assert re.search(r"\(1\d\.\d SE\)", found.reason)
+
+
+def test_two_reference_bands_that_differ_are_said_to_differ():
+    """With two reference bands the paired departures are equal and opposite: "2 of them
+    depart" would say nothing; the reason says that they differ."""
+    edges = np.arange(0.0, 7.0)  # 6 candidates: reference bands 1 and 2
+    profile = np.full(6, 0.42)
+    profile[2] += 0.01
+    found = st.steady_range(edges, [_ensemble(profile)], np.full(200, 8.0), 2.0)
+    assert found.reference == (1, 3)
+    assert not found.steady
+    assert "the two reference bands, z = 1 to 3, differ" in found.reason
+    assert "of them depart" not in found.reason
+
+
+def test_band_edges_are_printed_to_four_significant_digits():
+    edges = np.linspace(0.12, 0.84, 15)  # edges[8] = 0.531429...
+    profile = np.full(14, 0.42)
+    profile[8:] = 0.6  # the loose top
+    found = st.steady_range(edges, [_ensemble(profile)], np.full(200, 1.0), 0.12)
+    assert found.steady
+    assert found.k1 == 8
+    assert "the loose top above z = 0.5314;" in found.reason
+    assert "0.531429" not in found.reason
+    assert st.fmt_z(0.5314285714) == "0.5314"
+    assert st.fmt_z(14.4) == "14.4"
+    assert st.fmt_z(12.0) == "12"
