@@ -99,6 +99,8 @@ def _legend_label(data: dict[str, Any], group: str) -> str:
     text = f"{attrs['label']} ({attrs['replicas']} packings)"
     verdicts = [("no steady range: the dashes are not a bulk value",
                  attrs.get("window_rule") == "no steady range"),
+                ("given window in the loose top: not a bulk value",
+                 bool(attrs.get("loose_top_warning", False))),
                 ("porosity drifts with height", bool(attrs.get("drift_warning", False))),
                 ("segregating", bool(attrs.get("segregation_warning", False)))]
     found = [v for v, flagged in verdicts if flagged]

@@ -236,10 +236,21 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     edges = band_edges_of(case)
     rect, core = _rectangles(case)
     porosity_bands = core_porosity_bands(bands["solid_volume_bands"], edges, core)
+    loose_top = False
     if p.analysis.window.z is not None:
         rule, k0, k1 = "given", 0, edges.size - 1
         note = (f"window z = {fmt_z(edges[0])} to {fmt_z(edges[-1])} from the config "
                 "(analysis.window.z)")
+        # Above the candidates of the steady range (within the margin of the mean bed top) a
+        # given window takes in the loose top, or lies above the bed: not a bulk.
+        mean_top = float(np.mean(tops))
+        if edges[-1] > mean_top - m:
+            loose_top = True
+            where = ("lies above the bed" if edges[0] >= mean_top else
+                     f"reaches above z = {fmt_z(mean_top - m)}, into the loose top")
+            note += (f"; WARNING: it {where} (mean bed top {mean_top:.4g}; a bulk window ends "
+                     f"at least {m:.4g}, {DEFAULT_MARGIN_DIAMETERS:g} largest diameters, below "
+                     "it): not a bulk value")
     else:
         near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
                                              p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
@@ -269,7 +280,7 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     }
     bulk_se = summarize(out["bulk_porosity"]).sem
     drifting = summarize(out["porosity_drift"])
-    attrs = {"window_rule": rule, "window_note": note,
+    attrs = {"window_rule": rule, "window_note": note, "loose_top_warning": loose_top,
              "drift_warning": bool(significant(drifting.mean, drifting.sem, n_rep, bulk_se))}
     classes = bands["solid_volume_bands"].shape[2]
     if classes > 1:
@@ -795,8 +806,9 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
                   else "from one packing (no standard error)")
         z0, z1 = data[f"{g}/window"][0, 2]
-        what = ("porosity of the window (not a bulk value)"
-                if attrs["window_rule"] == "no steady range" else "bulk porosity")
+        not_bulk = (attrs["window_rule"] == "no steady range"
+                    or bool(attrs.get("loose_top_warning", False)))
+        what = "porosity of the window (not a bulk value)" if not_bulk else "bulk porosity"
         name = f"case {case.index}"
         if case.label != name:
             name += f" ({case.label})"

@@ -35,7 +35,8 @@ def rows(path: Path) -> list[str]:
         near = np.flatnonzero((distance > 0.25 * d) & (distance < d))
         at = near[np.argmin(mean[near])]
         window = data[f"{g}/window"][:, 2]
-        warnings = [name for name in ("drift_warning", "segregation_warning") if attrs.get(name)]
+        warnings = [name for name in ("loose_top_warning", "drift_warning",
+                                                   "segregation_warning") if attrs.get(name)]
         if "window_rule" in attrs:
             rule, z = attrs["window_rule"], f"[{window[0, 0]:.4g}, {window[0, 1]:.4g}]"
             drift = (f"{float(data[f'{g}/porosity_drift_mean']):+.4f} +/- "

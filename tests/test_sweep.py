@@ -264,6 +264,26 @@ output: {save_particles: true}
     np.testing.assert_allclose(d["/case_000/window"][0], [[0.3, 0.7], [0.2, 0.8], [0.3, 0.6]],
                                rtol=0, atol=1e-15)
     assert d["/case_000/parameters/analysis/kind"] == "slab"
+    assert not d["/case_000@attrs"]["loose_top_warning"]  # 0.6 is well below the bed top
+
+
+def test_a_given_window_in_the_loose_top_is_flagged_and_not_called_bulk(tmp_path, capsys):
+    """analysis.window.z at the top of the container (issue 10b: [0.99, 1] above a bed whose
+    mean top is 0.988 printed "bulk porosity 0.9999" without a warning)."""
+    path = tmp_path / "top.yaml"
+    path.write_text("replicas: 2\nadhesion: {K: 0.6}\n"
+                    "analysis: {n_points: 11, window: {z: [0.99, 1.0]}}\n")
+    out = tmp_path / "top.h5"
+    assert run(path, "-o", out) == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    attrs = read_results(out)["/case_000@attrs"]
+    assert attrs["window_rule"] == "given"
+    assert attrs["loose_top_warning"]
+    assert "WARNING: it " in attrs["window_note"]
+    assert "not a bulk value" in attrs["window_note"]
+    assert attrs["window_note"] in printed
+    assert "porosity of the window (not a bulk value)" in printed
+    assert "bulk porosity" not in printed
 
 
 def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, monkeypatch):
