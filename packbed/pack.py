@@ -182,6 +182,11 @@ def main(argv: list[str] | None = None) -> int:
     except DepositionError as exc:
         print(f"packbed.pack: {exc}. {report_hint()}", file=sys.stderr)
         return 1
+    except MemoryError as exc:
+        print(f"packbed.pack: not enough memory for this bed ({exc}): the search grids are "
+              "dense over the whole container, with cells of about one diameter of each size "
+              "class; use a smaller container or size ratio", file=sys.stderr)
+        return 1
     if not args.no_check:
         report = check(packing)
         if not report.ok:

@@ -143,6 +143,7 @@ class LogNormalSizes:
             self.r_min,
             f"must be below sizes.r_max = {self.r_max}",
         )
+        self.inverse_cdf_table(65)  # refuses a range the sampler cannot represent, here and now
 
     @property
     def max_radius(self) -> float:
@@ -157,11 +158,18 @@ class LogNormalSizes:
         mu = self._number_mu()
         phi = np.array([_normal_cdf((x - mu) / self.sigma) for x in log_r])
         span = phi[-1] - phi[0]
+        if span < 1e-6:
+            # The whole range far in the upper tail of the number distribution (sigma of 2.8
+            # or more: its median is exp(-3 sigma^2) below the mass median), where the CDF is 1
+            # to rounding: the survival function keeps the digits.
+            tail = np.array([_normal_cdf(-(x - mu) / self.sigma) for x in log_r])
+            phi, span = tail[0] - tail, tail[0] - tail[-1]
         _require(
-            span > 1e-12,
+            span > 0.0 and np.all(np.diff(phi) >= 0.0),
             "sizes",
             self,
-            "the truncation range holds (numerically) none of the distribution",
+            "the truncation range holds (numerically) none of the number distribution "
+            f"(its median, exp(-3 sigma^2) times the mass median, is {math.exp(mu):.3g})",
         )
         return (phi - phi[0]) / span, log_r
 

@@ -152,3 +152,16 @@ def test_grid_layout_leaves_no_trace(monkeypatch):
     coarse = build_packing(spec, np.random.default_rng(8))
     np.testing.assert_array_equal(reference.centers, coarse.centers)
     np.testing.assert_array_equal(reference.supports, coarse.supports)
+
+
+def test_a_wide_lognormal_samples_from_the_upper_tail():
+    """Outside try: sigma = 3 (mass median 0.02 in [0.001, 0.05]) was refused, its number
+    distribution's CDF being 1 to rounding over the whole range; the survival function keeps the
+    digits. Sampled radii stay in range and most are near r_min (the number median is far
+    below it)."""
+    sizes = LogNormalSizes(0.02, 3.0, 0.001, 0.05)
+    cdf, log_r = sizes.inverse_cdf_table()
+    assert cdf[0] == 0.0
+    assert cdf[-1] == 1.0
+    assert np.all(np.diff(cdf) >= 0.0)
+    assert np.interp(0.5, cdf, np.exp(log_r)) < 0.002
