@@ -89,9 +89,9 @@ MAX_EVENTS_PER_SPHERE = 10_000
 # largest support) above the floor or the equator of a sphere it touches is lowered to it, when
 # that closes no contact by more than FLOOR_SNAP_OVERLAP of its radius (see settle_sphere).
 FLOOR_SNAP = 1e-7
+FLOOR_SNAP_OVERLAP = 1e-11
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
-FLOOR_SNAP_OVERLAP = 1e-11
 
 # Roots of a just-released support closer than this (radians or diameters) to the start of the
 # next path are the release point itself, not a new touch.
