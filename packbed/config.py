@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from packbed.packing import WALL_K_REASON
+from packbed.packing import WALL_K_REASON, PackingSpec
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -278,6 +278,9 @@ class StoppingConfig:
     max_overflows: int = _param(0, "spheres in a row that would stick out above the bed, dropped, "
                                 "before the bed is full (0: at the first; a monolayer needs "
                                 "a few hundred)", _integer(0))
+    max_events_per_sphere: int = _param(PackingSpec.max_events_per_sphere,
+                                        "events a sphere may take to come to rest; one that "
+                                        "takes more is a failure (see on_failure)", _integer(1))
 
 
 @dataclass(frozen=True)
@@ -344,6 +347,10 @@ class SweepConfig:
 
     base_seed: int = _param(2016, "packing (case c, replica r) is seeded by "
                             "SeedSequence([base_seed, c, r])", _integer(0), sweep=False)
+    on_failure: str = _param("abort", "a packing the engine cannot build or that fails check(): "
+                             "abort ends the sweep; record stores its seed, error and last "
+                             "position in the results file and leaves it out of the statistics",
+                             _choice("abort", "record"), sweep=False)
     output: OutputConfig = field(default_factory=OutputConfig,
                                  metadata=_block(OutputConfig, "output"))
     cases: tuple[CaseTemplate, ...] = field(default=(CaseTemplate(),))
@@ -394,7 +401,8 @@ class Case:
         return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion,
                                max_spheres=p.stopping.max_spheres,
                                max_solid_volume=p.stopping.max_solid_volume,
-                               max_overflows=p.stopping.max_overflows)
+                               max_overflows=p.stopping.max_overflows,
+                               max_events_per_sphere=p.stopping.max_events_per_sphere)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -536,22 +544,22 @@ def _build(cls, tree: dict, path: str):
     return cls(**kwargs)
 
 
-_TOP_ONLY = ("base_seed", "output", "cases")
+_TOP_ONLY = ("base_seed", "on_failure", "output", "cases")
 
 
 def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
     template_fields = {f.name for f in dataclasses.fields(CaseTemplate)}
-    allowed = ["base_seed", *[f.name for f in dataclasses.fields(CaseTemplate)], "output",
-               "cases"]
+    allowed = ["base_seed", "on_failure", *[f.name for f in dataclasses.fields(CaseTemplate)],
+               "output", "cases"]
     if not isinstance(raw, dict):
         raise ConfigError(f"{_show(raw)} is not allowed: the config must be a mapping with the "
                           "keys " + ", ".join(allowed))
     for key in raw:
         if key not in template_fields and key not in _TOP_ONLY:
             raise _unknown_key("", key, allowed)
-    top = {k: v for k, v in raw.items() if k in ("base_seed", "output")}
+    top = {k: v for k, v in raw.items() if k in ("base_seed", "on_failure", "output")}
     top_tree = _parse_block(SweepConfig, top, "") if top else {}
     base = _parse_block(CaseTemplate, {k: v for k, v in raw.items() if k in template_fields}, "")
     if "cases" in raw:
@@ -567,8 +575,9 @@ def _parse_top(raw: Any) -> SweepConfig:
     templates = tuple(_build(CaseTemplate, t, p) for t, p in zip(trees, paths, strict=True))
     output = _build(OutputConfig, top_tree.get("output", {}), "output")
     kwargs = {"output": output, "cases": templates}
-    if "base_seed" in top_tree:
-        kwargs["base_seed"] = top_tree["base_seed"]
+    for key in ("base_seed", "on_failure"):
+        if key in top_tree:
+            kwargs[key] = top_tree[key]
     return SweepConfig(**kwargs)
 
 
@@ -752,8 +761,9 @@ _CASES_FOOTER = """\
 
 def _render_default() -> str:
     sweep, template = SweepConfig(), CaseTemplate()
-    seed_field = next(f for f in dataclasses.fields(SweepConfig) if f.name == "base_seed")
-    lines = [f"base_seed: {sweep.base_seed}  # {_leaf_comment(seed_field)}"]
+    top = {f.name: f for f in dataclasses.fields(SweepConfig)}
+    lines = [f"{name}: {_yaml_scalar(getattr(sweep, name))}  # {_leaf_comment(top[name])}"
+             for name in ("base_seed", "on_failure")]
     lines += _render_block(template, "")
     lines.append(f"output:  # {OutputConfig.__doc__.splitlines()[0]}")
     lines += _render_block(sweep.output, "  ")

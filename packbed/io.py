@@ -245,6 +245,8 @@ class CaseData:
     bands: np.ndarray | None = None  # (n_bands + 1,) edges of the height bands
     datasets: dict[str, np.ndarray] = field(default_factory=dict)  # name -> case-wide array
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
+    replica: np.ndarray | None = None  # replica number of each row (None: 0, 1, ... replicas-1)
+    failures: dict[str, np.ndarray] | None = None  # the failed packings (FAILURE_INFO names)
 
 
 # Units and descriptions of the per-packing datasets the sweep writes.
@@ -285,13 +287,27 @@ DATASET_INFO = {
 }
 
 
-def _dataset(group: h5py.Group, name: str, data, *, info: str | None = None) -> h5py.Dataset:
-    """A dataset with its units and description (from DATASET_INFO[info or name])."""
+# Units and descriptions of the datasets of a case's failures group (on_failure: record).
+FAILURE_INFO = {
+    "replica": ("1", "replica of each failed packing"),
+    "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each failed packing"),
+    "error": ("", "what failed: the engine's message, or the problems check() found"),
+    "sphere": ("1", "index of the sphere the engine gave up on (-1: check() refused the bed)"),
+    "last_position": (LENGTH_UNIT, "last centre of that sphere (NaN where there is none)"),
+    "build_seconds": ("s", "time spent on the packing until it failed"),
+    "rank": ("1", "MPI rank that computed the packing"),
+    "session": ("1", "which run (0 first, 1 after the first --resume, ...) computed it"),
+}
+
+
+def _dataset(group: h5py.Group, name: str, data, *, info: str | None = None,
+             table: Mapping[str, tuple[str, str]] = DATASET_INFO) -> h5py.Dataset:
+    """A dataset with its units and description (from table[info or name])."""
     data = np.asarray(data)
-    if data.dtype.kind == "U":
+    if data.dtype.kind in "UO":
         data = data.astype(h5py.string_dtype())
     ds = group.create_dataset(name, data=data)
-    unit, description = DATASET_INFO.get(info or name, ("1", ""))
+    unit, description = table.get(info or name, ("1", ""))
     ds.attrs["units"] = unit
     if description:
         ds.attrs["description"] = description
@@ -328,9 +344,17 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         ds.attrs["units"] = unit
     for name, values in case.datasets.items():
         _dataset(g, name, values)
-    n_rep = int(case.attrs["replicas"])
-    replica = g.create_dataset("replica", data=np.arange(n_rep, dtype=np.int64))
+    rows = (np.arange(int(case.attrs["replicas"]), dtype=np.int64) if case.replica is None
+            else np.asarray(case.replica, dtype=np.int64))
+    replica = g.create_dataset("replica", data=rows)
+    replica.attrs["description"] = "replica number of each packing analysed (failed ones left out)"
     replica.make_scale("replica")
+    if case.failures is not None:
+        failures = g.create_group("failures")
+        failures.attrs["description"] = ("packings that failed (on_failure: record): left out of "
+                                         "every other dataset of the case")
+        for name, values in case.failures.items():
+            _dataset(failures, name, values, table=FAILURE_INFO)
     scales = {"x": _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")}
     if case.distance is not None:
         scales["distance"] = _scale(g, "distance", case.distance, LENGTH_UNIT,
@@ -369,9 +393,9 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         ds.dims[0].attach_scale(replica)
     if case.particles is not None:
         particles = g.create_group("particles")
-        for r in range(n_rep):
+        for r in rows:
             pg = particles.create_group(f"r{r:06d}")
-            for name, values in case.particles(r).items():
+            for name, values in case.particles(int(r)).items():
                 ds = pg.create_dataset(name, data=values)
                 ds.attrs["units"] = _PARTICLE_UNITS[name]
 
@@ -478,7 +502,8 @@ def _encode(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> bytes:
 
 def _decode(payload: bytearray, names: Iterable[str] | None
             ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """(meta, arrays) from a payload; the arrays are views of it (names: only these)."""
+    """(meta, arrays) from a payload; the arrays are views of it (names: only these, all of
+    which it must hold, unless it holds no arrays at all: a failed packing's record)."""
     (length,) = _INDEX_LENGTH.unpack_from(payload)
     index = json.loads(payload[_INDEX_LENGTH.size:_INDEX_LENGTH.size + length])
     wanted = None if names is None else set(names)
@@ -491,7 +516,7 @@ def _decode(payload: bytearray, names: Iterable[str] | None
             # One object a view (frombuffer then reshape made two): rank 0 keeps 100,000s.
             arrays[name] = np.ndarray(tuple(shape), dtype, buffer=payload, offset=offset)
         offset += count * dtype.itemsize
-    if wanted is not None and wanted - arrays.keys():
+    if wanted is not None and index["arrays"] and wanted - arrays.keys():
         raise KeyError(f"not in the checkpoint: {sorted(wanted - arrays.keys())}")
     return index["meta"], arrays
 

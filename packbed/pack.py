@@ -76,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="drop up to N spheres in a row that would stick out above the bed "
                         "before it counts as full (default 0: full at the first; a monolayer in "
                         "a flat box needs a few hundred)")
+    parser.add_argument("--max-events", type=int, metavar="N",
+                        help="events a sphere may take to come to rest before the engine gives "
+                        f"up with an error (default {PackingSpec.max_events_per_sphere})")
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="build a packing of this sweep config instead (replaces the "
                              "options above)")
@@ -90,7 +93,8 @@ def _parser() -> argparse.ArgumentParser:
 
 # The options that define a packing by hand, which --config replaces.
 _HAND_OPTIONS = (
-    "radius", "lognormal", "fraction", "K", "K_wall", "seed", "box", "max_spheres", "max_overflows"
+    "radius", "lognormal", "fraction", "K", "K_wall", "seed", "box", "max_spheres", "max_overflows",
+    "max_events",
 )
 
 
@@ -140,6 +144,7 @@ def _spec(args) -> PackingSpec:
         adhesion=ConstantAdhesion(args.K or 0.0, args.K_wall or 0.0),
         max_spheres=args.max_spheres,
         max_overflows=args.max_overflows or 0,
+        **({} if args.max_events is None else {"max_events_per_sphere": args.max_events}),
     )
 
 
@@ -180,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         packing = build_packing(spec, rng, progress=progress)
     except DepositionError as exc:
-        print(f"packbed.pack: {exc}. {report_hint()}", file=sys.stderr)
+        print(f"packbed.pack: {exc}. {report_hint(spec)}", file=sys.stderr)
         return 1
     except MemoryError as exc:
         print(f"packbed.pack: not enough memory for this bed ({exc}): the search grids are "

@@ -287,6 +287,8 @@ class PackingSpec:
     # Spheres in a row that would stick out above the bed height, dropped, before the bed counts
     # as full (0: full at the first one). A flat box (a monolayer) needs a few hundred.
     max_overflows: int = 0
+    # Events a sphere may take to come to rest before the engine gives up on it (a failure).
+    max_events_per_sphere: int = _dep.MAX_EVENTS_PER_SPHERE
 
     def __post_init__(self):
         _require(
@@ -326,6 +328,14 @@ class PackingSpec:
             "max_overflows",
             self.max_overflows,
             "must be an integer >= 0",
+        )
+        _require(
+            isinstance(self.max_events_per_sphere, (int, np.integer))
+            and not isinstance(self.max_events_per_sphere, bool)
+            and self.max_events_per_sphere >= 1,
+            "max_events_per_sphere",
+            self.max_events_per_sphere,
+            "must be an integer >= 1",
         )
         if self.max_solid_volume is not None:
             object.__setattr__(
@@ -370,13 +380,25 @@ class Packing:
 
 
 class DepositionError(RuntimeError):
-    """The engine could not place a sphere (it reports which and where)."""
+    """The engine could not place a sphere: which one (its index in the bed, None for a single
+    drop) and its last position, also in the message."""
+
+    def __init__(self, message: str, *, sphere: int | None = None,
+                 position: tuple[float, float, float] | None = None):
+        super().__init__(message)
+        self.sphere = sphere
+        self.position = position
 
 
-def report_hint() -> str:
-    """What a user should do with a DepositionError: it is an engine defect, never bad input."""
+def report_hint(spec: PackingSpec | None = None) -> str:
+    """What a user should do with a DepositionError: an engine defect, never bad input, unless
+    the spec lowered the event budget below its default (then the budget is the likely cause)."""
     from packbed import __version__
 
+    default = PackingSpec.max_events_per_sphere
+    if spec is not None and spec.max_events_per_sphere < default:
+        return (f"The event budget max_events_per_sphere = {spec.max_events_per_sphere} is below "
+                f"its default {default}: raise it")
     return (
         f"This is a defect of the engine (packbed {__version__}), not of the input: please "
         "report it with the command line or config and the seed, which reproduce it exactly"
@@ -442,7 +464,7 @@ def _deposit_arguments(
         inputs["class_edges"], inputs["adhesion"], inputs["box"], inputs["wall_normals"],
         inputs["wall_offsets"], inputs["grid_sizes"], inputs["layout"], inputs["head"],
         inputs["column_top"], bed["next_in_cell"], solid_volume, spec.max_solid_volume or 0.0,
-        spec.max_overflows, overflows, counters,
+        spec.max_overflows, overflows, counters, spec.max_events_per_sphere,
     )
 
 
@@ -499,9 +521,11 @@ def build_packing(
             )
         )
         if code == _dep.STOP_ERROR:
+            position = tuple(float(v) for v in bed["centers"][n])
             raise DepositionError(
                 f"sphere {n} (radius {bed['radii'][n]:g}) did not come to rest within "
-                f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {bed['centers'][n].tolist()}"
+                f"{spec.max_events_per_sphere} events; last position {list(position)}",
+                sphere=n, position=position,
             )
         if code != _dep.STOP_CHUNK_DONE:
             reason = _STOP_NAMES[code]
@@ -618,9 +642,14 @@ def drop_sphere(
         sup,
         counters,
         _dep.make_workspace(),
+        _dep.MAX_EVENTS_PER_SPHERE,
     )
     if status == _dep.FAILED:
-        raise DepositionError(f"the sphere dropped at ({x}, {y}) did not come to rest")
+        raise DepositionError(
+            f"the sphere dropped at ({x}, {y}) did not come to rest within "
+            f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {final.tolist()}",
+            position=tuple(float(v) for v in final),
+        )
     return Drop(
         center=final.copy(),
         status=int(status),

@@ -96,7 +96,7 @@ def _legend_label(data: dict[str, Any], group: str) -> str:
     """A case's legend entry: label, packings, and what the sweep found wrong with its window
     (files of earlier versions carry no verdicts)."""
     attrs = data[f"{group}@attrs"]
-    text = f"{attrs['label']} ({attrs['replicas']} packings)"
+    text = f"{attrs['label']} ({attrs.get('n_analysed', attrs['replicas'])} packings)"
     verdicts = [("no steady range: the dashes are not a bulk value",
                  attrs.get("window_rule") == "no steady range"),
                 ("given window in the loose top: not a bulk value",
@@ -140,6 +140,9 @@ def _particles(data: dict[str, Any], group: str, replica: int) -> dict[str, Any]
         raise PlotError(f"unknown replica {replica}: case {_label(data, group)} has replicas "
                         f"0..{replicas - 1}")
     prefix = f"{group}/particles/r{replica:06d}"
+    if f"{prefix}/centers" not in data:
+        raise PlotError(f"replica {replica} of case {_label(data, group)} failed: it has no "
+                        f"spheres (see {group}/failures)")
     return {name: data[f"{prefix}/{name}"] for name in ("centers", "radii", "size_class")}
 
 
@@ -172,8 +175,8 @@ def _height_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.nd
     n_points = max(2, round(box[2] / (x[1] - x[0])) + 1)
     z = np.linspace(0.0, box[2], n_points)
     profiles = []
-    for replica, bounds in enumerate(data[f"{group}/window"]):
-        spheres = _particles(data, group, replica)
+    for replica, bounds in zip(data[f"{group}/replica"], data[f"{group}/window"], strict=True):
+        spheres = _particles(data, group, int(replica))
         window = Window(x0=bounds[0, 0], x1=bounds[0, 1], y0=bounds[1, 0], y1=bounds[1, 1])
         profiles.append(porosity_profile(spheres["centers"], spheres["radii"], box, z, axis="z",
                                          window=window))

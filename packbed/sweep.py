@@ -92,7 +92,19 @@ class SweepError(Exception):
 
 
 class TaskError(RuntimeError):
-    """A packing failed; the message names the case, the replica and the seed."""
+    """A packing failed; the message names the case, the replica and the seed.
+
+    recordable: the packing itself failed (the engine gave up on a sphere, or check() refused
+    the bed), which on_failure: record may store instead of ending the sweep; anything else is a
+    defect of packbed and always ends it. sphere, position: the engine's failing sphere."""
+
+    def __init__(self, message: str, *, recordable: bool = False, error: str = "",
+                 sphere: int | None = None, position=None):
+        super().__init__(message)
+        self.recordable = recordable
+        self.error = error or message
+        self.sphere = sphere
+        self.position = position
 
 
 class Interrupted(KeyboardInterrupt):
@@ -101,6 +113,12 @@ class Interrupted(KeyboardInterrupt):
 
 # ---------------------------------------------------------------------------------------------
 # One packing: build, check, analyse
+
+
+def case_name(case: Case) -> str:
+    """'case 3', or 'case 3 (its label)' where the label says more."""
+    name = f"case {case.index}"
+    return name if case.label == name else f"{name} ({case.label})"
 
 
 def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
@@ -309,28 +327,40 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
     including a packing that does not pass check().
     """
     entropy = seed_entropy(cfg, case, replica)
-    where = f"case {case.index} ({case.label}) replica {replica} (seed {entropy})"
+    where = f"{case_name(case)} replica {replica} (seed {entropy})"
+    spec = case.packing_spec()
     try:
         rng = np.random.default_rng(np.random.SeedSequence(entropy))
         progress = None if poll is None else (lambda n, seconds: poll())
-        packing = build_packing(case.packing_spec(), rng, progress=progress)
+        packing = build_packing(spec, rng, progress=progress)
         started = time.perf_counter()
         # One contact search serves check() (overlaps) and the coordination numbers.
         pairs = contact_pairs(packing.centers, packing.radii)
         report = check(packing, pairs=pairs)
-        if not report.ok:
-            raise TaskError("the packing failed check(): " + "; ".join(report.problems))
-        arrays = analyse(case, packing, pairs)
+        if report.ok:
+            arrays = analyse(case, packing, pairs)
         analysis_seconds = time.perf_counter() - started
     except KeyboardInterrupt:
         raise
     except DepositionError as exc:
-        raise TaskError(f"{where}: {exc}. {report_hint()}") from exc
+        raise TaskError(f"{where}: {exc}. {report_hint(spec)}", recordable=True, error=str(exc),
+                        sphere=exc.sphere, position=exc.position) from exc
     except Exception as exc:
         raise TaskError(f"{where}: {type(exc).__name__}: {exc}") from exc
+    if not report.ok:
+        problems = "the packing failed check(): " + "; ".join(report.problems)
+        raise TaskError(f"{where}: {problems}", recordable=True, error=problems)
     meta = {"case": case.index, "replica": replica, "stop_reason": packing.stop_reason,
             "build_seconds": packing.seconds, "analysis_seconds": analysis_seconds}
     return packing, arrays, meta
+
+
+def failure_meta(case: Case, replica: int, exc: TaskError, seconds: float) -> dict:
+    """The checkpoint record of a failed packing (on_failure: record): what failed and where."""
+    position = None if exc.position is None else [float(v) for v in exc.position]
+    return {"case": case.index, "replica": replica, "failed": True, "error": exc.error,
+            "sphere": -1 if exc.sphere is None else int(exc.sphere), "position": position,
+            "stop_reason": "failed", "build_seconds": seconds, "analysis_seconds": 0.0}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -341,10 +371,43 @@ def _stack(rows: list[dict], name: str) -> np.ndarray:
     return np.stack([np.asarray(row[name]) for row in rows])
 
 
+def failures_of(cfg: SweepConfig, case: Case, metas: list[dict]) -> dict[str, np.ndarray]:
+    """The failures group of a case: which packings failed, with their seeds, errors, failing
+    sphere (-1: none, check() refused the bed) and its last position (NaN where unknown)."""
+    nan3 = [math.nan] * 3
+    return {
+        "replica": np.array([m["replica"] for m in metas], dtype=np.int64),
+        "seed_entropy": np.array([seed_entropy(cfg, case, m["replica"]) for m in metas],
+                                 dtype=np.int64).reshape(-1, 3),
+        "error": np.array([m["error"] for m in metas], dtype=object),
+        "sphere": np.array([m["sphere"] for m in metas], dtype=np.int64),
+        "last_position": np.array([m["position"] or nan3 for m in metas],
+                                  dtype=np.float64).reshape(-1, 3),
+        "build_seconds": np.array([m["build_seconds"] for m in metas]),
+        "rank": np.array([m["rank"] for m in metas], dtype=np.int64),
+        "session": np.array([m["session"] for m in metas], dtype=np.int64),
+    }
+
+
 def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store):
-    """The io.CaseData of one case from its (meta, arrays) rows in replica order."""
+    """The io.CaseData of one case from its (meta, arrays) rows in replica order.
+
+    Failed packings (on_failure: record) go into the case's failures group and nowhere else:
+    every per-packing dataset and statistic is over the packings that were built and checked.
+    """
+    failed = [m for m, _ in rows if m.get("failed")]
+    rows = [(m, a) for m, a in rows if not m.get("failed")]
+    if failed and cfg.on_failure != "record":
+        raise SweepError(f"{case_name(case)}: the checkpoints hold {len(failed)} "
+                         "failed packing(s) recorded under on_failure: record, and this run has "
+                         "on_failure: abort: resume with --on-failure record to keep them out of "
+                         "the statistics, or --overwrite to start afresh")
+    if not rows:
+        raise SweepError(f"{case_name(case)}: all {len(failed)} packings failed, "
+                         f"so there is nothing to average; the first: {failed[0]['error']}")
     metas = [m for m, _ in rows]
     arrays = [a for _, a in rows]
+    analysed = np.array([m["replica"] for m in metas], dtype=np.int64)
     x = case.positions()
     names = result_names(case)
     stacked = {name: _stack(arrays, name) for name in names}
@@ -352,7 +415,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
     per_packing = {**measured.per_packing, **stacked}
     case_datasets = derived_adhesion(case) or {}
     per_packing["seed_entropy"] = np.array(
-        [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
+        [seed_entropy(cfg, case, int(r)) for r in analysed], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
     summaries = {}
     for name in SUMMARIZED:
@@ -383,7 +446,9 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
         particles=particles,
         bands=band_edges_of(case), datasets=case_datasets,
-        attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,
+        replica=analysed, failures=failures_of(cfg, case, failed) if failed else None,
+        attrs={"replicas": case.replicas, "n_analysed": analysed.size, "n_failed": len(failed),
+               "diameter": 2.0 * spec.sizes.max_radius,
                "swept": ", ".join(p for p, _ in case.swept), **measured.attrs},
     )
 
@@ -425,6 +490,9 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
                         help="print the cases and tasks with size estimates; compute nothing")
     parser.add_argument("--print-config", action="store_true",
                         help="print the built-in default config (YAML with comments) and exit")
+    parser.add_argument("--on-failure", choices=("abort", "record"),
+                        help="what a failed packing does (overrides the config's on_failure): "
+                             "abort the sweep, or record it in the results file and go on")
     parser.add_argument("--stop-file", type=Path, metavar="PATH",
                         help="stop as on SIGUSR1 once PATH exists (rank 0 checks about once a "
                              "second); jobs/sweep.sbatch uses OUTPUT.stop")
@@ -681,6 +749,8 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     error = None
     try:
         cfg = load_config(args.config)
+        if args.on_failure is not None:
+            cfg = dataclasses.replace(cfg, on_failure=args.on_failure)
         cases = expand_cases(cfg)
     except ConfigError as exc:
         error = str(exc)
@@ -733,7 +803,18 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
 
     def compute(task: int, poll) -> parallel.TaskResult:
         case, replica = todo[task]
-        packing, arrays, meta = build_and_analyse(cfg, case, replica, poll)
+        started = time.perf_counter()
+        try:
+            packing, arrays, meta = build_and_analyse(cfg, case, replica, poll)
+        except TaskError as exc:
+            if cfg.on_failure != "record" or not exc.recordable:
+                raise
+            meta = failure_meta(case, replica, exc, time.perf_counter() - started)
+            meta.update(rank=ctx.rank, session=prepared.session)
+            store.save(case.index, replica, meta, {})
+            sys.stderr.write(f"packbed.sweep: WARNING: rank {ctx.rank}: {exc} (recorded and left "
+                             "out of the statistics: on_failure is record)\n")
+            return parallel.TaskResult(meta=meta, arrays={}, work=0)
         meta.update(rank=ctx.rank, session=prepared.session)
         extra = {n: getattr(packing, n) for n in PARTICLE_ARRAYS} if save_particles else {}
         store.save(case.index, replica, meta, {**arrays, **extra})
@@ -788,7 +869,8 @@ def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> No
     write_results(
         args.output,
         config_text=cfg.text,
-        root_attrs={"base_seed": cfg.base_seed, "n_cases": len(cases),
+        root_attrs={"base_seed": cfg.base_seed, "on_failure": cfg.on_failure,
+                    "n_cases": len(cases),
                     "n_packings": sum(c.replicas for c in cases),
                     "save_particles": cfg.output.save_particles,
                     "config_fingerprint": config_fingerprint(cfg)},
@@ -856,18 +938,24 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
         mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
-        spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
+        n_rep = int(attrs["n_analysed"])
+        spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
                   else "from one packing (no standard error)")
         z0, z1 = data[f"{g}/window"][0, 2]
         not_bulk = (attrs["window_rule"] == "no steady range"
                     or bool(attrs.get("loose_top_warning", False)))
         what = "porosity of the window (not a bulk value)" if not_bulk else "bulk porosity"
-        name = f"case {case.index}"
-        if case.label != name:
-            name += f" ({case.label})"
-        lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
+        lines.append(f"  {case_name(case)}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
                      f"{fmt_z(z1)}")
         lines.append(f"    window: {attrs['window_note']}")
+        if attrs["n_failed"]:
+            failed = data[f"{g}/failures/replica"]
+            shown = ", ".join(str(r) for r in failed[:10]) + (", ..." if failed.size > 10 else "")
+            first = data[f"{g}/failures/error"]
+            first = first if isinstance(first, str) else first[0]
+            lines.append(f"    WARNING: {attrs['n_failed']} of {case.replicas} packings failed "
+                         f"(replicas {shown}) and are left out of every figure; seeds, errors and "
+                         f"last positions in {g}/failures. The first: {first}")
         lines.extend(adhesion_lines(case))
         if attrs["drift_warning"]:
             lines.append(f"    WARNING: the porosity drifts with height by "
@@ -881,7 +969,7 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
                 f"{f:.3f} +/- {e:.3f}" for f, e in zip(fractions, fse, strict=True))
             if poured:
                 text += f" (poured: {', '.join(f'{p:g}' for p in poured)}"
-                if np.any(significant(fractions - np.asarray(poured), fse, case.replicas)):
+                if np.any(significant(fractions - np.asarray(poured), fse, n_rep)):
                     text += "; the window holds another mixture than was poured"
                 text += ")"
             lines.append(text)
@@ -905,6 +993,10 @@ def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> Non
     compute = sum(float(np.sum(data[f"/case_{c.index:03d}/timing/{name}"]))
                   for c in cases for name in ("build_seconds", "analysis_seconds"))
     sessions = int(data["/run@attrs"]["n_sessions"])
+    failed = sum(int(data[f"/case_{c.index:03d}@attrs"]["n_failed"]) for c in cases)
+    if failed:
+        print(f"  WARNING: {failed} of {total} packings failed (on_failure: record): left out of "
+              "the statistics, listed per case below")
     print(f"  {total} packings in all, {len(outcome.results)} computed by this run"
           f"{f' (run {sessions} of {sessions})' if sessions > 1 else ''}; compute time of all "
           f"of them {_hms(compute)} (build and analysis, summed over ranks and runs)")
@@ -931,8 +1023,11 @@ def main(argv: list[str] | None = None) -> int:
             return _stop_at_once(ctx, argv, str(exc) or "interrupted (SIGINT)")
         except TaskError as exc:
             # An engine failure is one line with what to report; anything else gets its traceback.
-            cause = None if isinstance(exc.__cause__, DepositionError) else exc
+            cause = None if exc.recordable else exc
             ctx.abort(f"packbed.sweep: error: {exc}", cause)
+            return EXIT_FAILED
+        except SweepError as exc:  # found while assembling: the checkpoints are kept
+            ctx.abort(f"packbed.sweep: error: {exc}")
             return EXIT_FAILED
         except BaseException as exc:
             first_line = (str(exc).splitlines() or [type(exc).__name__])[0]

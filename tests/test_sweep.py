@@ -285,7 +285,7 @@ def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config
     assert run(config, "-o", tmp_path / "t.h5") == sweep.EXIT_FAILED
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last == ("packbed.sweep: error: case 0 (t: K=0.0) replica 0 (seed [2016, 0, 0]): "
-                    "TaskError: the packing failed check(): 2 overlaps")
+                    "the packing failed check(): 2 overlaps")
     assert not (tmp_path / "t.h5").exists()
 
 

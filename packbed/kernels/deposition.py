@@ -84,6 +84,8 @@ WALL_SNAP_GAP = 1e-9
 WALL_SNAP_U = 1e-12
 WALL_SNAP_V = 1e-6
 
+# The default event budget of one sphere: one that has not come to rest after this many events
+# is a failure (an engine defect; none is known in the stress campaign of docs/performance.md).
 MAX_EVENTS_PER_SPHERE = 10_000
 # A sphere left with no admissible motion at most FLOOR_SNAP times (its radius plus that of its
 # largest support) above the floor or the equator of a sphere it touches is lowered to it, when
@@ -589,11 +591,13 @@ def settle_sphere(
     supports,
     counters,
     workspace,
+    max_events,
 ):
     """Move one sphere of radius r from (px, py, pz) to its final place.
 
     Writes the final centre into final[:3] and its supports (contact ids, NO_SUPPORT when unused)
-    into supports[:3]; returns ON_BOTTOM, STUCK, RESTED or FAILED (event budget exhausted).
+    into supports[:3]; returns ON_BOTTOM, STUCK, RESTED or FAILED (not at rest within max_events
+    events).
     workspace comes from make_workspace(). `released` holds the contacts left (force zero) at
     the current point: kept until the sphere has moved away, so that a root at the very point where
     one was left is not taken for a new touch, and so that ties are broken away from all of them.
@@ -612,7 +616,7 @@ def settle_sphere(
     # reference counts of the array arguments: state leaves _MOVING when the sphere stops.
     state = _MOVING
     n_events = 0
-    while state == _MOVING and n_events < MAX_EVENTS_PER_SPHERE:
+    while state == _MOVING and n_events < max_events:
         n_events += 1
         counters[COUNT_EVENTS] += 1
         if pending != -1:
@@ -975,13 +979,16 @@ def deposit(
     max_overflows,
     overflows,
     counters,
+    max_events,
 ):
     """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
 
     A sphere that would come to rest sticking out above the box height is not kept; the bed is full
     when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
     the current run across calls. solid_volume[0] accumulates the deposited volume
-    (max_solid_volume <= 0: no limit). Returns (number of spheres now in the bed, stop reason).
+    (max_solid_volume <= 0: no limit). A sphere not at rest within max_events events stops the
+    deposition with STOP_ERROR, its last position in centers[i].
+    Returns (number of spheres now in the bed, stop reason).
     """
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
@@ -1018,6 +1025,7 @@ def deposit(
             sup,
             counters,
             workspace,
+            max_events,
         )
         if state == FAILED:
             centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
