@@ -11,12 +11,12 @@ into bands one diameter high, nearly every disc is cut by a band edge.
 from math import sqrt
 
 import numpy as np
-from numba import njit
 
+from packbed.kernels.jit import kernel
 from packbed.kernels.sections import _half_chord_integral, disc_rect_area
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def band_plane_areas(x, y, z, r, positions, y0, y1, edges, out):
     """Add to out[k, p] the solid area of the plane x = positions[p] inside [y0, y1] x
     [edges[k], edges[k + 1]], over the spheres (x, y, z, r). positions and edges ascending;
