@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from packbed.kernels import deposition as _dep
+from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.container import box_walls
 from packbed.kernels.grid import grid_insert, make_grids
 
@@ -216,7 +217,7 @@ class ConstantAdhesion:
                  "must be 0 or 1: " + WALL_K_REASON)
 
     def as_array(self, max_radius: float) -> np.ndarray:
-        return np.array([_dep.ADHESION_CONSTANT, self.k, self.k_wall, 0.0, 0.0])
+        return np.array([ADHESION_CONSTANT, self.k, self.k_wall, 0.0, 0.0])
 
 
 @dataclass(frozen=True)
@@ -257,18 +258,21 @@ class HamakerAdhesion:
             * self.length_scale**2
         )
 
-    def coefficient(self, r_moving: float, r_support: float | None) -> float:
-        """K for a moving sphere on a support of radius r_support (None: a wall)."""
+    def force_ratio(self, r_moving: float, r_support: float | None) -> float:
+        """F_ad / (m g) of a moving sphere on a support of radius r_support (None: a wall, which
+        attracts only if wall is true), by the kernel's own formula."""
         if r_support is None:
             if not self.wall:
                 return 0.0
-            r_star = 2.0 * r_moving
-        else:
-            r_star = 2.0 * r_moving * r_support / (r_moving + r_support)
-        return min(1.0, self.beta * r_star / r_moving**3)
+            r_support = math.inf
+        return float(hamaker_force_ratio(self.beta, float(r_moving), float(r_support)))
+
+    def coefficient(self, r_moving: float, r_support: float | None) -> float:
+        """K = min(1, F_ad / (m g)) for a moving sphere on a support (None: a wall)."""
+        return min(1.0, self.force_ratio(r_moving, r_support))
 
     def as_array(self, max_radius: float) -> np.ndarray:
-        return np.array([_dep.ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0])
+        return np.array([ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0])
 
 
 Sizes = DiscreteSizes | LogNormalSizes

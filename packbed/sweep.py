@@ -900,9 +900,8 @@ def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
     sizes = case.packing_spec().sizes
     radii = np.asarray(sizes.radii if hasattr(sizes, "radii") else sizes.class_edges(),
                        dtype=np.float64)
-    moving, support = radii[:, None], radii[None, :]
-    ratio = adhesion.beta * (2.0 * moving * support / (moving + support)) / moving**3
-    wall_ratio = adhesion.beta * 2.0 * radii / radii**3 if adhesion.wall else np.zeros_like(radii)
+    ratio = np.array([[adhesion.force_ratio(r, r2) for r2 in radii] for r in radii])
+    wall_ratio = np.array([adhesion.force_ratio(r, None) for r in radii])
     return {"adhesion_radii": radii, "adhesion_force_ratio": ratio,
             "adhesion_K": np.minimum(1.0, ratio), "adhesion_wall_force_ratio": wall_ratio,
             "adhesion_K_wall": np.minimum(1.0, wall_ratio)}

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
@@ -63,10 +64,6 @@ STOP_ERROR = 3
 # Size-distribution modes.
 SIZES_DISCRETE = 0
 SIZES_TABULATED = 1
-
-# Adhesion modes.
-ADHESION_CONSTANT = 0
-ADHESION_HAMAKER = 1
 
 # Counters filled by deposit() (indices into its counters array).
 COUNT_EVENTS = 0
@@ -120,40 +117,6 @@ def tabulated_radius(rng, size_cdf, size_values, class_edges):
     r = math.exp(np.interp(rng.random(), size_cdf, size_values))
     c = min(max(np.searchsorted(class_edges, r, side="right") - 1, 0), class_edges.size - 2)
     return r, c
-
-
-@kernel
-def adhesion_coefficient(r_moving, support, radii, adhesion):
-    """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
-
-    adhesion = [mode, K, K_wall, beta, wall_flag]: constant K and K_wall, or eq. (2) of the paper
-    as K = min(1, beta r* / r^3) with r* = 2 r1 r2 / (r1 + r2) (r* = 2 r against a wall).
-    """
-    if adhesion[0] == ADHESION_CONSTANT:
-        return adhesion[2] if support < 0 else adhesion[1]
-    if support < 0:
-        if adhesion[4] == 0.0:
-            return 0.0
-        r_star = 2.0 * r_moving
-    else:
-        r2 = radii[support]
-        r_star = 2.0 * r_moving * r2 / (r_moving + r2)
-    return min(1.0, adhesion[3] * r_star / (r_moving * r_moving * r_moving))
-
-
-@kernel
-def sticks(k, nz):
-    """Adhesion test of eq. (3): the contact holds if sin(theta) <= K.
-
-    theta is the angle between the contact normal and the vertical; K = 0 never sticks, K >= 1
-    always does; below the support's equator (nz < 0) gravity pulls straight off the contact, so
-    only K >= 1 holds there.
-    """
-    if k >= 1.0:
-        return True
-    if k <= 0.0 or nz < 0.0:
-        return False
-    return math.sqrt(max(0.0, 1.0 - nz * nz)) <= k
 
 
 @kernel
