@@ -26,6 +26,7 @@ import h5py
 import numpy as np
 
 from packbed import __version__
+from packbed.packing import STATUS_NAMES
 from packbed.profiles import SIDE_WALLS
 
 PACKING_SCHEMA = "packbed.packing"
@@ -209,7 +210,8 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
         f["supports"].attrs["description"] = (
             "up to three contact ids per sphere: sphere indices, walls -2 x=0, -3 x=lx, "
             "-4 y=0, -5 y=ly, -1 unused")
-        f["status"].attrs["description"] = "0 on the bottom, 1 stuck (adhesion), 2 rested"
+        f["status"].attrs["description"] = "how each sphere came to rest: " + ", ".join(
+            f"{code} {name}" for code, name in STATUS_NAMES.items())
         f.create_dataset("vertex_ids", data=np.arange(n, dtype=np.int32))
         f["vertex_ids"].attrs["description"] = "0..N-1: the XDMF Polyvertex connectivity"
     _write_text_atomic(xdmf, _xdmf(path.name, n), overwrite)

@@ -14,6 +14,7 @@ import numpy as np
 
 from packbed.kernels import contacts as _contacts
 from packbed.kernels import sections as _sections
+from packbed.packing import STATUS_NAMES
 
 AXES = ("x", "y", "z")
 KINDS = ("plane", "slab")
@@ -26,8 +27,6 @@ DEFAULT_MARGIN_DIAMETERS = 3.0
 DEFAULT_CONTACT_TOL = 1e-9
 # Upper bound on grid cells per sphere of a class in the contact search.
 _CELLS_PER_SPHERE = 4.0
-# Status codes of the deposition engine.
-STATUS_CODES = {"bottom": 0, "stuck": 1, "rested": 2}
 
 
 def _axis_index(axis: str) -> int:
@@ -469,9 +468,9 @@ def status_fractions(status) -> dict[str, float]:
     s = np.asarray(status)
     if s.ndim != 1 or s.size == 0:
         raise ValueError("status must be a non-empty one-dimensional array")
-    unknown = np.setdiff1d(s, list(STATUS_CODES.values()))
+    unknown = np.setdiff1d(s, list(STATUS_NAMES))
     if unknown.size:
-        raise ValueError(f"unknown status codes {unknown.tolist()}, options: {STATUS_CODES}")
+        raise ValueError(f"unknown status codes {unknown.tolist()}, options: {STATUS_NAMES}")
     return {
-        name: float(np.count_nonzero(s == code)) / s.size for name, code in STATUS_CODES.items()
+        name: float(np.count_nonzero(s == code)) / s.size for code, name in STATUS_NAMES.items()
     }
