@@ -157,6 +157,19 @@ def _text(value, path):
 
 _text.allowed = "a string"
 
+# The length unit's name when the config gives none: L, the container's unit.
+DEFAULT_LENGTH_UNIT = "L"
+
+
+def _unit_name(value, path):
+    """A unit name for labels: 1 to 16 characters, no spaces (mm, um, m, L)."""
+    if not isinstance(value, str) or not 0 < len(value) <= 16 or any(c.isspace() for c in value):
+        raise _bad(path, value, _unit_name.allowed)
+    return value
+
+
+_unit_name.allowed = "a unit name of 1 to 16 characters without spaces, e.g. mm"
+
 
 def _vector(element, *, length: int | None = None, what: str = "values"):
     """Check for a list of values each accepted by element (exactly `length` of them if given)."""
@@ -317,11 +330,61 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class AutoReplicasConfig:
+    """replicas: {auto: ...}: packings in batches until the standard error reaches a target."""
+
+    target_se: float = _param(_REQUIRED, "standard error to reach (of the bulk porosity, or of "
+                              "every point of the x profile)", _number(0.0, lo_open=True),
+                              sweep=False, example=0.001)
+    quantity: str = _param("bulk", "bulk: the bulk porosity; profile: every point of the x "
+                           "profile; both", _choice("bulk", "profile", "both"), sweep=False)
+    min: int = _param(8, "packings before the first decision", _integer(2), sweep=False)
+    max: int = _param(2000, "packings at most (the target may not be reached)", _integer(2),
+                      sweep=False)
+    batch: int = _param(8, "packings added per decision (a multiple of the ranks keeps "
+                        "them busy)", _integer(1), sweep=False)
+
+    def counts(self) -> list[int]:
+        """The replica counts at which the standard error is evaluated: min, min + batch, ...,
+        max (each is the number of packings 0..n-1 evaluated)."""
+        out = [min(self.min, self.max)]
+        while out[-1] < self.max:
+            out.append(min(out[-1] + self.batch, self.max))
+        return out
+
+
+def _replicas(value, path):
+    """An integer >= 1, or {auto: {target_se: ..., quantity, min, max, batch}}."""
+    if isinstance(value, dict):
+        if set(value) != {"auto"}:
+            extra = [k for k in value if k != "auto"]
+            if extra:
+                raise _unknown_key(path, extra[0], ["auto"])
+            raise _bad(path, value, _replicas.allowed)
+        inner = _join(path, "auto")
+        auto = _build(AutoReplicasConfig, _parse_block(AutoReplicasConfig, value["auto"], inner),
+                      inner)
+        if auto.min > auto.max:
+            raise _bad(_join(inner, "min"), auto.min, f"at most max = {auto.max}")
+        return auto
+    try:
+        return _integer(1)(value, path)
+    except ConfigError:
+        raise _bad(path, value, _replicas.allowed) from None
+
+
+_replicas.allowed = ("an integer >= 1, or {auto: {target_se: SE, quantity: bulk|profile|both, "
+                     "min: 8, max: 2000, batch: 8}}")
+
+
+@dataclass(frozen=True)
 class CaseTemplate:
     """One case, or with Sweep leaves a family of cases: everything that defines its packings."""
 
     name: str = _param("", "label of the case(s) in the output", _text, sweep=False)
-    replicas: int = _param(2000, "independent packings per case", _integer(1), sweep=False)
+    replicas: int | AutoReplicasConfig = _param(  # noqa: RUF009 (the default, 2000, is an int)
+        2000, "independent packings per case, or {auto: {target_se: 0.001}} (README)",
+        _replicas, sweep=False)
     container: ContainerConfig = field(default_factory=ContainerConfig,
                                        metadata=_block(ContainerConfig, "container"))
     sizes: DiscreteSizesConfig | LogNormalSizesConfig = field(
@@ -344,6 +407,9 @@ class SweepConfig:
 
     base_seed: int = _param(2016, "packing (case c, replica r) is seeded by "
                             "SeedSequence([base_seed, c, r])", _integer(0), sweep=False)
+    length_unit: str = _param(DEFAULT_LENGTH_UNIT, "name of the length unit L, e.g. mm: "
+                              "labels, summary and units in the results file", _unit_name,
+                              sweep=False)
     output: OutputConfig = field(default_factory=OutputConfig,
                                  metadata=_block(OutputConfig, "output"))
     cases: tuple[CaseTemplate, ...] = field(default=(CaseTemplate(),))
@@ -361,8 +427,16 @@ class Case:
     swept: tuple[tuple[str, Any], ...] = ()
 
     @property
+    def auto(self) -> AutoReplicasConfig | None:
+        """The replicas: {auto: ...} block of the case, or None for a fixed number."""
+        value = self.params.replicas
+        return value if isinstance(value, AutoReplicasConfig) else None
+
+    @property
     def replicas(self) -> int:
-        return self.params.replicas
+        """The number of packings, or with replicas: auto the most the sweep may build."""
+        auto = self.auto
+        return self.params.replicas if auto is None else auto.max
 
     def positions(self):
         """Profile positions along x: n_points evenly spaced from 0 to lx inclusive."""
@@ -536,22 +610,22 @@ def _build(cls, tree: dict, path: str):
     return cls(**kwargs)
 
 
-_TOP_ONLY = ("base_seed", "output", "cases")
+_TOP_ONLY = ("base_seed", "length_unit", "output", "cases")
 
 
 def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
     template_fields = {f.name for f in dataclasses.fields(CaseTemplate)}
-    allowed = ["base_seed", *[f.name for f in dataclasses.fields(CaseTemplate)], "output",
-               "cases"]
+    allowed = ["base_seed", "length_unit", *[f.name for f in dataclasses.fields(CaseTemplate)],
+               "output", "cases"]
     if not isinstance(raw, dict):
         raise ConfigError(f"{_show(raw)} is not allowed: the config must be a mapping with the "
                           "keys " + ", ".join(allowed))
     for key in raw:
         if key not in template_fields and key not in _TOP_ONLY:
             raise _unknown_key("", key, allowed)
-    top = {k: v for k, v in raw.items() if k in ("base_seed", "output")}
+    top = {k: v for k, v in raw.items() if k in ("base_seed", "length_unit", "output")}
     top_tree = _parse_block(SweepConfig, top, "") if top else {}
     base = _parse_block(CaseTemplate, {k: v for k, v in raw.items() if k in template_fields}, "")
     if "cases" in raw:
@@ -567,8 +641,9 @@ def _parse_top(raw: Any) -> SweepConfig:
     templates = tuple(_build(CaseTemplate, t, p) for t, p in zip(trees, paths, strict=True))
     output = _build(OutputConfig, top_tree.get("output", {}), "output")
     kwargs = {"output": output, "cases": templates}
-    if "base_seed" in top_tree:
-        kwargs["base_seed"] = top_tree["base_seed"]
+    for key in ("base_seed", "length_unit"):
+        if key in top_tree:
+            kwargs[key] = top_tree[key]
     return SweepConfig(**kwargs)
 
 
@@ -752,8 +827,9 @@ _CASES_FOOTER = """\
 
 def _render_default() -> str:
     sweep, template = SweepConfig(), CaseTemplate()
-    seed_field = next(f for f in dataclasses.fields(SweepConfig) if f.name == "base_seed")
-    lines = [f"base_seed: {sweep.base_seed}  # {_leaf_comment(seed_field)}"]
+    top = {f.name: f for f in dataclasses.fields(SweepConfig)}
+    lines = [f"{name}: {_yaml_scalar(getattr(sweep, name))}  # {_leaf_comment(top[name])}"
+             for name in ("base_seed", "length_unit")]
     lines += _render_block(template, "")
     lines.append(f"output:  # {OutputConfig.__doc__.splitlines()[0]}")
     lines += _render_block(sweep.output, "  ")
@@ -803,6 +879,8 @@ def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
                 variant = next((name for name, cls in f.metadata["variants"].items()
                                 if isinstance(value, cls)), None)
                 walk(value, _join(p, variant) if variant else p)
+            elif isinstance(value, AutoReplicasConfig):
+                walk(value, _join(p, "auto"))
             else:
                 out.append((p, value, f.metadata["unit"]))
 
@@ -810,11 +888,30 @@ def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
     return out
 
 
+def _sha256(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
+
+
 def config_fingerprint(cfg: SweepConfig) -> str:
     """SHA-256 of everything that determines the results (not comments or formatting), so a
     resumed run can tell whether its checkpoints belong to the same sweep."""
     cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)]]
              for c in expand_cases(cfg)]
-    canonical = json.dumps({"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output),
-                            "cases": cases}, sort_keys=True)
-    return hashlib.sha256(canonical.encode()).hexdigest()
+    top = {"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output), "cases": cases}
+    if cfg.length_unit != DEFAULT_LENGTH_UNIT:  # the fingerprints of earlier configs stay
+        top["length_unit"] = cfg.length_unit
+    return _sha256(top)
+
+
+def packing_fingerprints(cfg: SweepConfig) -> dict[str, Any]:
+    """What the stored packings of a sweep depend on, without the number of replicas: the
+    seed and output options ("sweep") and each case's index, label and parameters other than
+    replicas ("cases", in case order). Packing (case c, replica r) is the same for any config
+    with the same "sweep" and case c, so a resumed run may keep it when only the replicas
+    changed or cases were appended."""
+    cases = [_sha256([c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)
+                                         if p != "replicas" and not p.startswith("replicas.")]])
+             for c in expand_cases(cfg)]
+    return {"sweep": _sha256({"base_seed": cfg.base_seed,
+                              "output": dataclasses.asdict(cfg.output)}),
+            "cases": cases}

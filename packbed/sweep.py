@@ -37,6 +37,7 @@ from packbed.config import (
     config_fingerprint,
     expand_cases,
     load_config,
+    packing_fingerprints,
 )
 from packbed.io import (
     CHECKPOINT_SCHEMA_VERSION,
@@ -78,9 +79,11 @@ EXIT_USAGE = 2
 EXIT_SIGINT = 130
 EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable (the SLURM scripts requeue)
 
-# For the --dry-run estimate only: spheres per second per rank, build + check + profile, measured
-# end to end on one core of the development machine (monodisperse, K = 0).
-NOMINAL_SPHERES_PER_SECOND = 70_000.0
+# --dry-run times pilot packings of each case on this machine: packings 0, 1, ... until this
+# many seconds have passed (at least one), capped at PILOT_MAX_SPHERES spheres each (a larger
+# packing is timed per sphere); a replicas: auto case builds its first `min` packings whole.
+PILOT_SECONDS = 0.5
+PILOT_MAX_SPHERES = 30_000
 # Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
 _PHI_K0, _PHI_K1 = 0.58, 0.15
 _BYTES_PER_SPHERE = 8 * 3 + 8 + 2 + 1 + 4 * 3  # centers, radii, size_class, status, supports
@@ -302,6 +305,55 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     return Measurement(per_packing=out, attrs=attrs)
 
 
+# ---------------------------------------------------------------------------------------------
+# replicas: auto, decided batch by batch from the packings done
+
+
+def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
+    """The standard error that the case's replicas: auto compares with its target_se, from the
+    band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
+    largest over the points of the x profile, or the larger of the two (quantity: both). It is
+    what the results file would report for those n packings (nan below two)."""
+    measured = measure(case, bands, tops).per_packing
+    figures = []
+    if case.auto.quantity in ("bulk", "both"):
+        figures.append(summarize(measured["bulk_porosity"]).sem)
+    if case.auto.quantity in ("profile", "both"):
+        figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
+    return float(np.max(figures))
+
+
+@dataclasses.dataclass(frozen=True)
+class AutoDecision:
+    """Where a case's replicas: auto stands after its packings 0..n-1: the figure compared
+    with the target, and whether the case is finished (reached, or at max)."""
+
+    n: int
+    figure: float
+    final: bool
+    reached: bool
+
+
+def decide(case: Case, n: int, figure: float) -> tuple[AutoDecision, int]:
+    """The decision after packings 0..n-1 and the number of packings to have next: n when
+    the target is reached or n is the case's max, else the next batch (up to max)."""
+    auto = case.auto
+    reached = bool(figure <= auto.target_se)  # nan (fewer than two packings): not reached
+    final = reached or n >= auto.max
+    decision = AutoDecision(n=n, figure=figure, final=final, reached=reached)
+    return decision, n if final else min(n + auto.batch, auto.max)
+
+
+def auto_attrs(case: Case, decision: AutoDecision | None) -> dict[str, object]:
+    """The results file's record of a case's replicas: auto (nothing for a fixed number)."""
+    if case.auto is None:
+        return {"replicas_rule": "fixed"}
+    return {"replicas_rule": "auto", "target_se": case.auto.target_se,
+            "target_quantity": case.auto.quantity, "target_reached": decision.reached,
+            "target_figure": decision.figure, "replicas_min": case.auto.min,
+            "replicas_max": case.auto.max, "replicas_batch": case.auto.batch}
+
+
 def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
     """Build packing (case, replica) from its own seed, check it, analyse it.
 
@@ -341,8 +393,10 @@ def _stack(rows: list[dict], name: str) -> np.ndarray:
     return np.stack([np.asarray(row[name]) for row in rows])
 
 
-def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store):
-    """The io.CaseData of one case from its (meta, arrays) rows in replica order."""
+def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store,
+              decision: AutoDecision | None = None):
+    """The io.CaseData of one case from its (meta, arrays) rows in replica order (packings
+    0..len(rows)-1); decision: where its replicas: auto ended."""
     metas = [m for m, _ in rows]
     arrays = [a for _, a in rows]
     x = case.positions()
@@ -352,7 +406,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
     per_packing = {**measured.per_packing, **stacked}
     case_datasets = derived_adhesion(case) or {}
     per_packing["seed_entropy"] = np.array(
-        [seed_entropy(cfg, case, r) for r in range(case.replicas)], dtype=np.int64)
+        [seed_entropy(cfg, case, r) for r in range(len(rows))], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
     summaries = {}
     for name in SUMMARIZED:
@@ -383,8 +437,9 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
         particles=particles,
         bands=band_edges_of(case), datasets=case_datasets,
-        attrs={"replicas": case.replicas, "diameter": 2.0 * spec.sizes.max_radius,
-               "swept": ", ".join(p for p, _ in case.swept), **measured.attrs},
+        attrs={"replicas": len(rows), "diameter": 2.0 * spec.sizes.max_radius,
+               "swept": ", ".join(p for p, _ in case.swept), **measured.attrs,
+               **auto_attrs(case, decision)},
     )
 
 
@@ -423,6 +478,9 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
                              "unless --resume)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the cases and tasks with size estimates; compute nothing")
+    parser.add_argument("--ranks", type=int, metavar="N",
+                        help="with --dry-run: the number of ranks to estimate for (default: "
+                             "the ranks of this run)")
     parser.add_argument("--print-config", action="store_true",
                         help="print the built-in default config (YAML with comments) and exit")
     parser.add_argument("--stop-file", type=Path, metavar="PATH",
@@ -433,6 +491,13 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
     loud.add_argument("-v", "--verbose", action="store_true",
                       help="also print a line per finished packing (from each rank)")
     return parser
+
+
+def _span(seconds: float) -> str:
+    """A duration for estimates: '0.42 s', '27 s' below a minute, else H:MM:SS."""
+    if math.isfinite(seconds) and seconds < 59.5:
+        return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
+    return _hms(seconds)
 
 
 def _hms(seconds: float) -> str:
@@ -564,39 +629,120 @@ def _slurm_job_id() -> str:
     return os.environ.get("SLURM_JOB_ID", "")
 
 
-def _print_dry_run(cfg: SweepConfig, cases: list[Case], ctx: parallel.Context,
-                   verbose: bool) -> None:
+@dataclasses.dataclass(frozen=True)
+class Pilot:
+    """What --dry-run measured of a case: seconds per packing (build, check, analysis) on this
+    machine, and for replicas: auto the replicas the target is expected to take."""
+
+    seconds: float
+    packings: int
+    capped: bool
+    figure: float = math.nan  # auto: the target's standard error over the pilot packings
+    replicas: int | None = None  # auto: the expected number of packings
+
+
+def expected_replicas(case: Case, n: int, figure: float) -> int:
+    """The replicas the target is expected to take: the standard error falls as 1/sqrt(n), so
+    n (figure / target_se)^2 from a pilot of n packings, rounded up to the next count the
+    sweep decides at, and at most max."""
+    auto = case.auto
+    counts = auto.counts()
+    if not math.isfinite(figure):
+        return counts[-1]
+    need = n * (figure / auto.target_se) ** 2
+    return next((c for c in counts if c >= need), counts[-1])
+
+
+def pilot(cfg: SweepConfig, case: Case) -> Pilot:
+    """Time pilot packings of the case here (see PILOT_SECONDS); for replicas: auto, its first
+    min packings, whose standard error gives the expected replicas."""
+    spec_cap = case.params.stopping.max_spheres
+    capped = estimate_spheres(case) > PILOT_MAX_SPHERES and case.auto is None
+    timed = case
+    if capped:
+        stopping = dataclasses.replace(case.params.stopping, max_spheres=min(
+            PILOT_MAX_SPHERES, spec_cap or PILOT_MAX_SPHERES))
+        timed = dataclasses.replace(case, params=dataclasses.replace(case.params,
+                                                                     stopping=stopping))
+    wanted = case.auto.min if case.auto is not None else None
+    rows, spent, spheres = [], 0.0, 0
+    while (len(rows) < wanted) if wanted else (not rows or spent < PILOT_SECONDS):
+        started = time.perf_counter()
+        packing, arrays, _ = build_and_analyse(cfg, timed, len(rows))
+        spent += time.perf_counter() - started
+        spheres += packing.n_spheres
+        rows.append(arrays)
+    seconds = spent / len(rows)
+    if capped:
+        seconds *= estimate_spheres(case) / (spheres / len(rows))
+    if case.auto is None:
+        return Pilot(seconds=seconds, packings=len(rows), capped=capped)
+    figure = target_figure(case, {k: _stack(rows, k) for k in BAND_ARRAYS},
+                           _stack(rows, "bed_top"))
+    return Pilot(seconds=seconds, packings=len(rows), capped=False, figure=figure,
+                 replicas=expected_replicas(case, len(rows), figure))
+
+
+def _warm_up(cfg: SweepConfig, case: Case) -> float:
+    """Seconds to load (or compile) the kernels: one tiny packing of the case, untimed else."""
+    stopping = dataclasses.replace(case.params.stopping, max_spheres=20)
+    tiny = dataclasses.replace(case, params=dataclasses.replace(case.params, stopping=stopping))
+    started = time.perf_counter()
+    build_and_analyse(cfg, tiny, 0)
+    return time.perf_counter() - started
+
+
+def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: bool) -> None:
     estimates = [estimate_spheres(c) for c in cases]
-    n_packings = sum(c.replicas for c in cases)
-    spheres = sum(c.replicas * e for c, e in zip(cases, estimates, strict=True))
-    profile_bytes = sum(c.replicas * c.params.analysis.n_points * 8 * 1.5 for c in cases)
-    print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings, about {spheres:,} "
-          f"spheres in all (estimated)")
-    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  label")
-    for c, e in zip(cases, estimates, strict=True):
-        print(f"{c.index:>4}  {c.replicas:>8}  {e:>15,}  {c.label}")
+    warm = _warm_up(cfg, cases[0])
+    pilots = [pilot(cfg, c) for c in cases]
+    counts = [c.replicas if p.replicas is None else p.replicas
+              for c, p in zip(cases, pilots, strict=True)]
+    n_packings = sum(counts)
+    spheres = sum(n * e for n, e in zip(counts, estimates, strict=True))
+    profile_bytes = sum(n * c.params.analysis.n_points * 8 * 1.5
+                        for n, c in zip(counts, cases, strict=True))
+    auto = any(c.auto for c in cases)
+    print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings"
+          f"{' (expected)' if auto else ''}, about {spheres:,} spheres in all (estimated)")
+    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'s/packing':>9}  label")
+    for c, e, n, p in zip(cases, estimates, counts, pilots, strict=True):
+        print(f"{c.index:>4}  {n:>8}  {e:>15,}  {p.seconds:>9.3g}  {c.label}")
+        if c.auto is not None:
+            print(f"    replicas: auto, target standard error {c.auto.target_se:g} "
+                  f"({c.auto.quantity}): {p.figure:.3g} over a pilot of {p.packings} "
+                  f"packings, so about {p.replicas} packings expected (the standard error "
+                  f"falls as 1/sqrt(n); decided every {c.auto.batch}, {c.auto.min} to "
+                  f"{c.auto.max})")
         for line in adhesion_lines(c):
             print(line)
-    core_seconds = spheres / NOMINAL_SPHERES_PER_SECOND
-    longest = max(estimates) / NOMINAL_SPHERES_PER_SECOND
-    wall = max(core_seconds / ctx.size, longest)
-    print(f"time: about {_hms(core_seconds)} of compute at a nominal "
-          f"{NOMINAL_SPHERES_PER_SECOND:,.0f} spheres/s per rank, so about {_hms(wall)} "
-          f"on {ctx.size} rank(s) (the longest packing: {_hms(longest)})")
+    core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))
+    longest = max(p.seconds for p in pilots)
+    per_rank = max(core_seconds / ranks, longest)
+    cores = os.cpu_count() or 1
+    print(f"time, calibrated on this machine from {sum(p.packings for p in pilots)} pilot "
+          f"packing(s) timed now: about {_span(core_seconds)} of compute in all; on {ranks} "
+          f"rank(s) about {math.ceil(n_packings / ranks)} packings and {_span(per_rank)} per "
+          f"rank (the longest packing: {_span(longest)}), plus {_span(warm)} loading the "
+          f"kernels: about {_span(per_rank + warm)}")
+    if ranks > cores:
+        print(f"  (this machine has {cores} cores: per-rank times hold for ranks on cores of "
+              "their own, as on a cluster node)")
     size = f"results file: about {profile_bytes / 1e6:,.1f} MB"
     if cfg.output.save_particles:
         size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
     print(size)
-    order = sorted(((e, c.index, c) for c, e in zip(cases, estimates, strict=True)),
+    order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
+                                                           strict=True)),
                    key=lambda t: (-t[0], t[1]))
     print("tasks in hand-out order (largest first):")
-    for _, _, c in order:
+    for _, _, c, n in order:
         if verbose:
-            for r in range(c.replicas):
+            for r in range(n):
                 print(f"  case {c.index} replica {r}  seed {seed_entropy(cfg, c, r)}")
         else:
-            print(f"  case {c.index} replicas 0..{c.replicas - 1}  seeds "
-                  f"[{cfg.base_seed}, {c.index}, 0..{c.replicas - 1}]")
+            print(f"  case {c.index} replicas 0..{n - 1}  seeds "
+                  f"[{cfg.base_seed}, {c.index}, 0..{n - 1}]")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -621,6 +767,20 @@ def _same_results(out: Path, fingerprint: str) -> bool:
         return False
 
 
+def _same_packings(manifest: dict, cfg: SweepConfig) -> str | None:
+    """Whether a store of another config holds packings of this one: the same seed and output
+    options and the same cases, with other replica counts or more cases appended (packing
+    (case, replica) depends on neither). Returns the note that says so, or None."""
+    old, new = manifest.get("packings"), packing_fingerprints(cfg)
+    if not old or old["sweep"] != new["sweep"] or new["cases"][:len(old["cases"])] != old["cases"]:
+        return None
+    added = len(new["cases"]) - len(old["cases"])
+    more = f" and {added} case(s) appended" if added else ""
+    return ("the config differs from the checkpoints' only in its replicas" + more +
+            ": the packings saved are the same and are kept (each is seeded by its case and "
+            "replica)")
+
+
 def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Context,
                    n_tasks: int) -> _Prepared:
     """On rank 0: check the output, then open (--resume) or create the checkpoint store."""
@@ -638,9 +798,13 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         except (OSError, ValueError) as exc:
             raise SweepError(f"{store.directory}: unreadable manifest ({exc}): use "
                              "--overwrite to discard it and start afresh") from None
+        notes = []
         if manifest.get("config_fingerprint") != fingerprint:
-            raise SweepError(f"{store.directory} holds checkpoints of a different config: "
-                             "use --overwrite to discard them and start afresh")
+            kept = _same_packings(manifest, cfg)
+            if kept is None:
+                raise SweepError(f"{store.directory} holds checkpoints of a different config: "
+                                 "use --overwrite to discard them and start afresh")
+            notes.append(kept)
         if manifest.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
             raise SweepError(f"{store.directory} is a checkpoint store of format "
                              f"{manifest.get('schema_version')}, this packbed writes "
@@ -650,11 +814,15 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
             raise SweepError(f"{store.directory} was written by packbed "
                              f"{manifest.get('packbed_version')}, this is {__version__}: "
                              "use --overwrite to discard it and start afresh")
-        notes = [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
+        notes += [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
         manifest["sessions"].append(session_info)
+        manifest.update(config_fingerprint=fingerprint, packings=packing_fingerprints(cfg),
+                        n_packings=n_tasks)
         store.write_manifest(manifest)
         done = store.keys()
-        notes.append(f"resuming: {len(done)} of {n_tasks} packings found in {store.directory}")
+        upto = "up to " if any(c.auto for c in expand_cases(cfg)) else ""
+        notes.append(f"resuming: {len(done)} of {upto}{n_tasks} packings found in "
+                     f"{store.directory}")
         return _Prepared(session=len(manifest["sessions"]) - 1, done=done, notes=notes)
     if store.exists():
         if not args.overwrite:
@@ -662,13 +830,17 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
                              "continue it, or --overwrite to discard it and start afresh")
         store.remove()
     store.create({"packbed_version": __version__, "config_fingerprint": fingerprint,
+                  "packings": packing_fingerprints(cfg),
                   "config_source": cfg.source, "n_packings": n_tasks,
                   "sessions": [session_info]})
     return _Prepared(notes=["nothing to resume: starting afresh"] if args.resume else [])
 
 
 def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
-    args = build_parser(ctx.rank).parse_args(argv)
+    parser = build_parser(ctx.rank)
+    args = parser.parse_args(argv)
+    if args.ranks is not None and (args.ranks < 1 or not args.dry_run):
+        parser.error("--ranks N: a number of ranks >= 1, with --dry-run only")
     stop.configure(ctx.rank, args.quiet, args.stop_file)
     say = (lambda *a: print(*a, file=sys.stderr, flush=True)) if (
         ctx.is_root and not args.quiet) else (lambda *a: None)
@@ -693,7 +865,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
         return EXIT_USAGE
     if args.dry_run:
         if ctx.is_root:
-            _print_dry_run(cfg, cases, ctx, args.verbose)
+            _print_dry_run(cfg, cases, args.ranks or ctx.size, args.verbose)
         return EXIT_OK
 
     args.output = args.output or _default_output(args.config)
@@ -722,14 +894,15 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
                              "the output must be on a file system shared by all nodes\n")
         return EXIT_FAILED
 
-    done_set = set(map(tuple, prepared.done))
-    todo = [(case, r) for case, r in tasks if (case.index, r) not in done_set]
-    costs = [estimate_spheres(case) for case, _ in todo]
-    say(f"packbed.sweep: {len(cases)} case(s), {len(tasks)} packings, {len(todo)} to compute "
-        f"on {ctx.size} rank(s); output {args.output}")
-    progress = Progress(len(tasks), len(done_set), sum(costs), enabled=not args.quiet,
-                        interval=1.0 if sys.stderr.isatty() else 10.0)
+    # Every rank keeps the same plan: packings 0..plan[c]-1 of case c are to be had. A fixed
+    # case has all its replicas at once; an auto case grows batch by batch, each batch decided
+    # by rank 0 from the packings 0..n-1 alone once all of them are done, never from timing.
+    have = set(map(tuple, prepared.done))
+    plan = {c.index: c.replicas if c.auto is None else c.auto.counts()[0] for c in cases}
+    by_index = {c.index: c for c in cases}
     save_particles = cfg.output.save_particles
+    rounds = _Rounds(cases, store) if ctx.is_root else None
+    todo: list[tuple[Case, int]] = []
 
     def compute(task: int, poll) -> parallel.TaskResult:
         case, replica = todo[task]
@@ -743,53 +916,131 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
         return parallel.TaskResult(meta=meta, arrays=arrays, work=packing.n_spheres)
 
     started = time.perf_counter()
-    outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
-                                 on_progress=progress)
+    status, outcome_count = "more", 0
+    while status == "more":
+        todo = [(by_index[i], r) for i, n in plan.items() for r in range(n) if (i, r) not in have]
+        outcome = None
+        if todo:
+            costs = [estimate_spheres(case) for case, _ in todo]
+            scheduled = sum(plan.values())
+            if outcome_count == 0:
+                say(f"packbed.sweep: {len(cases)} case(s), {scheduled} packings"
+                    f"{' to begin with' if any(c.auto for c in cases) else ''}, {len(todo)} "
+                    f"to compute on {ctx.size} rank(s); output {args.output}")
+            outcome_count += 1
+            progress = Progress(scheduled, scheduled - len(todo), sum(costs),
+                                enabled=not args.quiet,
+                                interval=1.0 if sys.stderr.isatty() else 10.0)
+            outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
+                                         on_progress=progress)
+            have.update((case.index, r) for case, r in todo)
+        if ctx.is_root:
+            status, plan = rounds.after(outcome, todo, plan, costs if todo else [],
+                                        progress if todo else None, say)
+        status, plan = ctx.bcast((status, plan))
     wall = time.perf_counter() - started
     code = EXIT_OK
     # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
     if ctx.is_root:
-        code = _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress, wall)
+        code = _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall)
     return ctx.bcast_int(code)
 
 
-def _finish(cfg, cases, args, argv, ctx, store, outcome, todo, costs, progress, wall) -> int:
+class _Rounds:
+    """On rank 0: the packings each round brought, the ranks' timings summed over the rounds,
+    and the replicas: auto decisions taken from the packings of completed batches."""
+
+    def __init__(self, cases: list[Case], store: CheckpointStore):
+        self.cases, self.store = cases, store
+        self.fresh: dict[tuple[int, int], tuple[dict, dict]] = {}
+        self.timings: list[parallel.RankTiming] = []
+        self.decisions: dict[int, AutoDecision] = {}
+        self._loaded: dict[tuple[int, int], dict] = {}
+        self.missing = 0
+
+    def after(self, outcome, todo, plan, costs, progress, say) -> tuple[str, dict[int, int]]:
+        """Take a round's outcome; return ("stopped" | "more" | "done", the next plan)."""
+        if outcome is not None:
+            if outcome.results:
+                progress(len(outcome.results), sum(r.work for r in outcome.results.values()),
+                         sum(costs[t] for t in outcome.results), force=True)
+            for t, result in outcome.results.items():
+                self.fresh[todo[t][0].index, todo[t][1]] = (result.meta, result.arrays)
+            if self.timings:
+                self.timings = [parallel.RankTiming(busy=a.busy + b.busy, wall=a.wall + b.wall,
+                                                    tasks=a.tasks + b.tasks)
+                                for a, b in zip(self.timings, outcome.timings, strict=True)]
+            else:
+                self.timings = list(outcome.timings)
+            self.missing = len(todo) - len(outcome.results)
+            if self.missing:
+                return "stopped", plan
+        plan = dict(plan)
+        for case in self.cases:
+            if case.auto is None or case.index in self.decisions:
+                continue
+            n = plan[case.index]
+            names = (*BAND_ARRAYS, "bed_top")
+            rows = [self._arrays(case.index, r, names) for r in range(n)]
+            figure = target_figure(case, {k: _stack(rows, k) for k in BAND_ARRAYS},
+                                   _stack(rows, "bed_top"))
+            decision, plan[case.index] = decide(case, n, figure)
+            what = f"standard error {figure:.3g} ({case.auto.quantity}) with {n} packings"
+            if decision.final:
+                self.decisions[case.index] = decision
+                verdict = ("target reached" if decision.reached else
+                           f"target {case.auto.target_se:g} NOT reached at max")
+                say(f"packbed.sweep: case {case.index}: {what}: {verdict}")
+            else:
+                say(f"packbed.sweep: case {case.index}: {what} > {case.auto.target_se:g}: "
+                    f"{plan[case.index] - n} more")
+        more = any(c.auto is not None and c.index not in self.decisions for c in self.cases)
+        return ("more" if more else "done"), plan
+
+    def _arrays(self, case: int, replica: int, names) -> dict:
+        """A packing's arrays: this run's, or (computed by an earlier run) from the store."""
+        if (case, replica) in self.fresh:
+            return self.fresh[case, replica][1]
+        if (case, replica) not in self._loaded:
+            self._loaded[case, replica] = self.store.load(case, replica, names)[1]
+        return self._loaded[case, replica]
+
+
+def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall) -> int:
     """On rank 0 after the tasks: write the results file, or say how to resume."""
-    if outcome.results:
-        progress(len(outcome.results), sum(r.work for r in outcome.results.values()),
-                 sum(costs[t] for t in outcome.results), force=True)
-    missing = len(todo) - len(outcome.results)
-    total = sum(c.replicas for c in cases)
-    if missing:
+    total = sum(plan.values())
+    if status == "stopped":
+        more = " so far" if any(c.auto for c in cases) else ""
         sys.stderr.write(
-            f"packbed.sweep: stopped by a signal with {total - missing} of {total} packings "
-            f"saved in {store.directory}; resume with:\n  {_resume_command(ctx, argv)}\n")
+            f"packbed.sweep: stopped by a signal with {total - rounds.missing} of {total} "
+            f"packings{more} saved in {store.directory}; resume with:\n"
+            f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
-    _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall)
+    _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)
     store.remove()
     if not args.quiet:
-        _print_summary(args.output, cases, outcome, wall)
+        _print_summary(args.output, cases, rounds, wall)
     return EXIT_OK
 
 
-def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> None:
-    """Assemble every case's rows (this run's from the gather, earlier ones from the store)."""
-    fresh = {(todo[t][0].index, todo[t][1]): (r.meta, r.arrays)
-             for t, r in outcome.results.items()}
+def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> None:
+    """Assemble every case's rows (this run's from the gathers, earlier ones from the store):
+    packings 0..plan[c]-1 of each case c."""
     manifest = store.read_manifest()
 
     def rows(case: Case) -> list:
         names = result_names(case)
-        return [fresh.get((case.index, r)) or store.load(case.index, r, names)
-                for r in range(case.replicas)]
+        return [rounds.fresh.get((case.index, r)) or store.load(case.index, r, names)
+                for r in range(plan[case.index])]
 
-    data = (case_data(cfg, case, rows(case), store) for case in cases)
-    timings = outcome.timings
+    data = (case_data(cfg, case, rows(case), store, rounds.decisions.get(case.index))
+            for case in cases)
+    timings = rounds.timings or [parallel.RankTiming(0.0, 0.0, 0)] * ctx.size
     write_results(
         args.output,
         config_text=cfg.text,
         root_attrs={"base_seed": cfg.base_seed, "n_cases": len(cases),
-                    "n_packings": sum(c.replicas for c in cases),
+                    "n_packings": sum(plan.values()),
                     "save_particles": cfg.output.save_particles,
                     "config_fingerprint": config_fingerprint(cfg)},
         run_attrs={"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -797,7 +1048,7 @@ def _write_output(cfg, cases, args, argv, ctx, store, outcome, todo, wall) -> No
                    "n_ranks": ctx.size, "slurm_job_id": _slurm_job_id(),
                    "config_source": cfg.source, "wall_seconds": wall,
                    "n_sessions": len(manifest["sessions"]),
-                   "n_packings_this_session": len(outcome.results)},
+                   "n_packings_this_session": len(rounds.fresh)},
         run_datasets={"rank_busy_seconds": [t.busy for t in timings],
                       "rank_wall_seconds": [t.wall for t in timings],
                       "rank_idle_seconds": [t.idle for t in timings],
@@ -856,7 +1107,8 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
         mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
-        spread = (f"+/- {float(se):.4f} over {case.replicas} packings" if case.replicas > 1
+        n_rep = int(attrs["replicas"])
+        spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
                   else "from one packing (no standard error)")
         z0, z1 = data[f"{g}/window"][0, 2]
         not_bulk = (attrs["window_rule"] == "no steady range"
@@ -868,6 +1120,15 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
                      f"{fmt_z(z1)}")
         lines.append(f"    window: {attrs['window_note']}")
+        if attrs.get("replicas_rule") == "auto":
+            which = {"bulk": "the bulk porosity", "profile": "every point of the x profile",
+                     "both": "the bulk porosity and every point of the x profile"}
+            verdict = ("reached" if attrs["target_reached"] else
+                       f"NOT reached: the most packings allowed (max {attrs['replicas_max']}) "
+                       "were built")
+            lines.append(f"    replicas: auto, target standard error {attrs['target_se']:g} "
+                         f"of {which[attrs['target_quantity']]}: {verdict}, with {n_rep} "
+                         f"packings (standard error {attrs['target_figure']:.3g})")
         lines.extend(adhesion_lines(case))
         if attrs["drift_warning"]:
             lines.append(f"    WARNING: the porosity drifts with height by "
@@ -881,7 +1142,7 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
                 f"{f:.3f} +/- {e:.3f}" for f, e in zip(fractions, fse, strict=True))
             if poured:
                 text += f" (poured: {', '.join(f'{p:g}' for p in poured)}"
-                if np.any(significant(fractions - np.asarray(poured), fse, case.replicas)):
+                if np.any(significant(fractions - np.asarray(poured), fse, n_rep)):
                     text += "; the window holds another mixture than was poured"
                 text += ")"
             lines.append(text)
@@ -898,19 +1159,19 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
     return lines
 
 
-def _print_summary(output: Path, cases: list[Case], outcome, wall: float) -> None:
+def _print_summary(output: Path, cases: list[Case], rounds: _Rounds, wall: float) -> None:
     data = read_results(output)
     print(f"wrote {output} in {_hms(wall)}")
-    total = sum(c.replicas for c in cases)
+    total = int(data["/@attrs"]["n_packings"])
     compute = sum(float(np.sum(data[f"/case_{c.index:03d}/timing/{name}"]))
                   for c in cases for name in ("build_seconds", "analysis_seconds"))
     sessions = int(data["/run@attrs"]["n_sessions"])
-    print(f"  {total} packings in all, {len(outcome.results)} computed by this run"
+    print(f"  {total} packings in all, {len(rounds.fresh)} computed by this run"
           f"{f' (run {sessions} of {sessions})' if sessions > 1 else ''}; compute time of all "
           f"of them {_hms(compute)} (build and analysis, summed over ranks and runs)")
     for line in summary_lines(data, cases):
         print(line)
-    for rank, t in enumerate(outcome.timings):
+    for rank, t in enumerate(rounds.timings):
         print(f"  rank {rank}: {t.tasks} packings, busy {t.busy:.1f} s, idle {t.idle:.1f} s")
 
 
