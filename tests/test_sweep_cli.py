@@ -223,3 +223,35 @@ def test_a_bad_config_gives_one_line_and_a_non_zero_exit_on_every_rank(workdir, 
     assert result.returncode == sweep.EXIT_USAGE
     assert result.stdout == ""
     assert result.stderr == f"packbed.sweep: error: {path}: {expected}\n"
+
+
+AUTO = """\
+name: auto
+replicas: {auto: {target_se: 0.0005, min: 4, batch: 4, max: 16}}
+sizes: {radii: [0.025]}
+adhesion: {K: [0.0, 0.3]}
+analysis: {n_points: 51}
+"""
+
+
+def test_replicas_auto_gives_one_file_on_1_2_and_3_ranks_and_after_a_kill(workdir):
+    (workdir / "auto.yaml").write_text(AUTO)
+    outs = []
+    for ranks in (1, 2, 3):
+        outs.append(workdir / f"auto{ranks}.h5")
+        result = _run(ranks, workdir / "auto.yaml", "-o", outs[-1])
+        assert result.returncode == 0, result.stderr
+        assert result_differences(outs[0], outs[-1]) == []
+    data = read_results(outs[0])
+    counts = [int(data[f"/case_{i:03d}@attrs"]["replicas"]) for i in (0, 1)]
+    assert counts != [4, 4]  # some case needed more than its first batch
+    # Killed on 2 ranks after the first checkpoints, resumed on 1: the same file.
+    killed = workdir / "auto-killed.h5"
+    proc = subprocess.Popen(_command(2, workdir / "auto.yaml", "-o", killed, "-q"), env=_env(),
+                            start_new_session=True, stderr=subprocess.DEVNULL)
+    _wait_for_checkpoints(killed, 3, proc)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    result = _run(1, workdir / "auto.yaml", "-o", killed, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert result_differences(outs[0], killed) == []
