@@ -376,16 +376,40 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
                 ds.attrs["units"] = _PARTICLE_UNITS[name]
 
 
+def _named_unit(unit: str, length_unit: str) -> str:
+    """A unit in L ('L', 'L3', 'L-2') with L called length_unit ('mm', 'mm3', 'mm-2')."""
+    rest = unit[len(LENGTH_UNIT):]
+    if unit.startswith(LENGTH_UNIT) and (rest == "" or rest.lstrip("-").isdigit()):
+        return length_unit + rest
+    return unit
+
+
+def _name_length_unit(f: h5py.File, length_unit: str) -> None:
+    """Every units attribute in L of the file given in length_unit instead."""
+    def visit(_name: str, obj) -> None:
+        unit = obj.attrs.get("units")
+        if isinstance(unit, str):
+            renamed = _named_unit(unit, length_unit)
+            if renamed != unit:
+                obj.attrs["units"] = renamed
+
+    f.visititems(visit)
+
+
 def write_results(path, *, config_text: str, root_attrs: Mapping[str, Any],
                   run_attrs: Mapping[str, Any], run_datasets: Mapping[str, np.ndarray],
-                  cases: Iterable[CaseData], overwrite: bool = False) -> Path:
-    """Write the sweep results file atomically (see docs/output-format.md for the layout)."""
+                  cases: Iterable[CaseData], overwrite: bool = False,
+                  length_unit: str = LENGTH_UNIT) -> Path:
+    """Write the sweep results file atomically (see docs/output-format.md for the layout).
+
+    length_unit: the name of the length unit L (the config's length_unit, e.g. mm), which the
+    root attribute length_unit and every units attribute in L then carry."""
     path = Path(path)
     with _atomic_h5(path, overwrite) as f:
         f.attrs["schema"] = RESULTS_SCHEMA
         f.attrs["schema_version"] = RESULTS_SCHEMA_VERSION
         f.attrs["packbed_version"] = __version__
-        f.attrs["length_unit"] = LENGTH_UNIT
+        f.attrs["length_unit"] = length_unit
         for key, value in root_attrs.items():
             f.attrs[key] = _attr_value(value)
         f.create_dataset("config_yaml", data=config_text, dtype=h5py.string_dtype())
@@ -397,6 +421,8 @@ def write_results(path, *, config_text: str, root_attrs: Mapping[str, Any],
             run.create_dataset(name, data=np.asarray(values))
         for case in cases:
             _write_case(f, case)
+        if length_unit != LENGTH_UNIT:
+            _name_length_unit(f, length_unit)
     return path
 
 

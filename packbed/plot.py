@@ -88,6 +88,11 @@ def _case_groups(data: dict[str, Any], cases) -> list[str]:
     return [f"/case_{index:03d}" for index in chosen]
 
 
+def _unit(data: dict[str, Any]) -> str:
+    """The name of the file's length unit (the config's length_unit; L when not given)."""
+    return str(data["/@attrs"].get("length_unit", "L"))
+
+
 def _label(data: dict[str, Any], group: str) -> str:
     return str(data[f"{group}@attrs"]["label"])
 
@@ -206,10 +211,10 @@ def _legend(ax: Axes, handles: list, labels: list[str]) -> None:
               bbox_to_anchor=(1.01, 1.0), fontsize="small")
 
 
-def _diameter_label(diameters: list[float], fraction: int) -> str:
+def _diameter_label(diameters: list[float], fraction: int, unit: str) -> str:
     which = "largest" if fraction == 0 else f"fraction {fraction}"
     if np.allclose(diameters, diameters[0], rtol=1e-12, atol=0.0):
-        return f"d = {diameters[0]:.4g} L, {which} spheres"
+        return f"d = {diameters[0]:.4g} {unit}, {which} spheres"
     return f"d of each case's {which} spheres"
 
 
@@ -253,7 +258,7 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
         handles.append(line)
         labels.append(line.get_label())
     _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
-                 f"{_diameter_label(diameters, fraction)}]",
+                 f"{_diameter_label(diameters, fraction, _unit(data))}]",
                  f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
                  handles, labels)
     return fig
@@ -296,7 +301,8 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
             se = data[f"{group}/solid_fraction_z_by_class_se"]
             radii = data.get(f"{group}/parameters/sizes/radii")
             for j in range(mean.shape[0]):
-                size = f"r = {radii[j]:.4g} L" if radii is not None else f"radius bin {j}"
+                size = (f"r = {radii[j]:.4g} {_unit(data)}" if radii is not None
+                        else f"radius bin {j}")
                 (line,) = ax.plot(z / diameter, mean[j], lw=1.3)
                 band = ax.fill_between(z / diameter, mean[j] - se[j], mean[j] + se[j],
                                        color=line.get_color(), alpha=_BAND_ALPHA, lw=0)
@@ -313,7 +319,7 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
         tops.append(z[-1] / diameter)
         diameters.append(diameter)
     xlabel = (f"height above the floor $z/d$ [diameters; "
-              f"{_diameter_label(diameters, fraction)}]; window dotted")
+              f"{_diameter_label(diameters, fraction, _unit(data))}]; window dotted")
     if by_class:
         ax.set_xlim(0.0, max(tops))
         ax.set_xlabel(xlabel)
@@ -338,9 +344,9 @@ def section_circles(centers, radii, y) -> tuple[np.ndarray, np.ndarray]:
     return cut, np.sqrt(r[cut] ** 2 - offset[cut] ** 2)
 
 
-def _class_label(radii: np.ndarray) -> str:
+def _class_label(radii: np.ndarray, unit: str) -> str:
     lo, hi = float(radii.min()), float(radii.max())
-    return f"r = {hi:.3g} L" if lo == hi else f"r = {lo:.3g}..{hi:.3g} L"
+    return f"r = {hi:.3g} {unit}" if lo == hi else f"r = {lo:.3g}..{hi:.3g} {unit}"
 
 
 def section_figure(path, *, y: float | None = None, case: int | None = None,
@@ -390,13 +396,14 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
     ax.set_xlim(-pad, lx + pad)
     ax.set_ylim(-pad, height + pad)
     ax.set_aspect("equal")
-    ax.set_xlabel("x [L]")
-    ax.set_ylabel("z [L]")
-    ax.set_title(f"{title}: plane y = {y:.4g} L cuts {cut.size} of {size_class.size} spheres",
+    unit = _unit(data)
+    ax.set_xlabel(f"x [{unit}]")
+    ax.set_ylabel(f"z [{unit}]")
+    ax.set_title(f"{title}: plane y = {y:.4g} {unit} cuts {cut.size} of {size_class.size} spheres",
                  fontsize="medium")
     if classes.size > 1:
         ax.legend([Patch(facecolor=palette[k], edgecolor="0.15") for k in classes],
-                  [f"class {k}: {_class_label(spheres['radii'][size_class == k])}"
+                  [f"class {k}: {_class_label(spheres['radii'][size_class == k], unit)}"
                    for k in classes], loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   fontsize="small")
     return fig

@@ -1055,6 +1055,7 @@ def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> Non
                       "rank_packings": [t.tasks for t in timings]},
         cases=data,
         overwrite=args.overwrite,
+        length_unit=cfg.length_unit,
     )
 
 
@@ -1103,6 +1104,7 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
     where there is no steady range), the window and the rule that chose it, and a warning for a
     drift with height or a segregating mixture."""
     lines = []
+    unit = data["/@attrs"]["length_unit"]
     for case in cases:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
@@ -1118,7 +1120,7 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         if case.label != name:
             name += f" ({case.label})"
         lines.append(f"  {name}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
-                     f"{fmt_z(z1)}")
+                     f"{fmt_z(z1)} {unit}")
         lines.append(f"    window: {attrs['window_note']}")
         if attrs.get("replicas_rule") == "auto":
             which = {"bulk": "the bulk porosity", "profile": "every point of the x profile",
