@@ -665,14 +665,14 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         timed = dataclasses.replace(case, params=dataclasses.replace(case.params,
                                                                      stopping=stopping))
     wanted = case.auto.min if case.auto is not None else None
-    rows, spent, spheres = [], 0.0, 0
-    while (len(rows) < wanted) if wanted else (not rows or spent < PILOT_SECONDS):
+    rows, times, spheres = [], [], 0
+    while (len(rows) < wanted) if wanted else (not rows or sum(times) < PILOT_SECONDS):
         started = time.perf_counter()
         packing, arrays, _ = build_and_analyse(cfg, timed, len(rows))
-        spent += time.perf_counter() - started
+        times.append(time.perf_counter() - started)
         spheres += packing.n_spheres
         rows.append(arrays)
-    seconds = spent / len(rows)
+    seconds = float(np.median(times))  # a packing slowed by a busy machine counts as one
     if capped:
         seconds *= estimate_spheres(case) / (spheres / len(rows))
     if case.auto is None:
@@ -683,18 +683,33 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
                  replicas=expected_replicas(case, len(rows), figure))
 
 
-def _warm_up(cfg: SweepConfig, case: Case) -> float:
-    """Seconds to load (or compile) the kernels: one tiny packing of the case, untimed else."""
-    stopping = dataclasses.replace(case.params.stopping, max_spheres=20)
-    tiny = dataclasses.replace(case, params=dataclasses.replace(case.params, stopping=stopping))
+def _warm_up(cfg: SweepConfig, cases: list[Case]) -> float:
+    """Seconds to load (or compile) the kernels: a tiny packing (20 spheres) of each case."""
     started = time.perf_counter()
-    build_and_analyse(cfg, tiny, 0)
+    for case in cases:
+        stopping = dataclasses.replace(case.params.stopping, max_spheres=20)
+        build_and_analyse(cfg, dataclasses.replace(
+            case, params=dataclasses.replace(case.params, stopping=stopping)), 0)
     return time.perf_counter() - started
+
+
+def _process_age() -> float:
+    """Seconds since this process started (Linux /proc; 0 where unknown): Python, numpy,
+    numba and packbed imported, what every rank of a sweep spends before its first packing."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+        return max(0.0, uptime - ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: bool) -> None:
     estimates = [estimate_spheres(c) for c in cases]
-    warm = _warm_up(cfg, cases[0])
+    imports = _process_age()
+    warm = _warm_up(cfg, cases)
     pilots = [pilot(cfg, c) for c in cases]
     counts = [c.replicas if p.replicas is None else p.replicas
               for c, p in zip(cases, pilots, strict=True)]
@@ -723,8 +738,9 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: boo
     print(f"time, calibrated on this machine from {sum(p.packings for p in pilots)} pilot "
           f"packing(s) timed now: about {_span(core_seconds)} of compute in all; on {ranks} "
           f"rank(s) about {math.ceil(n_packings / ranks)} packings and {_span(per_rank)} per "
-          f"rank (the longest packing: {_span(longest)}), plus {_span(warm)} loading the "
-          f"kernels: about {_span(per_rank + warm)}")
+          f"rank (the longest packing: {_span(longest)}), plus {_span(imports + warm)} "
+          f"start-up (imports, loading the kernels; measured now): about "
+          f"{_span(per_rank + imports + warm)}")
     if ranks > cores:
         print(f"  (this machine has {cores} cores: per-rank times hold for ranks on cores of "
               "their own, as on a cluster node)")
