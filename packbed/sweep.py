@@ -672,7 +672,7 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         times.append(time.perf_counter() - started)
         spheres += packing.n_spheres
         rows.append(arrays)
-    seconds = float(np.median(times))  # a packing slowed by a busy machine counts as one
+    seconds = float(np.mean(times))  # the sweep's time is the sum: the mean, not the median
     if capped:
         seconds *= estimate_spheres(case) / (spheres / len(rows))
     if case.auto is None:
@@ -724,11 +724,14 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: boo
     for c, e, n, p in zip(cases, estimates, counts, pilots, strict=True):
         print(f"{c.index:>4}  {n:>8}  {e:>15,}  {p.seconds:>9.3g}  {c.label}")
         if c.auto is not None:
+            # The pilot's standard error is itself uncertain by about 1/sqrt(2 (n - 1)).
+            spread = 1.0 / math.sqrt(2.0 * (p.packings - 1))
             print(f"    replicas: auto, target standard error {c.auto.target_se:g} "
                   f"({c.auto.quantity}): {p.figure:.3g} over a pilot of {p.packings} "
                   f"packings, so about {p.replicas} packings expected (the standard error "
                   f"falls as 1/sqrt(n); decided every {c.auto.batch}, {c.auto.min} to "
-                  f"{c.auto.max})")
+                  f"{c.auto.max}); the pilot's figure is uncertain by about "
+                  f"{100 * spread:.0f} %, the packings expected by {200 * spread:.0f} %")
         for line in adhesion_lines(c):
             print(line)
     core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))
@@ -971,7 +974,7 @@ class _Rounds:
         self.fresh: dict[tuple[int, int], tuple[dict, dict]] = {}
         self.timings: list[parallel.RankTiming] = []
         self.decisions: dict[int, AutoDecision] = {}
-        self._loaded: dict[tuple[int, int], dict] = {}
+        self._stacks: dict[int, _Stacks] = {}
         self.missing = 0
 
     def after(self, outcome, todo, plan, costs, progress, say) -> tuple[str, dict[int, int]]:
@@ -996,11 +999,14 @@ class _Rounds:
             if case.auto is None or case.index in self.decisions:
                 continue
             n = plan[case.index]
-            names = (*BAND_ARRAYS, "bed_top")
-            rows = [self._arrays(case.index, r, names) for r in range(n)]
-            figure = target_figure(case, {k: _stack(rows, k) for k in BAND_ARRAYS},
-                                   _stack(rows, "bed_top"))
+            stacks = self._stacks.setdefault(case.index, _Stacks((*BAND_ARRAYS, "bed_top")))
+            for r in range(stacks.n, n):
+                stacks.append(self._arrays(case.index, r, stacks.names))
+            rows = stacks.view()
+            figure = target_figure(case, {k: rows[k] for k in BAND_ARRAYS}, rows["bed_top"])
             decision, plan[case.index] = decide(case, n, figure)
+            if decision.final:
+                del self._stacks[case.index]
             what = f"standard error {figure:.3g} ({case.auto.quantity}) with {n} packings"
             if decision.final:
                 self.decisions[case.index] = decision
@@ -1017,9 +1023,33 @@ class _Rounds:
         """A packing's arrays: this run's, or (computed by an earlier run) from the store."""
         if (case, replica) in self.fresh:
             return self.fresh[case, replica][1]
-        if (case, replica) not in self._loaded:
-            self._loaded[case, replica] = self.store.load(case, replica, names)[1]
-        return self._loaded[case, replica]
+        return self.store.load(case, replica, names)[1]
+
+
+class _Stacks:
+    """Named per-packing arrays stacked in replica order, grown a packing at a time with room
+    doubled when full: each decision of a replicas: auto case reads packings 0..n-1 without
+    stacking them all again (at 2000 packings of 1001 points that took 0.2 s a decision)."""
+
+    def __init__(self, names: tuple[str, ...]):
+        self.names, self.n = names, 0
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def append(self, row: dict) -> None:
+        for name in self.names:
+            value = np.asarray(row[name])
+            held = self._arrays.get(name)
+            if held is None or held.shape[0] == self.n:
+                grown = np.empty((max(8, 2 * self.n), *value.shape), dtype=value.dtype)
+                if held is not None:
+                    grown[:self.n] = held[:self.n]
+                self._arrays[name] = held = grown
+            held[self.n] = value
+        self.n += 1
+
+    def view(self) -> dict[str, np.ndarray]:
+        """Packings 0..n-1 of each array (views, valid until the next append)."""
+        return {name: a[:self.n] for name, a in self._arrays.items()}
 
 
 def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall) -> int:
