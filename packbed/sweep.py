@@ -706,11 +706,25 @@ def _process_age() -> float:
         return 0.0
 
 
-def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: bool) -> None:
-    estimates = [estimate_spheres(c) for c in cases]
+def _dry_run(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case], ranks: int,
+             verbose: bool) -> None:
+    """--dry-run: every rank of the run times its own pilots at once, so ranks that share a
+    node's cores and memory are timed as they will run; rank 0 prints the means."""
     imports = _process_age()
     warm = _warm_up(cfg, cases)
-    pilots = [pilot(cfg, c) for c in cases]
+    measured = ctx.gather((imports, warm, [pilot(cfg, c) for c in cases]))
+    if ctx.is_root:
+        pilots = [dataclasses.replace(
+            mine, seconds=float(np.mean([m[2][k].seconds for m in measured])),
+            packings=sum(m[2][k].packings for m in measured))
+            for k, mine in enumerate(measured[0][2])]
+        _print_dry_run(cfg, cases, pilots, max(m[0] for m in measured),
+                       max(m[1] for m in measured), ranks, verbose, ctx.size)
+
+
+def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imports: float,
+                   warm: float, ranks: int, verbose: bool, timed_on: int) -> None:
+    estimates = [estimate_spheres(c) for c in cases]
     counts = [c.replicas if p.replicas is None else p.replicas
               for c, p in zip(cases, pilots, strict=True)]
     n_packings = sum(counts)
@@ -738,8 +752,9 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ranks: int, verbose: boo
     longest = max(p.seconds for p in pilots)
     per_rank = max(core_seconds / ranks, longest)
     cores = os.cpu_count() or 1
+    on = f" on {timed_on} ranks at once" if timed_on > 1 else ""
     print(f"time, calibrated on this machine from {sum(p.packings for p in pilots)} pilot "
-          f"packing(s) timed now: about {_span(core_seconds)} of compute in all; on {ranks} "
+          f"packing(s) timed now{on}: about {_span(core_seconds)} of compute in all; on {ranks} "
           f"rank(s) about {math.ceil(n_packings / ranks)} packings and {_span(per_rank)} per "
           f"rank (the longest packing: {_span(longest)}), plus {_span(imports + warm)} "
           f"start-up (imports, loading the kernels; measured now): about "
@@ -883,8 +898,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
             sys.stderr.write(f"packbed.sweep: error{where}: {message}\n")
         return EXIT_USAGE
     if args.dry_run:
-        if ctx.is_root:
-            _print_dry_run(cfg, cases, args.ranks or ctx.size, args.verbose)
+        _dry_run(ctx, cfg, cases, args.ranks or ctx.size, args.verbose)
         return EXIT_OK
 
     args.output = args.output or _default_output(args.config)
