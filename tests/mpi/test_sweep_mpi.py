@@ -110,3 +110,19 @@ def test_auto_replicas_stop_where_one_by_one_builds_do_and_resume_identically(
         for replica in range(n):
             assert (data[f"{g}/porosity_z"][replica].tobytes()
                     == rows[replica]["porosity_z"].tobytes())
+
+
+def test_dry_run_times_pilots_on_every_rank_and_prints_once(ctx, shared_dir, capsys):
+    config = Path(shared_dir) / "dry.yaml"
+    if ctx.is_root:
+        config.write_text(AUTO)
+    ctx.all_true(True)
+    assert sweep.main([str(config), "--dry-run"]) == sweep.EXIT_OK
+    out = capsys.readouterr().out
+    if not ctx.is_root:
+        assert out == ""
+        return
+    at_once = f" on {ctx.size} ranks at once" if ctx.size > 1 else ""
+    assert f"pilot packing(s) timed now{at_once}: about" in out
+    assert f"on {ctx.size} rank(s) about" in out
+    assert sorted(p.name for p in Path(shared_dir).iterdir()) == ["dry.yaml"]
