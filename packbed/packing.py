@@ -7,6 +7,7 @@ cube). The kernel is handed plain arrays; everything that can be checked is chec
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from packbed.kernels import deposition as _dep
+from packbed.kernels import grid as _grid
 from packbed.kernels.container import box_walls
 from packbed.kernels.grid import grid_insert, make_grids
 
@@ -25,8 +27,13 @@ STATUS_NAMES = {ON_BOTTOM: "bottom", STUCK: "stuck", RESTED: "rested"}
 # Solid fraction assumed to size the first allocation, for one size and for mixtures (which pack
 # denser); the arrays grow by a quarter when it is exceeded.
 _ALLOCATION_PACKING_FRACTION = (0.62, 0.8)
-# Cell edge of each class grid, in radii of its largest sphere.
+# Cell edge of each class grid, in radii of its largest sphere; coarser where the bed would have
+# more cells over the floor than its estimated spheres split among the classes (a thin bed on a
+# wide floor), but never below _FLOOR_CELLS_MIN columns per class.
 _CELL_FACTOR = 4.0
+_FLOOR_CELLS_MIN = 65_536
+# Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
+_PHI_K0, _PHI_K1 = 0.58, 0.15
 _STOP_NAMES = {
     _dep.STOP_BED_FULL: "bed_full",
     _dep.STOP_SOLID_VOLUME: "max_solid_volume",
@@ -287,6 +294,9 @@ class PackingSpec:
     # Spheres in a row that would stick out above the bed height, dropped, before the bed counts
     # as full (0: full at the first one). A flat box (a monolayer) needs a few hundred.
     max_overflows: int = 0
+    # Refuse to build when the estimated memory (memory_estimate) exceeds this many bytes; the
+    # memory available on the machine is always a limit.
+    max_memory: int | None = None
 
     def __post_init__(self):
         _require(
@@ -332,6 +342,15 @@ class PackingSpec:
                 self,
                 "max_solid_volume",
                 _finite_positive("max_solid_volume", self.max_solid_volume),
+            )
+        if self.max_memory is not None:
+            _require(
+                isinstance(self.max_memory, (int, np.integer))
+                and not isinstance(self.max_memory, bool)
+                and self.max_memory > 0,
+                "max_memory",
+                self.max_memory,
+                "must be a positive number of bytes (an integer) or None",
             )
 
 
@@ -406,18 +425,185 @@ def _initial_capacity(spec: PackingSpec) -> int:
     return int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
 
 
+def _estimated_fraction(spec: PackingSpec) -> float:
+    """Solid fraction expected for the adhesion of spec (between the K = 0 and K = 1 figures)."""
+    adhesion = spec.adhesion
+    if isinstance(adhesion, ConstantAdhesion):
+        k = adhesion.k
+    else:
+        k = adhesion.coefficient(spec.sizes.max_radius, spec.sizes.max_radius)
+    return _PHI_K0 + (_PHI_K1 - _PHI_K0) * k
+
+
+def estimate_spheres(spec: PackingSpec) -> int:
+    """Rough number of spheres of a packing of spec (for ordering tasks, memory and grids)."""
+    volume = _estimated_fraction(spec) * spec.box.lx * spec.box.ly * spec.box.height
+    if spec.max_solid_volume is not None:
+        volume = min(volume, spec.max_solid_volume)
+    n = volume / spec.sizes.mean_sphere_volume()
+    if spec.max_spheres is not None:
+        n = min(n, spec.max_spheres)
+    return max(1, round(n))
+
+
+def _cell_sizes(spec: PackingSpec, class_rmax: np.ndarray) -> np.ndarray:
+    """Cell edge of each class grid: _CELL_FACTOR radii, or coarser so that its columns over the
+    floor are at most max(_FLOOR_CELLS_MIN, estimated spheres / classes) (a bed that thin has
+    few spheres per coarse cell). The grid leaves no trace in the packing."""
+    columns = max(_FLOOR_CELLS_MIN, estimate_spheres(spec) / class_rmax.size)
+    floor_cell = math.sqrt(spec.box.lx * spec.box.ly / columns)
+    return np.maximum(_CELL_FACTOR * class_rmax, floor_cell)
+
+
 def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
-    """The fixed inputs of the deposition kernel for spec: sizes, adhesion, box, walls, grids."""
+    """The fixed inputs of the deposition kernel for spec: sizes, adhesion, box, walls, and the
+    grids (with the layers a first sphere needs; build_packing grows them with the bed)."""
     box = spec.box.as_array()
     size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
-    grid_sizes, layout, head, column_top = make_grids(_CELL_FACTOR * class_rmax, class_rmax, box)
+    grid_sizes, layout, head, column_top = make_grids(
+        _cell_sizes(spec, class_rmax), class_rmax, box, _grid_margin(spec)
+    )
     wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
     return {
         "size_mode": size_mode, "size_cdf": size_cdf, "size_values": size_values,
         "class_edges": class_edges, "adhesion": spec.adhesion.as_array(spec.sizes.max_radius),
         "box": box, "wall_normals": wall_normals, "wall_offsets": wall_offsets,
         "grid_sizes": grid_sizes, "layout": layout, "head": head, "column_top": column_top,
+        "grow_at": _grow_height(spec, _grid.covered_height(grid_sizes, layout)),
     }
+
+
+def _grid_margin(spec: PackingSpec) -> float:
+    """Height the grids hold above the highest centre: two largest diameters (a new sphere
+    rests at most one largest diameter above a centre)."""
+    return 4.0 * spec.sizes.max_radius
+
+
+def _grow_height(spec: PackingSpec, covered: float) -> float:
+    """Centre height at which deposit() stops for the grids to grow: the next sphere could rest
+    at up to one largest diameter above it (a millionth of a radius spare for rounding)."""
+    return covered - 2.0 * spec.sizes.max_radius * (1.0 + 1e-6)
+
+
+def _grow(spec: PackingSpec, inputs: dict, top: float) -> None:
+    """Grow the grids in inputs to hold centres up to top plus _grid_margin (geometrically)."""
+    layout, head, covered = _grid.grow_grids(
+        inputs["grid_sizes"], inputs["layout"], inputs["head"], top + _grid_margin(spec)
+    )
+    inputs.update(layout=layout, head=head, grow_at=_grow_height(spec, covered))
+
+
+# Bytes per sphere of the arrays build_packing fills (see _bed_arrays).
+BED_BYTES_PER_SPHERE = 3 * 8 + 8 + 2 + 1 + 3 * 4 + 4
+_UNITS = {"": 1, "b": 1, "kb": 10**3, "mb": 10**6, "gb": 10**9, "tb": 10**12,
+          "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
+
+
+def parse_memory(text: str | int | float) -> int:
+    """Bytes from a number of bytes or a size with a unit: '512MB', '2 GiB', '1.5e9'."""
+    match = re.fullmatch(r"\s*([0-9.]+(?:e[+-]?[0-9]+)?)\s*([a-z]*)\s*", str(text).lower())
+    unit = match and _UNITS.get(match.group(2))
+    value = float(match.group(1)) * unit if unit else math.nan
+    if not (math.isfinite(value) and value >= 1):
+        raise ValueError(
+            f"{text!r} is not a memory size: give bytes or a number with one of the units "
+            "kB, MB, GB, TB (powers of 1000) or KiB, MiB, GiB, TiB (powers of 1024)"
+        )
+    return int(value)
+
+
+def format_bytes(n: float) -> str:
+    """A size for people: '58.2 GB', '731 kB'."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def available_memory() -> int | None:
+    """Bytes this process can still allocate: the machine's available memory, and the limit of
+    its control group (a batch job's allocation) when there is one; None if neither is known."""
+    found = []
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    found.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as limit, \
+                open("/sys/fs/cgroup/memory.current") as used:
+            text = limit.read().strip()
+            if text != "max":
+                found.append(max(0, int(text) - int(used.read().strip())))
+    except (OSError, ValueError):
+        pass
+    return min(found) if found else None
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """What a build of a spec is expected to hold: spheres, their arrays and the search grids."""
+
+    spheres: int
+    bed_bytes: int
+    grid_bytes: int
+
+    @property
+    def bytes(self) -> int:
+        return self.bed_bytes + self.grid_bytes
+
+    def describe(self) -> str:
+        return (
+            f"about {format_bytes(self.bytes)} (an estimated {self.spheres:,} spheres at "
+            f"{BED_BYTES_PER_SPHERE} B each, search grids {format_bytes(self.grid_bytes)})"
+        )
+
+
+def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
+    """Memory a build of spec will allocate: the per-sphere arrays at the capacity build_packing
+    starts with (or the estimated spheres, if more), the grids' columns, and their layers up to
+    the estimated bed height with the growth allowance. Allocates nothing large."""
+    spheres = estimate_spheres(spec)
+    capacity = max(_initial_capacity(spec), spheres)
+    _, _, _, _, class_rmax = _size_arrays(spec.sizes)
+    cell_sizes = _cell_sizes(spec, class_rmax)
+    layout = _grid.grid_layout(cell_sizes, spec.box.as_array())
+    grid_sizes = np.column_stack((cell_sizes, class_rmax))
+    area = spec.box.lx * spec.box.ly
+    bed_height = spheres * spec.sizes.mean_sphere_volume() / (_estimated_fraction(spec) * area)
+    layers = np.minimum(
+        np.ceil(_grid.layers_needed(grid_sizes, layout, bed_height + _grid_margin(spec))
+                * (1.0 + _grid.GROWTH)),
+        layout[:, _grid.NZ],
+    )
+    columns = layout[:, _grid.NX] * layout[:, _grid.NY]
+    grid_bytes = int(np.sum(columns * (8.0 + 4.0 * layers)))
+    return MemoryEstimate(spheres, capacity * BED_BYTES_PER_SPHERE, grid_bytes)
+
+
+class MemoryLimitError(MemoryError):
+    """A packing refused before any work: its estimated memory exceeds what is available."""
+
+
+def memory_problem(spec: PackingSpec, available: int | None = None) -> str | None:
+    """Why spec cannot be built in memory (one line with the estimate), or None if it fits.
+
+    available: the bytes to compare with (default: available_memory() of this machine)."""
+    estimate = memory_estimate(spec)
+    available = available_memory() if available is None else available
+    limits = []
+    if available is not None and estimate.bytes > available:
+        limits.append(f"the {format_bytes(available)} of memory available")
+    if spec.max_memory is not None and estimate.bytes > spec.max_memory:
+        limits.append(f"max_memory = {format_bytes(spec.max_memory)}")
+    if not limits:
+        return None
+    return (
+        f"the packing needs {estimate.describe()}, more than {' and '.join(limits)}: lower "
+        "max_spheres or max_solid_volume, or use a smaller container or fewer fine spheres"
+    )
 
 
 def _bed_arrays(capacity: int) -> dict[str, np.ndarray]:
@@ -441,8 +627,8 @@ def _deposit_arguments(
         bed["supports"], inputs["size_mode"], inputs["size_cdf"], inputs["size_values"],
         inputs["class_edges"], inputs["adhesion"], inputs["box"], inputs["wall_normals"],
         inputs["wall_offsets"], inputs["grid_sizes"], inputs["layout"], inputs["head"],
-        inputs["column_top"], bed["next_in_cell"], solid_volume, spec.max_solid_volume or 0.0,
-        spec.max_overflows, overflows, counters,
+        inputs["column_top"], bed["next_in_cell"], inputs["grow_at"], solid_volume,
+        spec.max_solid_volume or 0.0, spec.max_overflows, overflows, counters,
     )
 
 
@@ -470,11 +656,15 @@ def build_packing(
     Filling stops when the next sphere would rest sticking out above box.height (that sphere is
     dropped), or at max_spheres, or once max_solid_volume is reached. progress(n, seconds) is
     called between chunks of spheres. The same spec and generator state give the same packing.
+    Raises MemoryLimitError, before any work, when memory_problem(spec) says it cannot fit.
     """
     if not isinstance(spec, PackingSpec):
         raise TypeError(f"spec must be a PackingSpec, not {type(spec).__name__}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, not {type(rng).__name__}")
+    problem = memory_problem(spec)
+    if problem is not None:
+        raise MemoryLimitError(problem)
     inputs = _kernel_inputs(spec)
     capacity = _initial_capacity(spec)
     bed = _bed_arrays(capacity)
@@ -503,6 +693,9 @@ def build_packing(
                 f"sphere {n} (radius {bed['radii'][n]:g}) did not come to rest within "
                 f"{_dep.MAX_EVENTS_PER_SPHERE} events; last position {bed['centers'][n].tolist()}"
             )
+        if code == _dep.STOP_GRID_FULL:
+            _grow(spec, inputs, float(bed["centers"][:n, 2].max()))
+            code = _dep.STOP_CHUNK_DONE
         if code != _dep.STOP_CHUNK_DONE:
             reason = _STOP_NAMES[code]
         elif limit is not None and n >= limit:
@@ -577,7 +770,10 @@ def drop_sphere(
         )
     class_radii = np.unique(np.append(radii, radius))
     box_array = box.as_array()
-    grid_sizes, layout, head, column_top = make_grids(2.0 * class_radii, class_radii, box_array)
+    top = float(centers[:, 2].max(initial=0.0)) + 4.0 * class_radii[-1]
+    grid_sizes, layout, head, column_top = make_grids(
+        2.0 * class_radii, class_radii, box_array, top
+    )
     next_in_cell = np.empty(max(1, radii.size), dtype=np.int32)
     for i in range(radii.size):
         c = int(np.searchsorted(class_radii, radii[i]))

@@ -42,6 +42,7 @@ from packbed.kernels.grid import (
     NX,
     NY,
     NZ,
+    NZ_ALLOC,
     cell_index,
     grid_insert,
 )
@@ -59,6 +60,7 @@ STOP_CHUNK_DONE = 0
 STOP_BED_FULL = 1
 STOP_SOLID_VOLUME = 2
 STOP_ERROR = 3
+STOP_GRID_FULL = 4  # the bed reached grow_at: the caller grows the grids (grow_grids), goes on
 
 # Size-distribution modes.
 SIZES_DISCRETE = 0
@@ -258,7 +260,8 @@ def _fall_event(
         ix1 = cell_index(px + reach, h, nx)
         iy0 = cell_index(py - reach, h, ny)
         iy1 = cell_index(py + reach, h, ny)
-        iz = cell_index(pz, h, nz)
+        # The layers above the allocated ones are empty: start from the highest allocated.
+        iz = min(cell_index(pz, h, nz), layout[c, NZ_ALLOC] - 1)
         while iz >= 0:
             # Every sphere of this layer is hit, if at all, at least this far down.
             if pz - ((iz + 1) * h + reach) >= best_t:
@@ -382,7 +385,9 @@ def _arc_sphere_event(
             iy0 = cell_index(y_lo - reach, h, ny)
             iy1 = cell_index(y_hi + reach, h, ny)
             iz0 = cell_index(z_lo - reach, h, nz)
-            iz1 = cell_index(z_hi + reach, h, nz)
+            # Layers above the allocated ones are empty: the same non-empty cells, in the same
+            # order, as in a grid over the whole box.
+            iz1 = min(cell_index(z_hi + reach, h, nz), layout[c, NZ_ALLOC] - 1)
             for iz in range(iz0, iz1 + 1):
                 gz = max(0.0, iz * h - mz, mz - (iz + 1) * h)
                 for ix in range(ix0, ix1 + 1):
@@ -970,13 +975,16 @@ def deposit(
     head,
     column_top,
     next_in_cell,
+    grow_at,
     solid_volume,
     max_solid_volume,
     max_overflows,
     overflows,
     counters,
 ):
-    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
+    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met,
+    or a centre at grow_at or above was put in the grids (STOP_GRID_FULL: the next sphere could
+    rest above their allocated layers).
 
     A sphere that would come to rest sticking out above the box height is not kept; the bed is full
     when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
@@ -1051,4 +1059,6 @@ def deposit(
             i += 1
             if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
                 reason = STOP_SOLID_VOLUME
+            elif final[2] >= grow_at:
+                reason = STOP_GRID_FULL
     return i, reason
