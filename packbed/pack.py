@@ -15,6 +15,7 @@ and counts as attributes) and FILE.xdmf beside it, which ParaView opens directly
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 import sys
 import time
@@ -31,6 +32,8 @@ from packbed.packing import (
     LogNormalSizes,
     PackingSpec,
     build_packing,
+    memory_problem,
+    parse_memory,
     report_hint,
 )
 
@@ -72,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
         help="container and bed height (default: the unit cube)",
     )
     parser.add_argument("--max-spheres", type=int, help="stop after this many spheres")
+    parser.add_argument("--max-memory", metavar="SIZE",
+                        help="refuse a bed whose estimated memory is above SIZE (bytes, or e.g. "
+                        "500MB, 2GiB; the memory available is always a limit)")
     parser.add_argument("--max-overflows", type=int, metavar="N",
                         help="drop up to N spheres in a row that would stick out above the bed "
                         "before it counts as full (default 0: full at the first; a monolayer in "
@@ -120,7 +126,10 @@ def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
     rng = np.random.default_rng(np.random.SeedSequence(entropy))
     attrs = {"seed_entropy": entropy, "config_source": cfg.source, "case": index,
              "case_label": case.label, "replica": replica}
-    return case.packing_spec(), rng, attrs
+    spec = case.packing_spec()
+    if args.max_memory is not None:
+        spec = dataclasses.replace(spec, max_memory=parse_memory(args.max_memory))
+    return spec, rng, attrs
 
 
 def _spec(args) -> PackingSpec:
@@ -140,6 +149,7 @@ def _spec(args) -> PackingSpec:
         adhesion=ConstantAdhesion(args.K or 0.0, args.K_wall or 0.0),
         max_spheres=args.max_spheres,
         max_overflows=args.max_overflows or 0,
+        max_memory=None if args.max_memory is None else parse_memory(args.max_memory),
     )
 
 
@@ -155,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
             rng, attrs = np.random.default_rng(seed), {"seed": seed}
     except ValueError as exc:
         print(f"packbed.pack: {exc}", file=sys.stderr)
+        return 2
+    problem = memory_problem(spec)
+    if problem is not None:
+        print(f"packbed.pack: refused: {problem}", file=sys.stderr)
         return 2
     from packbed.io import OutputExistsError, write_packing
 
@@ -179,22 +193,21 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         packing = build_packing(spec, rng, progress=progress)
+        report = None if args.no_check else check(packing)
     except DepositionError as exc:
         print(f"packbed.pack: {exc}. {report_hint()}", file=sys.stderr)
         return 1
     except MemoryError as exc:
-        print(f"packbed.pack: not enough memory for this bed ({exc}): the search grids are "
-              "dense over the whole container, with cells of about one diameter of each size "
-              "class; use a smaller container or size ratio", file=sys.stderr)
+        # The estimate passed (it is checked above) but the machine ran out all the same.
+        print(f"packbed.pack: out of memory ({exc or 'MemoryError'}) although the estimate "
+              f"allowed it: {memory_problem(spec, available=0)}", file=sys.stderr)
         return 1
-    if not args.no_check:
-        report = check(packing)
-        if not report.ok:
-            print(
-                "packbed.pack: the packing failed its check: " + "; ".join(report.problems),
-                file=sys.stderr,
-            )
-            return 1
+    if report is not None and not report.ok:
+        print(
+            "packbed.pack: the packing failed its check: " + "; ".join(report.problems),
+            file=sys.stderr,
+        )
+        return 1
     command = shlex.join([sys.executable, "-m", "packbed.pack", *(argv or sys.argv[1:])])
     try:
         write_packing(

@@ -1,0 +1,127 @@
+"""Memory follows the bed, not the container: grids grown with the bed, refusal before work."""
+
+import numpy as np
+import pytest
+
+import packbed.packing as packing_module
+from packbed.kernels import grid
+from packbed.pack import main as pack_main
+from packbed.packing import (
+    Box,
+    ConstantAdhesion,
+    DiscreteSizes,
+    MemoryLimitError,
+    PackingSpec,
+    build_packing,
+    memory_estimate,
+    memory_problem,
+    parse_memory,
+)
+
+
+def _record_grids(monkeypatch):
+    """Wrap the deposition kernel to record (layout, head, column_top) of each call."""
+    seen = []
+    real = packing_module._dep.deposit
+
+    def deposit(*args):
+        seen.append((args[17].copy(), args[18].size, args[19].size))
+        return real(*args)
+
+    monkeypatch.setattr(packing_module._dep, "deposit", deposit)
+    return seen
+
+
+def test_a_thin_bed_on_a_wide_floor_allocates_little(monkeypatch):
+    """20,000 fines on a 2 x 2 floor, 1 high: a grid dense over the box would have 7.8e9 cells
+    of 4 bytes (cells of 2 diameters); the grids must hold a few bytes per sphere plus the
+    columns' floor of _FLOOR_CELLS_MIN."""
+    seen = _record_grids(monkeypatch)
+    spec = PackingSpec(sizes=DiscreteSizes((0.0002,), (1.0,)), box=Box(2.0, 2.0, 1.0),
+                       max_spheres=20_000)
+    packing = build_packing(spec, np.random.default_rng(1))
+    assert packing.n_spheres == 20_000
+    layout, head_cells, columns = seen[-1]
+    assert layout[0, grid.NZ] >= 100  # the box is over a hundred (coarse) layers high
+    assert layout[0, grid.NZ_ALLOC] <= 3  # of which the bed needs a few
+    grid_bytes = 4 * head_cells + 8 * columns
+    assert grid_bytes <= 20 * 20_000 + 12 * packing_module._FLOOR_CELLS_MIN
+    estimate = memory_estimate(spec)
+    assert estimate.spheres == 20_000
+    assert grid_bytes <= estimate.grid_bytes
+
+
+def test_the_grid_grows_with_the_bed_and_leaves_no_trace(monkeypatch):
+    """Layers allocated as the bed rises (several growths) give the packing of grids allocated
+    over the whole box at once."""
+    spec = PackingSpec(sizes=DiscreteSizes((0.05, 0.01), (0.6, 0.4)), box=Box(0.5, 0.5, 1.2),
+                       adhesion=ConstantAdhesion(0.2))
+    seen = _record_grids(monkeypatch)
+    grown = build_packing(spec, np.random.default_rng(8))
+    allocated = [layout[:, grid.NZ_ALLOC].tolist() for layout, _, _ in seen]
+    assert len({tuple(a) for a in allocated}) >= 3, allocated
+    assert allocated[-1] <= seen[-1][0][:, grid.NZ].tolist()
+    monkeypatch.setattr(packing_module, "_grid_margin", lambda spec: spec.box.height)
+    seen.clear()
+    whole = build_packing(spec, np.random.default_rng(8))
+    assert len(seen) == 1
+    assert np.all(seen[0][0][:, grid.NZ_ALLOC] == seen[0][0][:, grid.NZ])
+    np.testing.assert_array_equal(grown.centers, whole.centers)
+    np.testing.assert_array_equal(grown.supports, whole.supports)
+
+
+def _deposit_must_not_run(monkeypatch):
+    def deposit(*args):
+        raise AssertionError("the kernel ran for a refused packing")
+
+    monkeypatch.setattr(packing_module._dep, "deposit", deposit)
+
+
+def test_a_bed_over_max_memory_is_refused_before_any_work(monkeypatch):
+    _deposit_must_not_run(monkeypatch)
+    spec = PackingSpec(sizes=DiscreteSizes((0.01,), (1.0,)), max_memory=10**6)
+    with pytest.raises(MemoryLimitError) as refused:
+        build_packing(spec, np.random.default_rng(0))
+    message = str(refused.value)
+    assert "\n" not in message
+    estimate = memory_estimate(spec)
+    assert f"an estimated {estimate.spheres:,} spheres" in message
+    assert "more than max_memory = 1 MB" in message
+    assert memory_problem(PackingSpec(sizes=spec.sizes, max_memory=10**9)) is None
+
+
+def test_a_bed_larger_than_the_machine_is_refused(monkeypatch):
+    """Fines filling the unit cube: 1.4e11 spheres, terabytes, against the available memory."""
+    _deposit_must_not_run(monkeypatch)
+    spec = PackingSpec(sizes=DiscreteSizes((0.0001,), (1.0,)))
+    with pytest.raises(MemoryError, match=r"needs about [0-9.]+ TB .* of memory available"):
+        build_packing(spec, np.random.default_rng(0))
+    assert "available" in memory_problem(spec, available=10**9)
+    assert memory_problem(spec, available=10**15) is None
+
+
+def test_pack_refuses_with_one_line(tmp_path, capsys, monkeypatch):
+    _deposit_must_not_run(monkeypatch)
+    out = tmp_path / "bed.h5"
+    for extra, limit in ((["--max-memory", "2MiB"], "max_memory = 2.1 MB"), ([], "available")):
+        code = pack_main(["--radius", "0.0001", "--max-spheres", "10000000000", *extra,
+                          "-o", str(out), "--quiet"])
+        err = capsys.readouterr().err
+        assert code == 2
+        (line,) = err.splitlines()
+        assert line.startswith("packbed.pack: refused: the packing needs about ")
+        assert "an estimated 10,000,000,000 spheres" in line
+        assert limit in line
+        assert not out.exists()
+
+
+def test_memory_sizes_parse_with_units():
+    assert parse_memory("512MB") == 512 * 10**6
+    assert parse_memory("2 GiB") == 2 * 2**30
+    assert parse_memory("1.5e9") == 1_500_000_000
+    assert parse_memory(4096) == 4096
+    for bad in ("2 XB", "-1GB", "", "0.1"):
+        with pytest.raises(ValueError, match="is not a memory size"):
+            parse_memory(bad)
+    with pytest.raises(ValueError, match="max_memory"):
+        PackingSpec(max_memory=0)
