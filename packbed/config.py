@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from packbed.packing import WALL_K_REASON
+from packbed.packing import WALL_K_REASON, parse_memory
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -158,6 +158,20 @@ def _text(value, path):
 _text.allowed = "a string"
 
 
+def _memory_size(value, path):
+    """A size in bytes: a number, or a string with a unit ("8GB", "512 MiB")."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise _bad(path, value, _memory_size.allowed)
+    try:
+        return parse_memory(value)
+    except ValueError:
+        raise _bad(path, value, _memory_size.allowed) from None
+
+
+_memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB, GB, TB "
+                        "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
+
+
 def _vector(element, *, length: int | None = None, what: str = "values"):
     """Check for a list of values each accepted by element (exactly `length` of them if given)."""
     allowed = f"a list of {length} {what}" if length else f"a non-empty list of {what}"
@@ -278,6 +292,9 @@ class StoppingConfig:
     max_overflows: int = _param(0, "spheres in a row that would stick out above the bed, dropped, "
                                 "before the bed is full (0: at the first; a monolayer needs "
                                 "a few hundred)", _integer(0))
+    max_memory: int | None = _param(None, "refuse a packing whose estimated memory is above "
+                                    "this (the memory available is always a limit)",
+                                    _optional(_memory_size), unit="bytes", sweep=False)
 
 
 @dataclass(frozen=True)
@@ -394,7 +411,8 @@ class Case:
         return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion,
                                max_spheres=p.stopping.max_spheres,
                                max_solid_volume=p.stopping.max_solid_volume,
-                               max_overflows=p.stopping.max_overflows)
+                               max_overflows=p.stopping.max_overflows,
+                               max_memory=p.stopping.max_memory)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -810,10 +828,16 @@ def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
     return out
 
 
+# Parameters that refuse a packing but never change one: left out of the fingerprint, so that a
+# sweep can be resumed with another limit.
+_NOT_RESULTS = frozenset({"stopping.max_memory"})
+
+
 def config_fingerprint(cfg: SweepConfig) -> str:
     """SHA-256 of everything that determines the results (not comments or formatting), so a
     resumed run can tell whether its checkpoints belong to the same sweep."""
-    cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)]]
+    cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)
+                                 if p not in _NOT_RESULTS]]
              for c in expand_cases(cfg)]
     canonical = json.dumps({"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output),
                             "cases": cases}, sort_keys=True)

@@ -415,14 +415,15 @@ def _size_arrays(sizes: Sizes):
 
 
 def _initial_capacity(spec: PackingSpec) -> int:
-    if spec.max_spheres is not None:
-        return int(spec.max_spheres)
+    """Rows of the first allocation: max_spheres, unless the box holds far fewer (a generous
+    bound from its volume, or from max_solid_volume); build_packing grows them if needed."""
     mixture = not (isinstance(spec.sizes, DiscreteSizes) and len(spec.sizes.radii) == 1)
     fraction = _ALLOCATION_PACKING_FRACTION[int(mixture)]
     volume = spec.box.lx * spec.box.ly * spec.box.height * fraction
     if spec.max_solid_volume is not None:
         volume = min(volume, spec.max_solid_volume * 1.05)
-    return int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
+    bound = int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
+    return bound if spec.max_spheres is None else min(int(spec.max_spheres), bound)
 
 
 def _estimated_fraction(spec: PackingSpec) -> float:
@@ -544,20 +545,22 @@ def available_memory() -> int | None:
 
 @dataclass(frozen=True)
 class MemoryEstimate:
-    """What a build of a spec is expected to hold: spheres, their arrays and the search grids."""
+    """What a build of a spec is expected to hold: spheres, the rows of their arrays (capacity)
+    and the search grids."""
 
     spheres: int
-    bed_bytes: int
+    capacity: int
     grid_bytes: int
 
     @property
     def bytes(self) -> int:
-        return self.bed_bytes + self.grid_bytes
+        return self.capacity * BED_BYTES_PER_SPHERE + self.grid_bytes
 
     def describe(self) -> str:
         return (
-            f"about {format_bytes(self.bytes)} (an estimated {self.spheres:,} spheres at "
-            f"{BED_BYTES_PER_SPHERE} B each, search grids {format_bytes(self.grid_bytes)})"
+            f"about {format_bytes(self.bytes)} (an estimated {self.spheres:,} spheres, arrays "
+            f"for {self.capacity:,} at {BED_BYTES_PER_SPHERE} B each, search grids "
+            f"{format_bytes(self.grid_bytes)})"
         )
 
 
@@ -580,7 +583,7 @@ def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
     )
     columns = layout[:, _grid.NX] * layout[:, _grid.NY]
     grid_bytes = int(np.sum(columns * (8.0 + 4.0 * layers)))
-    return MemoryEstimate(spheres, capacity * BED_BYTES_PER_SPHERE, grid_bytes)
+    return MemoryEstimate(spheres, capacity, grid_bytes)
 
 
 class MemoryLimitError(MemoryError):

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from packbed import __version__, parallel
+from packbed import packing as engine
 from packbed.check import check
 from packbed.config import (
     DEFAULT_CONFIG_YAML,
@@ -46,7 +47,7 @@ from packbed.io import (
     read_results,
     write_results,
 )
-from packbed.packing import DepositionError, build_packing, report_hint
+from packbed.packing import DepositionError, build_packing, format_bytes, report_hint
 from packbed.profiles import (
     AXES,
     DEFAULT_MARGIN_DIAMETERS,
@@ -81,8 +82,6 @@ EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable (the SLURM 
 # For the --dry-run estimate only: spheres per second per rank, build + check + profile, measured
 # end to end on one core of the development machine (monodisperse, K = 0).
 NOMINAL_SPHERES_PER_SECOND = 70_000.0
-# Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
-_PHI_K0, _PHI_K1 = 0.58, 0.15
 _BYTES_PER_SPHERE = 8 * 3 + 8 + 2 + 1 + 4 * 3  # centers, radii, size_class, status, supports
 DEFAULT_OUTPUT_NAME = "packbed-default.h5"
 
@@ -116,21 +115,20 @@ def n_classes(case: Case) -> int:
 
 
 def estimate_spheres(case: Case) -> int:
-    """Rough number of spheres of one packing of the case (for ordering tasks and estimates)."""
-    spec = case.packing_spec()
-    adhesion = spec.adhesion
-    if hasattr(adhesion, "k"):
-        k = adhesion.k
-    else:
-        k = adhesion.coefficient(spec.sizes.max_radius, spec.sizes.max_radius)
-    phi = _PHI_K0 + (_PHI_K1 - _PHI_K0) * k
-    volume = phi * spec.box.lx * spec.box.ly * spec.box.height
-    if spec.max_solid_volume is not None:
-        volume = min(volume, spec.max_solid_volume)
-    n = volume / spec.sizes.mean_sphere_volume()
-    if spec.max_spheres is not None:
-        n = min(n, spec.max_spheres)
-    return max(1, round(n))
+    """Rough number of spheres of one packing of the case (packbed.packing.estimate_spheres)."""
+    return engine.estimate_spheres(case.packing_spec())
+
+
+def memory_problem(cases: list[Case]) -> str | None:
+    """The first case whose packings cannot fit in this rank's memory or under its max_memory
+    (packbed.packing.memory_problem), as one line; None if all fit."""
+    available = engine.available_memory()
+    for case in cases:
+        problem = engine.memory_problem(case.packing_spec(), available)
+        if problem is not None:
+            label = "" if case.label == f"case {case.index}" else f" ({case.label})"
+            return f"case {case.index}{label}: {problem}"
+    return None
 
 
 def _margin(case: Case) -> float:
@@ -572,9 +570,10 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ctx: parallel.Context,
     profile_bytes = sum(c.replicas * c.params.analysis.n_points * 8 * 1.5 for c in cases)
     print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings, about {spheres:,} "
           f"spheres in all (estimated)")
-    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  label")
-    for c, e in zip(cases, estimates, strict=True):
-        print(f"{c.index:>4}  {c.replicas:>8}  {e:>15,}  {c.label}")
+    memory = [engine.memory_estimate(c.packing_spec()).bytes for c in cases]
+    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'memory/packing':>14}  label")
+    for c, e, m in zip(cases, estimates, memory, strict=True):
+        print(f"{c.index:>4}  {c.replicas:>8}  {e:>15,}  {format_bytes(m):>14}  {c.label}")
         for line in adhesion_lines(c):
             print(line)
     core_seconds = spheres / NOMINAL_SPHERES_PER_SECOND
@@ -587,6 +586,13 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], ctx: parallel.Context,
     if cfg.output.save_particles:
         size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
     print(size)
+    available = engine.available_memory()
+    problem = memory_problem(cases)
+    print(f"memory: up to {format_bytes(max(memory))} per rank (its largest packing; a rank "
+          f"builds one at a time), {format_bytes(max(memory) * ctx.size)} for {ctx.size} "
+          f"rank(s) on one node; available here: "
+          f"{'unknown' if available is None else format_bytes(available)}"
+          + (f"; refused: {problem}" if problem else ""))
     order = sorted(((e, c.index, c) for c, e in zip(cases, estimates, strict=True)),
                    key=lambda t: (-t[0], t[1]))
     print("tasks in hand-out order (largest first):")
@@ -677,13 +683,16 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
             sys.stdout.write(DEFAULT_CONFIG_YAML)
         return EXIT_OK
 
-    # Every rank validates the config before the first collective call.
+    # Every rank validates the config, and that its packings fit in the memory of its node,
+    # before the first collective call.
     error = None
     try:
         cfg = load_config(args.config)
         cases = expand_cases(cfg)
     except ConfigError as exc:
         error = str(exc)
+    if error is None and not args.dry_run:
+        error = memory_problem(cases)
     errors = ctx.gather(error)
     if not ctx.all_true(error is None):
         if ctx.is_root:
@@ -931,7 +940,7 @@ def main(argv: list[str] | None = None) -> int:
             return _stop_at_once(ctx, argv, str(exc) or "interrupted (SIGINT)")
         except TaskError as exc:
             # An engine failure is one line with what to report; anything else gets its traceback.
-            cause = None if isinstance(exc.__cause__, DepositionError) else exc
+            cause = None if isinstance(exc.__cause__, (DepositionError, MemoryError)) else exc
             ctx.abort(f"packbed.sweep: error: {exc}", cause)
             return EXIT_FAILED
         except BaseException as exc:

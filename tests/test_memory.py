@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 import packbed.packing as packing_module
+from packbed import sweep
+from packbed.config import ConfigError, config_fingerprint, expand_cases, load_config
 from packbed.kernels import grid
 from packbed.pack import main as pack_main
 from packbed.packing import (
@@ -13,6 +15,7 @@ from packbed.packing import (
     MemoryLimitError,
     PackingSpec,
     build_packing,
+    format_bytes,
     memory_estimate,
     memory_problem,
     parse_memory,
@@ -125,3 +128,39 @@ def test_memory_sizes_parse_with_units():
             parse_memory(bad)
     with pytest.raises(ValueError, match="max_memory"):
         PackingSpec(max_memory=0)
+
+
+def test_the_sweep_config_takes_max_memory_with_units():
+    cfg = load_config("stopping: {max_spheres: 100, max_memory: 5 MB}\n")
+    (case,) = expand_cases(cfg)
+    assert case.packing_spec().max_memory == 5 * 10**6
+    # A limit refuses packings but changes none: a sweep resumes under another one.
+    assert config_fingerprint(cfg) == config_fingerprint(load_config("stopping: "
+                                                                     "{max_spheres: 100}\n"))
+    for text, allowed in (("lots", "a number of bytes >= 1, or a string with a unit"),
+                          ("[1GB, 2GB]", "(this parameter cannot be a list)")):
+        with pytest.raises(ConfigError, match=r"stopping\.max_memory: .* is not allowed: ") as e:
+            load_config(f"stopping: {{max_memory: {text}}}\n")
+        assert allowed in str(e.value)
+
+
+def test_the_sweep_refuses_before_any_work_and_dry_run_shows_the_estimate(tmp_path, capsys,
+                                                                        monkeypatch):
+    _deposit_must_not_run(monkeypatch)
+    config = tmp_path / "m.yaml"
+    config.write_text("replicas: 2\nsizes: {radii: [0.0005]}\n"
+                      "stopping: {max_spheres: [1000, 200000], max_memory: 5MB}\n")
+    out = tmp_path / "m.h5"
+    assert sweep.main([str(config), "-o", str(out)]) == sweep.EXIT_USAGE
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("packbed.sweep: error: case 1 (max_spheres=200000): the packing "
+                           "needs about ")
+    assert "more than max_memory = 5 MB" in line
+    assert list(tmp_path.iterdir()) == [config]
+    assert sweep.main([str(config), "--dry-run"]) == sweep.EXIT_OK
+    printed = capsys.readouterr().out
+    big = memory_estimate(expand_cases(load_config(config))[1].packing_spec())
+    assert big.spheres == 200_000
+    assert "memory/packing" in printed
+    assert f"memory: up to {format_bytes(big.bytes)} per rank" in printed
+    assert "refused: case 1 (max_spheres=200000)" in printed
