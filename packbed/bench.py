@@ -3,6 +3,7 @@
     python -m packbed.bench                 # the four cases of issue 2, each in its own process
     python -m packbed.bench --case mono     # one case
     python -m packbed.bench --scaling       # spheres/s from 1e4 to 1e7 spheres
+    python -m packbed.bench --memory        # peak memory of thin layers of fines (issue 9)
     python -m packbed.bench --refcounts     # reference-count operations left in the kernels
     python -m packbed.bench --compare-targets --case mono   # host vs generic, side by side
 
@@ -27,7 +28,14 @@ import time
 
 import numpy as np
 
-from packbed.packing import Box, ConstantAdhesion, DiscreteSizes, PackingSpec, build_packing
+from packbed.packing import (
+    Box,
+    ConstantAdhesion,
+    DiscreteSizes,
+    PackingSpec,
+    build_packing,
+    memory_estimate,
+)
 
 _R1 = 0.05
 CASES = {
@@ -41,7 +49,15 @@ SCALING = {
     f"mono-1e{k}": (DiscreteSizes((0.01 * (10**k / 1.3e5) ** (-1 / 3),), (1.0,)), 0.0)
     for k in (4, 5, 6, 7)
 }
-ALL = {**CASES, **SCALING}
+# Thin layers of 200,000 fines on a floor far wider than they cover (issue 9: the grids were
+# dense over the box, 658 MB for r = 0.0005 and 58 GiB refused for r = 0.0001): the memory must
+# follow the spheres. name: (sizes, K, box, max_spheres).
+THIN = {
+    "thin-r0.0005": (DiscreteSizes((0.0005,), (1.0,)), 0.0, Box(), 200_000),
+    "thin-r0.0001": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(), 200_000),
+    "thin-r0.0001-wide": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(10.0, 10.0, 1.0), 200_000),
+}
+ALL = {**CASES, **SCALING, **{name: case[:2] for name, case in THIN.items()}}
 # Cases that take a minute or more: timed once unless --repeat says otherwise.
 LARGE = {"four-fraction", "mono-1e7"}
 
@@ -60,12 +76,13 @@ def _current_rss_mb() -> float:
 def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
     """Build the named case after a small warm-up packing (which compiles the kernels)."""
     sizes, k = ALL[name]
+    box, max_spheres = THIN[name][2:] if name in THIN else (Box(), None)
     repeat = repeat or (1 if name in LARGE else 3)
     adhesion = ConstantAdhesion(k)
-    warm = PackingSpec(sizes=sizes, adhesion=adhesion, max_spheres=200)
+    warm = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=200)
     build_packing(warm, np.random.default_rng(seed))
     base_mb = _current_rss_mb()
-    spec = PackingSpec(sizes=sizes, box=Box(), adhesion=adhesion)
+    spec = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=max_spheres)
     seconds, walls = [], []
     packing = None
     for _ in range(repeat):
@@ -89,6 +106,8 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
         "wall_seconds": round(float(np.median(walls)), 3),
         "K": k,
         "radii": list(sizes.radii),
+        "box": [box.lx, box.ly, box.height],
+        "estimated_bytes_per_sphere": round(memory_estimate(spec).bytes / packing.n_spheres, 1),
         "machine": machine(),
     }
 
@@ -252,6 +271,8 @@ def main(argv: list[str] | None = None) -> int:
         help="case to run (repeatable; default: the four issue-2 cases)",
     )
     parser.add_argument("--scaling", action="store_true", help="run the 1e4..1e7 series")
+    parser.add_argument("--memory", action="store_true",
+                        help="run the thin-layer cases (" + ", ".join(THIN) + "): peak memory")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=None,
                         help="timed builds per case (default 3; 1 for the two largest)")
@@ -277,7 +298,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
     if args.refcounts:
         return _print_refcounts(tuple(args.target or REFCOUNT_TARGETS))
-    names = args.case or (sorted(SCALING) if args.scaling else list(CASES))
+    names = args.case or (
+        sorted(SCALING) if args.scaling else list(THIN) if args.memory else list(CASES)
+    )
     if len(names) == 1:
         print(json.dumps(run_case(names[0], args.seed, args.repeat)), flush=True)
         return 0
