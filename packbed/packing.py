@@ -494,15 +494,14 @@ def _grow(spec: PackingSpec, inputs: dict, top: float) -> None:
     inputs.update(layout=layout, head=head, grow_at=_grow_height(spec, covered))
 
 
-# Bytes per sphere of the arrays build_packing fills (see _bed_arrays).
-BED_BYTES_PER_SPHERE = 3 * 8 + 8 + 2 + 1 + 3 * 4 + 4
 _UNITS = {"": 1, "b": 1, "kb": 10**3, "mb": 10**6, "gb": 10**9, "tb": 10**12,
           "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
 
 
 def parse_memory(text: str | int | float) -> int:
     """Bytes from a number of bytes or a size with a unit: '512MB', '2 GiB', '1.5e9'."""
-    match = re.fullmatch(r"\s*([0-9.]+(?:e[+-]?[0-9]+)?)\s*([a-z]*)\s*", str(text).lower())
+    match = re.fullmatch(r"\s*((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:e[+-]?[0-9]+)?)\s*([a-z]*)\s*",
+                         str(text).lower())
     unit = match and _UNITS.get(match.group(2))
     value = float(match.group(1)) * unit if unit else math.nan
     if not (math.isfinite(value) and value >= 1):
@@ -619,6 +618,10 @@ def _bed_arrays(capacity: int) -> dict[str, np.ndarray]:
         "supports": np.empty((capacity, 3), dtype=np.int32),
         "next_in_cell": np.empty(capacity, dtype=np.int32),
     }
+
+
+# Bytes per sphere of the arrays build_packing fills.
+BED_BYTES_PER_SPHERE = sum(a.nbytes for a in _bed_arrays(1).values())
 
 
 def _deposit_arguments(

@@ -123,7 +123,7 @@ def test_memory_sizes_parse_with_units():
     assert parse_memory("2 GiB") == 2 * 2**30
     assert parse_memory("1.5e9") == 1_500_000_000
     assert parse_memory(4096) == 4096
-    for bad in ("2 XB", "-1GB", "", "0.1"):
+    for bad in ("2 XB", "-1GB", "", "0.1", "1.2.3", "."):
         with pytest.raises(ValueError, match="is not a memory size"):
             parse_memory(bad)
     with pytest.raises(ValueError, match="max_memory"):

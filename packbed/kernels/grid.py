@@ -72,14 +72,11 @@ def grow_grids(grid_sizes, layout, head, height):
     keep their spheres) and covered_height of the new layout.
     """
     needed = layers_needed(grid_sizes, layout, height)
-    if np.all(needed <= layout[:, NZ_ALLOC]):
-        new_layout = layout.copy()
-    else:
-        grown = np.ceil(needed * (1.0 + GROWTH)).astype(np.int64)
-        target = np.minimum(np.maximum(grown, layout[:, NZ_ALLOC]), layout[:, NZ])
-        new_layout = layout.copy()
-        new_layout[:, NZ_ALLOC] = np.where(needed > layout[:, NZ_ALLOC], target,
-                                           layout[:, NZ_ALLOC])
+    new_layout = layout.copy()
+    short = needed > layout[:, NZ_ALLOC]
+    if np.any(short):
+        grown = np.minimum(np.ceil(needed * (1.0 + GROWTH)).astype(np.int64), layout[:, NZ])
+        new_layout[short, NZ_ALLOC] = grown[short]
         layer = layout[:, NX] * layout[:, NY]
         cells = layer * new_layout[:, NZ_ALLOC]
         new_layout[:, HEAD_START] = np.concatenate(([0], np.cumsum(cells)[:-1]))
@@ -99,11 +96,6 @@ def covered_height(grid_sizes, layout):
     if not np.any(partial):
         return math.inf
     return float(np.min(layout[partial, NZ_ALLOC] * grid_sizes[partial, CELL_SIZE]))
-
-
-def grid_bytes(grid_sizes, layout, head, column_top):
-    """Bytes held by the grid arrays."""
-    return grid_sizes.nbytes + layout.nbytes + head.nbytes + column_top.nbytes
 
 
 @kernel
