@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from packbed.packing import WALL_K_REASON, PackingSpec
+from packbed.packing import WALL_K_REASON, PackingSpec, parse_memory
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -171,6 +171,20 @@ def _unit_name(value, path):
 _unit_name.allowed = "a unit name of 1 to 16 characters without spaces, e.g. mm"
 
 
+def _memory_size(value, path):
+    """A size in bytes: a number, or a string with a unit ("8GB", "512 MiB")."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise _bad(path, value, _memory_size.allowed)
+    try:
+        return parse_memory(value)
+    except ValueError:
+        raise _bad(path, value, _memory_size.allowed) from None
+
+
+_memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB, GB, TB "
+                        "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
+
+
 def _vector(element, *, length: int | None = None, what: str = "values"):
     """Check for a list of values each accepted by element (exactly `length` of them if given)."""
     allowed = f"a list of {length} {what}" if length else f"a non-empty list of {what}"
@@ -294,6 +308,9 @@ class StoppingConfig:
     max_events_per_sphere: int = _param(PackingSpec.max_events_per_sphere,
                                         "events a sphere may take to come to rest; one that "
                                         "takes more is a failure (see on_failure)", _integer(1))
+    max_memory: int | None = _param(None, "refuse a packing whose estimated memory is above "
+                                    "this (the memory available is always a limit)",
+                                    _optional(_memory_size), unit="bytes", sweep=False)
 
 
 @dataclass(frozen=True)
@@ -476,7 +493,8 @@ class Case:
                                max_spheres=p.stopping.max_spheres,
                                max_solid_volume=p.stopping.max_solid_volume,
                                max_overflows=p.stopping.max_overflows,
-                               max_events_per_sphere=p.stopping.max_events_per_sphere)
+                               max_events_per_sphere=p.stopping.max_events_per_sphere,
+                               max_memory=p.stopping.max_memory)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -900,12 +918,16 @@ def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
 
 def _sha256(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
+# Parameters that refuse a packing but never change one: left out of the fingerprint, so that a
+# sweep can be resumed with another limit.
+_NOT_RESULTS = frozenset({"stopping.max_memory"})
 
 
 def config_fingerprint(cfg: SweepConfig) -> str:
     """SHA-256 of everything that determines the results (not comments or formatting), so a
     resumed run can tell whether its checkpoints belong to the same sweep."""
-    cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)]]
+    cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)
+                                 if p not in _NOT_RESULTS]]
              for c in expand_cases(cfg)]
     top = {"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output), "cases": cases}
     if cfg.length_unit != DEFAULT_LENGTH_UNIT:  # the fingerprints of earlier configs stay

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from packbed import __version__, parallel
+from packbed import packing as engine
 from packbed.check import check
 from packbed.config import (
     DEFAULT_CONFIG_YAML,
@@ -47,7 +48,7 @@ from packbed.io import (
     read_results,
     write_results,
 )
-from packbed.packing import DepositionError, build_packing, report_hint
+from packbed.packing import DepositionError, build_packing, format_bytes, report_hint
 from packbed.profiles import (
     AXES,
     DEFAULT_MARGIN_DIAMETERS,
@@ -137,21 +138,20 @@ def n_classes(case: Case) -> int:
 
 
 def estimate_spheres(case: Case) -> int:
-    """Rough number of spheres of one packing of the case (for ordering tasks and estimates)."""
-    spec = case.packing_spec()
-    adhesion = spec.adhesion
-    if hasattr(adhesion, "k"):
-        k = adhesion.k
-    else:
-        k = adhesion.coefficient(spec.sizes.max_radius, spec.sizes.max_radius)
-    phi = _PHI_K0 + (_PHI_K1 - _PHI_K0) * k
-    volume = phi * spec.box.lx * spec.box.ly * spec.box.height
-    if spec.max_solid_volume is not None:
-        volume = min(volume, spec.max_solid_volume)
-    n = volume / spec.sizes.mean_sphere_volume()
-    if spec.max_spheres is not None:
-        n = min(n, spec.max_spheres)
-    return max(1, round(n))
+    """Rough number of spheres of one packing of the case (packbed.packing.estimate_spheres)."""
+    return engine.estimate_spheres(case.packing_spec())
+
+
+def memory_problem(cases: list[Case]) -> str | None:
+    """The first case whose packings cannot fit in this rank's memory or under its max_memory
+    (packbed.packing.memory_problem), as one line; None if all fit."""
+    available = engine.available_memory()
+    for case in cases:
+        problem = engine.memory_problem(case.packing_spec(), available)
+        if problem is not None:
+            label = "" if case.label == f"case {case.index}" else f" ({case.label})"
+            return f"case {case.index}{label}: {problem}"
+    return None
 
 
 def _margin(case: Case) -> float:
@@ -803,9 +803,12 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
     auto = any(c.auto for c in cases)
     print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings"
           f"{' (expected)' if auto else ''}, about {spheres:,} spheres in all (estimated)")
-    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'s/packing':>9}  label")
-    for c, e, n, p in zip(cases, estimates, counts, pilots, strict=True):
-        print(f"{c.index:>4}  {n:>8}  {e:>15,}  {p.seconds:>9.3g}  {c.label}")
+    memory = [engine.memory_estimate(c.packing_spec()).bytes for c in cases]
+    print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'s/packing':>9}  "
+          f"{'memory/packing':>14}  label")
+    for c, e, n, p, mem in zip(cases, estimates, counts, pilots, memory, strict=True):
+        print(f"{c.index:>4}  {n:>8}  {e:>15,}  {p.seconds:>9.3g}  {format_bytes(mem):>14}  "
+              f"{c.label}")
         if c.auto is not None:
             # The pilot's standard error is itself uncertain by about 1/sqrt(2 (n - 1)).
             spread = 1.0 / math.sqrt(2.0 * (p.packings - 1))
@@ -835,6 +838,13 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
     if cfg.output.save_particles:
         size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
     print(size)
+    available = engine.available_memory()
+    problem = memory_problem(cases)
+    print(f"memory: up to {format_bytes(max(memory))} per rank (its largest packing; a rank "
+          f"builds one at a time), {format_bytes(max(memory) * ranks)} for {ranks} "
+          f"rank(s) on one node; available here: "
+          f"{'unknown' if available is None else format_bytes(available)}"
+          + (f"; refused: {problem}" if problem else ""))
     order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
                                                            strict=True)),
                    key=lambda t: (-t[0], t[1]))
@@ -952,7 +962,8 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
             sys.stdout.write(DEFAULT_CONFIG_YAML)
         return EXIT_OK
 
-    # Every rank validates the config before the first collective call.
+    # Every rank validates the config, and that its packings fit in the memory of its node,
+    # before the first collective call.
     error = None
     try:
         cfg = load_config(args.config)
@@ -961,6 +972,8 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
         cases = expand_cases(cfg)
     except ConfigError as exc:
         error = str(exc)
+    if error is None and not args.dry_run:
+        error = memory_problem(cases)
     errors = ctx.gather(error)
     if not ctx.all_true(error is None):
         if ctx.is_root:
@@ -1350,7 +1363,7 @@ def main(argv: list[str] | None = None) -> int:
             return _stop_at_once(ctx, argv, str(exc) or "interrupted (SIGINT)")
         except TaskError as exc:
             # An engine failure is one line with what to report; anything else gets its traceback.
-            cause = None if exc.recordable else exc
+            cause = None if exc.recordable or isinstance(exc.__cause__, MemoryError) else exc
             ctx.abort(f"packbed.sweep: error: {exc}", cause)
             return EXIT_FAILED
         except SweepError as exc:  # found while assembling: the checkpoints are kept

@@ -43,6 +43,7 @@ from packbed.kernels.grid import (
     NX,
     NY,
     NZ,
+    NZ_ALLOC,
     cell_index,
     grid_insert,
 )
@@ -60,6 +61,7 @@ STOP_CHUNK_DONE = 0
 STOP_BED_FULL = 1
 STOP_SOLID_VOLUME = 2
 STOP_ERROR = 3
+STOP_GRID_FULL = 4  # the bed reached grow_at: the caller grows the grids (grow_grids), goes on
 
 # Size-distribution modes.
 SIZES_DISCRETE = 0
@@ -223,7 +225,8 @@ def _fall_event(
         ix1 = cell_index(px + reach, h, nx)
         iy0 = cell_index(py - reach, h, ny)
         iy1 = cell_index(py + reach, h, ny)
-        iz = cell_index(pz, h, nz)
+        # The layers above the allocated ones are empty: start from the highest allocated.
+        iz = min(cell_index(pz, h, nz), layout[c, NZ_ALLOC] - 1)
         while iz >= 0:
             # Every sphere of this layer is hit, if at all, at least this far down.
             if pz - ((iz + 1) * h + reach) >= best_t:
@@ -347,7 +350,9 @@ def _arc_sphere_event(
             iy0 = cell_index(y_lo - reach, h, ny)
             iy1 = cell_index(y_hi + reach, h, ny)
             iz0 = cell_index(z_lo - reach, h, nz)
-            iz1 = cell_index(z_hi + reach, h, nz)
+            # Layers above the allocated ones are empty: the same non-empty cells, in the same
+            # order, as in a grid over the whole box.
+            iz1 = min(cell_index(z_hi + reach, h, nz), layout[c, NZ_ALLOC] - 1)
             for iz in range(iz0, iz1 + 1):
                 gz = max(0.0, iz * h - mz, mz - (iz + 1) * h)
                 for ix in range(ix0, ix1 + 1):
@@ -937,6 +942,7 @@ def deposit(
     head,
     column_top,
     next_in_cell,
+    grow_at,
     solid_volume,
     max_solid_volume,
     max_overflows,
@@ -944,7 +950,9 @@ def deposit(
     counters,
     max_events,
 ):
-    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met.
+    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met,
+    or a centre at grow_at or above was put in the grids (STOP_GRID_FULL: the next sphere could
+    rest above their allocated layers).
 
     A sphere that would come to rest sticking out above the box height is not kept; the bed is full
     when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
@@ -1022,4 +1030,6 @@ def deposit(
             i += 1
             if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
                 reason = STOP_SOLID_VOLUME
+            elif final[2] >= grow_at:
+                reason = STOP_GRID_FULL
     return i, reason
