@@ -175,7 +175,7 @@ def kernel_refcounts() -> dict[str, dict[str, int]]:
     that were not inlined (each keeps the caller's counts). The kernel is compiled for its
     argument types without running, so any CPU target can be inspected; numba shows no code for
     functions loaded from its cache, so this needs an empty NUMBA_CACHE_DIR."""
-    from packbed.kernels.deposition import deposit
+    from packbed.kernels.filling import deposit
     from packbed.packing import deposit_signature
 
     deposit.compile(deposit_signature(PackingSpec(sizes=CASES["binary"][0])))

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from packbed.packing import WALL_K_REASON, PackingSpec, parse_memory
+from packbed.packing import MOTION_MODELS, WALL_K_REASON, PackingSpec, parse_memory
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -405,6 +405,9 @@ class CaseTemplate:
     replicas: int | AutoReplicasConfig = _param(  # noqa: RUF009 (the default, 2000, is an int)
         2000, "independent packings per case, or {auto: {target_se: 0.001}} (README)",
         _replicas, sweep=False)
+    motion: str = _param(PackingSpec.motion, "the motion model that settles each sphere: "
+                         "quasistatic (steepest-descent rolling, docs/model.md)",
+                         _choice(*MOTION_MODELS))
     container: ContainerConfig = field(default_factory=ContainerConfig,
                                        metadata=_block(ContainerConfig, "container"))
     sizes: DiscreteSizesConfig | LogNormalSizesConfig = field(
@@ -489,7 +492,7 @@ class Case:
         else:
             adhesion = eng.ConstantAdhesion(k=p.adhesion.K, k_wall=p.adhesion.K_wall)
         box = eng.Box(lx=p.container.lx, ly=p.container.ly, height=p.container.height)
-        return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion,
+        return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion, motion=p.motion,
                                max_spheres=p.stopping.max_spheres,
                                max_solid_volume=p.stopping.max_solid_volume,
                                max_overflows=p.stopping.max_overflows,

@@ -25,6 +25,7 @@ import numpy as np
 
 from packbed.check import check
 from packbed.packing import (
+    MOTION_MODELS,
     Box,
     ConstantAdhesion,
     DepositionError,
@@ -85,6 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-events", type=int, metavar="N",
                         help="events a sphere may take to come to rest before the engine gives "
                         f"up with an error (default {PackingSpec.max_events_per_sphere})")
+    parser.add_argument("--motion", choices=tuple(MOTION_MODELS),
+                        help=f"the motion model (default {PackingSpec.motion})")
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="build a packing of this sweep config instead (replaces the "
                              "options above)")
@@ -100,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
 # The options that define a packing by hand, which --config replaces.
 _HAND_OPTIONS = (
     "radius", "lognormal", "fraction", "K", "K_wall", "seed", "box", "max_spheres", "max_overflows",
-    "max_events",
+    "max_events", "motion",
 )
 
 
@@ -154,6 +157,7 @@ def _spec(args) -> PackingSpec:
         max_spheres=args.max_spheres,
         max_overflows=args.max_overflows or 0,
         **({} if args.max_events is None else {"max_events_per_sphere": args.max_events}),
+        **({} if args.motion is None else {"motion": args.motion}),
         max_memory=None if args.max_memory is None else parse_memory(args.max_memory),
     )
 

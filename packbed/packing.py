@@ -15,9 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from packbed.kernels import deposition as _dep
+from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.container import box_walls
+from packbed.kernels.filling import MOTION_MODELS
 from packbed.kernels.grid import grid_insert, make_grids
 
 ON_BOTTOM = _dep.ON_BOTTOM
@@ -36,8 +38,8 @@ _FLOOR_CELLS_MIN = 65_536
 # Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
 _PHI_K0, _PHI_K1 = 0.58, 0.15
 _STOP_NAMES = {
-    _dep.STOP_BED_FULL: "bed_full",
-    _dep.STOP_SOLID_VOLUME: "max_solid_volume",
+    _fill.STOP_BED_FULL: "bed_full",
+    _fill.STOP_SOLID_VOLUME: "max_solid_volume",
 }
 
 
@@ -300,6 +302,8 @@ class PackingSpec:
     max_overflows: int = 0
     # Events a sphere may take to come to rest before the engine gives up on it (a failure).
     max_events_per_sphere: int = _dep.MAX_EVENTS_PER_SPHERE
+    # The motion model that settles each sphere (kernels.filling.MOTION_MODELS).
+    motion: str = "quasistatic"
     # Refuse to build when the estimated memory (memory_estimate) exceeds this many bytes; the
     # memory available on the machine is always a limit.
     max_memory: int | None = None
@@ -342,6 +346,12 @@ class PackingSpec:
             "max_overflows",
             self.max_overflows,
             "must be an integer >= 0",
+        )
+        _require(
+            self.motion in MOTION_MODELS,
+            "motion",
+            self.motion,
+            "one of " + ", ".join(MOTION_MODELS),
         )
         _require(
             isinstance(self.max_events_per_sphere, (int, np.integer))
@@ -434,10 +444,10 @@ def _size_arrays(sizes: Sizes):
         cdf = np.cumsum(sizes.number_probabilities())
         cdf[-1] = 1.0
         radii = np.asarray(sizes.radii, dtype=np.float64)
-        return (_dep.SIZES_DISCRETE, cdf, radii, np.zeros(1), radii.copy())
+        return (_fill.SIZES_DISCRETE, cdf, radii, np.zeros(1), radii.copy())
     cdf, log_r = sizes.inverse_cdf_table()
     edges = sizes.class_edges()
-    return (_dep.SIZES_TABULATED, cdf, log_r, edges, edges[1:].copy())
+    return (_fill.SIZES_TABULATED, cdf, log_r, edges, edges[1:].copy())
 
 
 def _initial_capacity(spec: PackingSpec) -> int:
@@ -653,7 +663,7 @@ BED_BYTES_PER_SPHERE = sum(a.nbytes for a in _bed_arrays(1).values())
 def _deposit_arguments(
     rng, n, stop, bed, inputs, solid_volume, spec, overflows, counters
 ) -> tuple:
-    """The arguments of kernels.deposition.deposit, in its order."""
+    """The arguments of kernels.filling.deposit, in its order."""
     return (
         rng, n, stop, bed["centers"], bed["radii"], bed["size_class"], bed["status"],
         bed["supports"], inputs["size_mode"], inputs["size_cdf"], inputs["size_values"],
@@ -716,22 +726,22 @@ def build_packing(
                 capacity = min(capacity, limit)
             bed = {name: np.resize(a, (capacity, *a.shape[1:])) for name, a in bed.items()}
         stop = min(n + chunk, capacity)
-        n, code = _dep.deposit(
+        n, code = _fill.deposit(
             *_deposit_arguments(
                 rng, n, stop, bed, inputs, solid_volume, spec, overflows, counters
             )
         )
-        if code == _dep.STOP_ERROR:
+        if code == _fill.STOP_ERROR:
             position = tuple(float(v) for v in bed["centers"][n])
             raise DepositionError(
                 f"sphere {n} (radius {bed['radii'][n]:g}) did not come to rest within "
                 f"{spec.max_events_per_sphere} events; last position {list(position)}",
                 sphere=n, position=position,
             )
-        if code == _dep.STOP_GRID_FULL:
+        if code == _fill.STOP_GRID_FULL:
             _grow(spec, inputs, float(bed["centers"][:n, 2].max()))
-            code = _dep.STOP_CHUNK_DONE
-        if code != _dep.STOP_CHUNK_DONE:
+            code = _fill.STOP_CHUNK_DONE
+        if code != _fill.STOP_CHUNK_DONE:
             reason = _STOP_NAMES[code]
         elif limit is not None and n >= limit:
             reason = "max_spheres"

@@ -44,11 +44,11 @@ def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
     )
     by_target = json.loads(done.stdout)["refcounts"]
     assert set(by_target) == set(bench.REFCOUNT_TARGETS)
-    prefix = "packbed.kernels.deposition."
     for target, found in by_target.items():
         counts = found["kernels"]
-        settle = counts[prefix + "settle_sphere"]
+        settle = counts["packbed.kernels.deposition.settle_sphere"]
         assert (settle["incref"], settle["calls"]) == (0, 0), (target, settle)
-        assert counts[prefix + "deposit"]["incref_after_entry"] == 0, (target, counts)
+        assert counts["packbed.kernels.filling.deposit"]["incref_after_entry"] == 0, (
+            target, counts)
         expected = bench.machine()["host_target"] if target == "host" else target
         assert found["machine"]["compile_target"] == expected

@@ -25,13 +25,13 @@ from packbed.packing import (
 def _record_grids(monkeypatch):
     """Wrap the deposition kernel to record (layout, head, column_top) of each call."""
     seen = []
-    real = packing_module._dep.deposit
+    real = packing_module._fill.deposit
 
     def deposit(*args):
         seen.append((args[17].copy(), args[18].size, args[19].size))
         return real(*args)
 
-    monkeypatch.setattr(packing_module._dep, "deposit", deposit)
+    monkeypatch.setattr(packing_module._fill, "deposit", deposit)
     return seen
 
 
@@ -77,7 +77,7 @@ def _deposit_must_not_run(monkeypatch):
     def deposit(*args):
         raise AssertionError("the kernel ran for a refused packing")
 
-    monkeypatch.setattr(packing_module._dep, "deposit", deposit)
+    monkeypatch.setattr(packing_module._fill, "deposit", deposit)
 
 
 def test_a_bed_over_max_memory_is_refused_before_any_work(monkeypatch):

@@ -1,4 +1,6 @@
-"""The sequential deposition kernel: one sphere at a time, moved exactly from event to event.
+"""The quasi-static motion model: one sphere moved exactly from event to event to its rest.
+
+(packbed.kernels.filling draws the spheres and calls settle_sphere for each.)
 
 A sphere enters above the bed at a random (x, y) and falls. At every new contact the adhesion test
 is made; if it does not stick, the support problem (packbed.kernels.geometry.solve_supports) says
@@ -17,7 +19,6 @@ from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
-    entry_point,
     wall_arc_coefficients,
     wall_gap,
 )
@@ -45,7 +46,6 @@ from packbed.kernels.grid import (
     NZ,
     NZ_ALLOC,
     cell_index,
-    grid_insert,
 )
 from packbed.kernels.jit import inlined, kernel
 
@@ -55,17 +55,6 @@ STUCK = 1
 RESTED = 2
 FAILED = -1
 _MOVING = -2  # settle_sphere's state while the sphere still moves
-
-# Why a deposition call returned.
-STOP_CHUNK_DONE = 0
-STOP_BED_FULL = 1
-STOP_SOLID_VOLUME = 2
-STOP_ERROR = 3
-STOP_GRID_FULL = 4  # the bed reached grow_at: the caller grows the grids (grow_grids), goes on
-
-# Size-distribution modes.
-SIZES_DISCRETE = 0
-SIZES_TABULATED = 1
 
 # Counters filled by deposit() (indices into its counters array).
 COUNT_EVENTS = 0
@@ -102,23 +91,6 @@ _EVENT_LOWEST = 0
 _EVENT_BOTTOM = 1
 _EVENT_CONTACT = 2
 _EVENT_RELEASE = 3
-
-
-@kernel
-def discrete_radius(rng, size_cdf, size_values):
-    """Radius and size class of the next sphere of a discrete mixture: class c with probability
-    size_cdf[c] - size_cdf[c-1], radius size_values[c]."""
-    c = min(np.searchsorted(size_cdf, rng.random(), side="right"), size_values.size - 1)
-    return size_values[c], c
-
-
-@kernel
-def tabulated_radius(rng, size_cdf, size_values, class_edges):
-    """Radius and grid class of the next sphere of a continuous distribution: log-radius by
-    inverse-CDF interpolation in (size_cdf, size_values), class = its bin in class_edges."""
-    r = math.exp(np.interp(rng.random(), size_cdf, size_values))
-    c = min(max(np.searchsorted(class_edges, r, side="right") - 1, 0), class_edges.size - 2)
-    return r, c
 
 
 @kernel
@@ -917,119 +889,3 @@ def settle_sphere(
     counters[COUNT_FAILED_SPHERE] += state == FAILED  # unconditional use: see the loop's note
     final[0], final[1], final[2] = px, py, pz
     return state
-
-
-@kernel
-def deposit(
-    rng,
-    n_start,
-    n_stop,
-    centers,
-    radii,
-    size_class,
-    status,
-    supports,
-    size_mode,
-    size_cdf,
-    size_values,
-    class_edges,
-    adhesion,
-    box,
-    wall_normals,
-    wall_offsets,
-    grid_sizes,
-    layout,
-    head,
-    column_top,
-    next_in_cell,
-    grow_at,
-    solid_volume,
-    max_solid_volume,
-    max_overflows,
-    overflows,
-    counters,
-    max_events,
-):
-    """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met,
-    or a centre at grow_at or above was put in the grids (STOP_GRID_FULL: the next sphere could
-    rest above their allocated layers).
-
-    A sphere that would come to rest sticking out above the box height is not kept; the bed is full
-    when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
-    the current run across calls. solid_volume[0] accumulates the deposited volume
-    (max_solid_volume <= 0: no limit). A sphere not at rest within max_events events stops the
-    deposition with STOP_ERROR, its last position in centers[i].
-    Returns (number of spheres now in the bed, stop reason).
-    """
-    final = np.empty(3)
-    sup = np.empty(3, dtype=np.int64)
-    workspace = make_workspace()
-    # One way out of the loop (no return inside it): see settle_sphere.
-    i = n_start
-    reason = STOP_CHUNK_DONE
-    while reason == STOP_CHUNK_DONE and i < n_stop:
-        # Two kernels rather than one with a branch: each uses all its arrays on its one path,
-        # which lets numba prune their reference counts (see settle_sphere).
-        if size_mode == SIZES_DISCRETE:
-            r, c = discrete_radius(rng, size_cdf, size_values)
-        else:
-            r, c = tabulated_radius(rng, size_cdf, size_values, class_edges)
-        px, py = entry_point(rng, r, box)
-        pz = _start_height(px, py, r, grid_sizes, layout, column_top)
-        state = settle_sphere(
-            rng,
-            r,
-            px,
-            py,
-            pz,
-            centers,
-            radii,
-            adhesion,
-            box,
-            wall_normals,
-            wall_offsets,
-            grid_sizes,
-            layout,
-            head,
-            next_in_cell,
-            final,
-            sup,
-            counters,
-            workspace,
-            max_events,
-        )
-        if state == FAILED:
-            centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
-            radii[i] = r
-            reason = STOP_ERROR
-        elif final[2] + r > box[2]:
-            overflows[0] += 1
-            if overflows[0] > max_overflows:
-                reason = STOP_BED_FULL
-        else:
-            overflows[0] = 0
-            centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
-            radii[i] = r
-            size_class[i] = c
-            status[i] = state
-            for k in range(3):
-                supports[i, k] = sup[k]
-            grid_insert(
-                i,
-                c,
-                final[0],
-                final[1],
-                final[2],
-                grid_sizes,
-                layout,
-                head,
-                column_top,
-                next_in_cell,
-            )
-            solid_volume[0] += 4.0 / 3.0 * math.pi * r * r * r
-            i += 1
-            if max_solid_volume > 0.0 and solid_volume[0] >= max_solid_volume:
-                reason = STOP_SOLID_VOLUME
-            elif final[2] >= grow_at:
-                reason = STOP_GRID_FULL
-    return i, reason
