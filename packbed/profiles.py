@@ -338,16 +338,9 @@ def _default_tol(radii: np.ndarray, tol: float | None) -> float:
     return float(tol)
 
 
-def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
-    """Pairs (i, j), i < j, of spheres with gap |c_i - c_j| - r_i - r_j <= tol, sorted.
-
-    ``tol`` defaults to 1e-9 largest diameters. One cell list per radius class keeps polydisperse
-    beds linear in N.
-    """
-    c, r = _spheres(centers, radii)
-    tol = _default_tol(r, tol)
-    if r.size < 2:
-        return np.zeros((0, 2), dtype=np.int64)
+def _contact_grids(c: np.ndarray, r: np.ndarray, tol: float):
+    """(shifted centres, grids): one cell list per radius class, each (members in cell order,
+    cell starts, cell size, dims, the class's largest radius)."""
     cls, tops = _radius_classes(r)
     lo = c.min(axis=0)
     shifted = np.ascontiguousarray(c - lo)
@@ -363,23 +356,50 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
         cell = np.maximum(extent / dims, size)
         grid, start = _contacts.build_grid(shifted, members, cell, dims)
         grids.append((grid, start, cell, dims, float(rmax)))
-    found = []
+    return shifted, grids
+
+
+def _grid_pairs(grids):
+    """(queries, g, same) for every class pair searched: each pair of spheres once, a sphere
+    querying its own class and every smaller class; queries in cell order (the grid's), so that
+    neighbouring queries touch the same memory."""
     for h, (queries, *_) in enumerate(grids):
-        # each pair once: a sphere queries its own class and every smaller class; queries in
-        # cell order (the grid's), so that neighbouring queries touch the same memory
         for g in range(h, len(grids)):
-            grid, start, cell, dims, rmax = grids[g]
-            found.append(
-                _contacts.grid_contacts(
-                    shifted, r, tol, queries, grid, start, cell, dims, rmax, g == h
-                )
-            )
-    pairs = np.concatenate(found)
+            yield queries, grids[g], g == h
+
+
+def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
+    """Pairs (i, j), i < j, of spheres with gap |c_i - c_j| - r_i - r_j <= tol, sorted.
+
+    ``tol`` defaults to 1e-9 largest diameters. One cell list per radius class keeps polydisperse
+    beds linear in N.
+    """
+    c, r = _spheres(centers, radii)
+    tol = _default_tol(r, tol)
+    if r.size < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    shifted, grids = _contact_grids(c, r, tol)
+    pairs = np.concatenate([_contacts.grid_contacts(shifted, r, tol, queries, *grid, same)
+                            for queries, grid, same in _grid_pairs(grids)])
     # Sorted by (i, j) through the single key i n + j (exact in int64 for n < 3e9 spheres): one
     # integer sort instead of lexsort's two passes, 15 times faster.
     n = np.int64(r.size)
     keys = np.sort(pairs[:, 0] * n + pairs[:, 1])
     return np.column_stack(np.divmod(keys, n))
+
+
+def contact_counts(centers, radii, *, tol: float | None = None) -> np.ndarray:
+    """Number of spheres in contact with each sphere (gap <= tol, as for contact_pairs): the
+    same search in one pass, without listing or sorting the pairs."""
+    c, r = _spheres(centers, radii)
+    tol = _default_tol(r, tol)
+    counts = np.zeros(r.size, dtype=np.int64)
+    if r.size < 2:
+        return counts
+    shifted, grids = _contact_grids(c, r, tol)
+    for queries, grid, same in _grid_pairs(grids):
+        _contacts.grid_contact_counts(shifted, r, tol, queries, *grid, same, counts)
+    return counts
 
 
 def wall_contacts(centers, radii, box, *, tol: float | None = None) -> dict[str, np.ndarray]:
@@ -405,8 +425,9 @@ def coordination_numbers(
     """
     c, r = _spheres(centers, radii)
     if pairs is None:
-        pairs = contact_pairs(c, r, tol=tol)
-    counts = np.bincount(pairs.ravel(), minlength=r.size)
+        counts = contact_counts(c, r, tol=tol)
+    else:
+        counts = np.bincount(pairs.ravel(), minlength=r.size)
     if walls:
         for mask in wall_contacts(c, r, box, tol=tol).values():
             counts += mask

@@ -53,7 +53,6 @@ from packbed.profiles import (
     SIDE_WALLS,
     Window,
     bed_top,
-    contact_pairs,
     coordination_numbers,
     fold,
     porosity_profile,
@@ -315,12 +314,10 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
         progress = None if poll is None else (lambda n, seconds: poll())
         packing = build_packing(case.packing_spec(), rng, progress=progress)
         started = time.perf_counter()
-        # One contact search serves check() (overlaps) and the coordination numbers.
-        pairs = contact_pairs(packing.centers, packing.radii)
-        report = check(packing, pairs=pairs)
+        report = check(packing)
         if not report.ok:
             raise TaskError("the packing failed check(): " + "; ".join(report.problems))
-        arrays = analyse(case, packing, pairs)
+        arrays = analyse(case, packing)
         analysis_seconds = time.perf_counter() - started
     except KeyboardInterrupt:
         raise

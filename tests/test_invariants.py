@@ -35,38 +35,76 @@ def test_packing_passes_every_check(case, k):
     assert packing.counters["events"] >= packing.n_spheres
 
 
-def test_check_catches_overlap_and_escape(mono_k0):
-    """check() is not a rubber stamp: a moved sphere is reported."""
-    broken = mono_k0.centers.copy()
-    i = int(np.flatnonzero(mono_k0.supports[:, 0] >= 0)[100])
-    j = int(mono_k0.supports[i, 0])
-    broken[i] = mono_k0.centers[j] + 0.5 * (mono_k0.centers[i] - mono_k0.centers[j])
+def _planted(packing, defect):
+    """A copy of a real packing with one defect planted in it, and the words check() must use."""
     from dataclasses import replace
 
-    report = check(replace(mono_k0, centers=broken))
-    assert not report.ok
-    assert any("overlapping" in p for p in report.problems)
-    escaped = mono_k0.centers.copy()
-    escaped[5, 0] = -0.01
-    assert any("outside" in p for p in check(replace(mono_k0, centers=escaped)).problems)
-    lifted = mono_k0.centers.copy()
-    k = int(np.flatnonzero(mono_k0.status == 2)[0])
-    lifted[k, 2] += 1e-3
-    problems = check(replace(mono_k0, centers=lifted)).problems
-    assert any("not touching all three" in p for p in problems)
+    c, r = packing.centers.copy(), packing.radii
+    rested = np.flatnonzero(packing.status == 2)
+    fine = int(np.argmin(r))
+    if defect == "overlap within a class":  # a coarse sphere sunk into its coarse support
+        support = packing.supports[:, 0]
+        i = int(np.flatnonzero((support >= 0) & (r == r.max()) & (r[support] == r.max()))[5])
+        j = int(support[i])
+        c[i] = c[j] + 0.5 * (c[i] - c[j])
+        return replace(packing, centers=c), "overlapping pairs"
+    if defect == "overlap across classes":  # a fine sunk into the largest sphere
+        big = int(np.argmax(r))
+        c[fine] = c[big] + (r[big] + 0.5 * r[fine]) * np.array([0.0, 0.0, 1.0])
+        return replace(packing, centers=c), "overlapping pairs"
+    if defect == "outside the box":
+        c[fine, 1] = packing.spec.box.ly - 0.5 * r[fine]
+        return replace(packing, centers=c), "outside the container"
+    if defect == "lifted off its supports":
+        c[rested[0], 2] += 1e-3 * r[rested[0]]
+        return replace(packing, centers=c), "not touching all three"
+    if defect == "not a number":
+        c[fine, 0] = np.nan
+        return replace(packing, centers=c), "non-finite centre"
+    if defect == "off the floor":
+        bottom = int(np.flatnonzero(packing.status == 0)[0])
+        c[bottom, 2] += 1e-3 * r[bottom]
+        return replace(packing, centers=c), "not on the floor"
+    if defect == "unstable on its supports":
+        k, triple = _unstable_triple(packing)
+        supports = packing.supports.copy()
+        supports[k] = triple
+        return replace(packing, supports=supports), "not statically stable"
+    raise ValueError(defect)
 
 
-def test_check_and_coordination_reuse_a_contact_search(mono_k0):
-    """The sweep runs one contact search for check() and the coordination numbers: the same
-    figures as each searching on its own."""
-    from packbed.check import check
-    from packbed.profiles import contact_pairs, mean_coordination, packing_arrays
+def _unstable_triple(packing):
+    """(k, supports) of a rested sphere k and three spheres it touches that cannot hold it: two
+    of its own supports and a sphere resting on it, whose contact pushes it down. Found with
+    np.linalg.solve on the contact normals (the test's own force balance)."""
+    c = packing.centers
+    rested = np.flatnonzero(packing.status == 2)
+    for u in rested:
+        for k in packing.supports[u]:
+            if k < 0 or packing.status[k] != 2 or min(packing.supports[k][:2]) < 0:
+                continue
+            triple = np.array([*packing.supports[k][:2], u])
+            normals = c[k] - c[triple]
+            normals /= np.linalg.norm(normals, axis=1)[:, None]
+            forces = np.linalg.solve(normals.T, np.array([0.0, 0.0, 1.0]))
+            if forces.min() < -0.1:
+                return int(k), triple
+    raise AssertionError("no sphere to make unstable")
 
-    pairs = contact_pairs(mono_k0.centers, mono_k0.radii)
-    alone, shared = check(mono_k0), check(mono_k0, pairs=pairs)
-    assert (alone.problems, alone.figures) == (shared.problems, shared.figures)
-    c, r, box = packing_arrays(mono_k0)
-    assert mean_coordination(c, r, box, pairs=pairs) == mean_coordination(c, r, box)
+
+DEFECTS = ("overlap within a class", "overlap across classes", "outside the box",
+           "lifted off its supports", "off the floor", "unstable on its supports", "not a number")
+
+
+@pytest.mark.parametrize("defect", DEFECTS)
+def test_check_catches_a_planted_defect(binary_bed, defect):
+    """check() is not a rubber stamp: each planted defect in a real two-class bed is reported,
+    and the bed without it passes."""
+    assert check(binary_bed).ok
+    broken, words = _planted(binary_bed, defect)
+    problems = check(broken).problems
+    assert len(problems) >= 1
+    assert any(words in p for p in problems), problems
 
 
 def _three_point_bed(azimuths_deg):
@@ -100,3 +138,22 @@ def test_check_solves_the_force_balance_on_three_supports():
         "1 rested spheres not statically stable on their supports (first: 3)"
     ]
     assert unstable.figures["min_support_force"] < 0.0
+
+
+def test_overlap_search_against_brute_force():
+    """check's cell lists find every overlapping pair of a random four-class set (overlaps within
+    and across classes, a sparse coarse class): the count beyond tol and the worst depth of an
+    all-pairs computation."""
+    from packbed.check import _overlaps
+
+    rng = np.random.default_rng(5)
+    r = rng.choice([0.06, 0.03, 0.011, 0.004], size=1500, p=[0.02, 0.08, 0.3, 0.6])
+    c = rng.uniform(0.0, 1.0, (r.size, 3)) * np.array([1.0, 0.7, 0.3])
+    d = np.linalg.norm(c[:, None] - c[None], axis=2)
+    depth = (r[:, None] + r[None] - d) / np.minimum(r[:, None], r[None])
+    i, j = np.triu_indices(r.size, 1)
+    for tol in (1e-9, 0.2):
+        count, worst, wi, wj = _overlaps(c, r, tol)
+        assert count == np.count_nonzero(depth[i, j] > tol) > 100
+        assert worst == depth[i, j].max()
+        assert depth[wi, wj] == worst

@@ -449,6 +449,19 @@ def test_contact_pairs_against_brute_force():
     np.testing.assert_array_equal(loose, brute_pairs(c, r, 0.01))
 
 
+@pytest.mark.parametrize("tol", [None, 0.01])
+def test_contact_counts_are_the_pairs_of_each_sphere(tol):
+    rng = np.random.default_rng(2)
+    c, r = touching_cluster(rng, rng.choice([0.08, 0.05, 0.02, 0.006], size=300), (1.0,) * 3)
+    brute = brute_pairs(c, r, 1e-9 * 0.16 if tol is None else tol)
+    counts = pr.contact_counts(c, r, tol=tol)
+    np.testing.assert_array_equal(counts, np.bincount(brute.ravel(), minlength=r.size))
+    pairs = pr.contact_pairs(c, r, tol=tol)
+    box = (1.0, 1.0, 1.0)
+    np.testing.assert_array_equal(pr.coordination_numbers(c, r, box, tol=tol),
+                                  pr.coordination_numbers(c, r, box, tol=tol, pairs=pairs))
+
+
 def test_coordination_of_cubic_lattice():
     c, r, box = cubic_lattice(0.1, (8, 7, 13))
     counts = pr.coordination_numbers(c, r, box, walls=False)

@@ -44,8 +44,10 @@ def build_grid(centers, members, cell, dims):
 
 
 @kernel
-def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill):
-    """Count (fill=False) or write (fill=True) the contacts of each query with the grid."""
+def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill,
+          per_sphere):
+    """Count (fill=False) or write (fill=True) the contacts of each query with the grid; a
+    non-empty ``per_sphere`` also gets one for each sphere of each contact."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(queries.size, dtype=np.int64)
     for q in range(queries.size):
@@ -74,6 +76,9 @@ def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, off
                                 slot = offsets[q] + counts[q]
                                 pairs[slot, 0] = min(i, j)
                                 pairs[slot, 1] = max(i, j)
+                            if per_sphere.size:
+                                per_sphere[i] += 1
+                                per_sphere[j] += 1
                             counts[q] += 1
     return counts
 
@@ -100,6 +105,7 @@ def grid_contacts(centers, radii, tol, queries, grid, start, cell, dims, rmax, s
         empty_offsets,
         empty_pairs,
         False,
+        empty_offsets[:0],
     )
     offsets = np.zeros(queries.size, dtype=np.int64)
     total = 0
@@ -107,5 +113,16 @@ def grid_contacts(centers, radii, tol, queries, grid, start, cell, dims, rmax, s
         offsets[q] = total
         total += counts[q]
     pairs = np.empty((total, 2), dtype=np.int64)
-    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, True)
+    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, True,
+          offsets[:0])
     return pairs
+
+
+@kernel
+def grid_contact_counts(centers, radii, tol, queries, grid, start, cell, dims, rmax, same,
+                        per_sphere):
+    """Add to per_sphere[i] the contacts of sphere i found between the queries and one grid
+    (as grid_contacts finds them, without listing the pairs: one pass)."""
+    none = np.zeros(0, dtype=np.int64)
+    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, none,
+          np.zeros((0, 2), dtype=np.int64), False, per_sphere)
