@@ -16,6 +16,7 @@ import numpy as np
 from packbed.kernels import verify as _verify
 from packbed.kernels.container import box_walls
 from packbed.packing import Packing
+from packbed.profiles import DEFAULT_CONTACT_TOL
 
 # Default tolerance, relative to the smaller radius (issue 2: 1e-9).
 RELATIVE_TOL = 1e-9
@@ -37,10 +38,16 @@ _SPHERE_PROBLEMS = (
 
 @dataclass
 class CheckReport:
-    """Outcome of check(): ok is True when problems is empty; figures hold the worst values."""
+    """Outcome of check(): ok is True when problems is empty; figures hold the worst values.
+
+    contacts: the number of spheres touching each sphere, found by the overlap scan with the
+    rule and default tolerance of packbed.profiles.contact_pairs (the same contacts), for the
+    coordination numbers; None when the check stopped before the scan.
+    """
 
     problems: list[str] = field(default_factory=list)
     figures: dict = field(default_factory=dict)
+    contacts: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -63,30 +70,39 @@ def _classes(radii: np.ndarray) -> list[np.ndarray]:
     return classes
 
 
-def _overlaps(c: np.ndarray, r: np.ndarray, tol: float) -> tuple[int, float, int, int]:
-    """Pairs overlapping by more than tol of the smaller radius: (count, worst depth, i, j of the
-    worst); the worst is 0 (and i = j = -1) when no pair overlaps at all."""
-    origin = c.min(axis=0)
-    extent = c.max(axis=0) - origin
-    x, y, z = (np.ascontiguousarray(c[:, k]) for k in range(3))
+def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
+    """Overlaps and contacts of every pair of spheres: (count of pairs overlapping by more than
+    tol of the smaller radius, worst depth, i, j of the worst, contacts of each sphere).
+
+    The worst depth is 0 (i = j = -1) when no pair overlaps at all. Contacts are pairs with a
+    gap of at most contact_tol, found from the same centres shifted to start at 0 as
+    profiles.contact_pairs finds them.
+    """
+    shifted = np.ascontiguousarray(c - c.min(axis=0))
+    x, y, z = (np.ascontiguousarray(shifted[:, k]) for k in range(3))
+    extent = shifted.max(axis=0)
     grids = []
     for members in _classes(r):
         rmax = float(r[members].max())
-        size = 2.0 * rmax * _CELL_MARGIN
+        size = (2.0 * rmax + contact_tol) * _CELL_MARGIN
         cells = np.prod(np.maximum(extent / size, 1.0))
         size *= max(1.0, cells / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0)
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
-        order, start = _verify.bin_class(x, y, z, members, origin, size, dims)
-        grids.append((x[order], y[order], z[order], r[order], order, start, size, dims, rmax))
-    found = []
-    for h, (qx, qy, qz, qr, qids, start, _, dims, _) in enumerate(grids):
-        found.append(_verify.overlaps_within(qx, qy, qz, qr, qids, start, dims, tol))
-        for gx, gy, gz, gr, gids, gstart, size, gdims, rmax in grids[:h]:
-            found.append(_verify.overlaps_across(qx, qy, qz, qr, qids, gx, gy, gz, gr, gids,
-                                                 gstart, origin, size, gdims, rmax, tol))
-    count = sum(f[0] for f in found)
-    _, worst, i, j = max(found, key=lambda f: f[1])
-    return int(count), float(worst), int(i), int(j)
+        order, start = _verify.bin_class(x, y, z, members, size, dims)
+        counts = np.zeros(order.size, dtype=np.int64)
+        grids.append((x[order], y[order], z[order], r[order], order, counts, start, size, dims,
+                      rmax))
+    tally, worst = np.array([0, -1, -1], dtype=np.int64), np.zeros(1)
+    for h, (qx, qy, qz, qr, qids, qcounts, start, _, dims, _) in enumerate(grids):
+        _verify.scan_within(qx, qy, qz, qr, qids, start, dims, tol, contact_tol, tally, worst,
+                            qcounts)
+        for gx, gy, gz, gr, gids, gcounts, gstart, size, gdims, rmax in grids[:h]:
+            _verify.scan_across(qx, qy, qz, qr, qids, qcounts, gx, gy, gz, gr, gids, gstart,
+                                size, gdims, rmax, tol, contact_tol, tally, worst, gcounts)
+    contacts = np.zeros(r.size, dtype=np.int64)
+    for grid in grids:
+        contacts[grid[4]] = grid[5]
+    return int(tally[0]), float(worst[0]), int(tally[1]), int(tally[2]), contacts
 
 
 def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
@@ -94,6 +110,7 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
     report = CheckReport()
     c, r, n = packing.centers, packing.radii, packing.n_spheres
     if n == 0:
+        report.contacts = np.zeros(0, dtype=np.int64)
         return report
     finite = np.isfinite(c).all(axis=1) & np.isfinite(r) & (r > 0.0)
     if not finite.all():
@@ -101,7 +118,8 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
                                f"radius not positive (first: {int(np.argmin(finite))})")
         return report
 
-    count, worst, i, j = _overlaps(c, r, tol)
+    count, worst, i, j, report.contacts = _scan(
+        c, r, tol, DEFAULT_CONTACT_TOL * 2.0 * float(r.max()))
     report.figures["worst_overlap"] = worst
     if count:
         report.problems.append(

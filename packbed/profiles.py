@@ -24,8 +24,10 @@ WALLS = (*SIDE_WALLS, "floor")
 DEFAULT_MARGIN_DIAMETERS = 3.0
 # Default contact tolerance, as a fraction of the largest sphere diameter.
 DEFAULT_CONTACT_TOL = 1e-9
-# Upper bound on grid cells per sphere of a class in the contact search.
+# Upper bound on grid cells per sphere of a class in the contact search, and the margin of a
+# cell over a contact reach.
 _CELLS_PER_SPHERE = 4.0
+_CELL_MARGIN = 1.0 + 1e-6
 # Status codes of the deposition engine.
 STATUS_CODES = {"bottom": 0, "stuck": 1, "rested": 2}
 
@@ -348,8 +350,9 @@ def _contact_grids(c: np.ndarray, r: np.ndarray, tol: float):
     grids = []
     for g, rmax in enumerate(tops):
         members = np.flatnonzero(cls == g).astype(np.int64)
-        size = 2.0 * rmax + tol
-        # cells no smaller than a contact reach, and not many more cells than members
+        # cells no smaller than a contact reach (with a margin against rounding in the binning:
+        # two spheres in contact are never two cells apart), not many more cells than members
+        size = (2.0 * rmax + tol) * _CELL_MARGIN
         ncell = np.prod(np.maximum(extent / size, 1.0))
         size *= max(1.0, (ncell / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0))
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
@@ -398,7 +401,12 @@ def contact_counts(centers, radii, *, tol: float | None = None) -> np.ndarray:
         return counts
     shifted, grids = _contact_grids(c, r, tol)
     for queries, grid, same in _grid_pairs(grids):
-        _contacts.grid_contact_counts(shifted, r, tol, queries, *grid, same, counts)
+        if same:
+            ordered = [np.ascontiguousarray(shifted[queries, k]) for k in range(3)]
+            _contacts.class_contact_counts(*ordered, r[queries], queries, grid[1], grid[3], tol,
+                                           counts)
+        else:
+            _contacts.grid_contact_counts(shifted, r, tol, queries, *grid, counts)
     return counts
 
 
@@ -417,17 +425,21 @@ def wall_contacts(centers, radii, box, *, tol: float | None = None) -> dict[str,
 
 
 def coordination_numbers(
-    centers, radii, box, *, tol: float | None = None, walls: bool = True, pairs=None
+    centers, radii, box, *, tol: float | None = None, walls: bool = True, pairs=None,
+    sphere_contacts=None
 ) -> np.ndarray:
     """Geometric contacts of each sphere: other spheres, plus side walls and floor if ``walls``.
 
-    ``pairs`` may pass the result of contact_pairs(centers, radii, tol=tol) computed already.
+    ``pairs`` may pass the result of contact_pairs(centers, radii, tol=tol) computed already,
+    or ``sphere_contacts`` that of contact_counts (as packbed.check's report.contacts).
     """
     c, r = _spheres(centers, radii)
-    if pairs is None:
-        counts = contact_counts(c, r, tol=tol)
-    else:
+    if sphere_contacts is not None:
+        counts = np.array(sphere_contacts, dtype=np.int64)
+    elif pairs is not None:
         counts = np.bincount(pairs.ravel(), minlength=r.size)
+    else:
+        counts = contact_counts(c, r, tol=tol)
     if walls:
         for mask in wall_contacts(c, r, box, tol=tol).values():
             counts += mask

@@ -178,10 +178,11 @@ SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "bulk_porosity_bands",
               "composition_drift")
 
 
-def analyse(case: Case, packing, pairs=None) -> dict[str, np.ndarray]:
+def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
     height band (x profile, core solid volume by class, coordination, wall contacts), the
-    height profile, bed top, stuck and rested fractions, counts."""
+    height profile, bed top, stuck and rested fractions, counts. ``contacts``: check()'s
+    report.contacts, if at hand (else the contacts are searched for)."""
     p = case.params
     c, r = packing.centers, packing.radii
     box = (p.container.lx, p.container.ly, p.container.height)
@@ -193,7 +194,8 @@ def analyse(case: Case, packing, pairs=None) -> dict[str, np.ndarray]:
     bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
                          kind=p.analysis.kind, bin_width=bin_width,
                          size_class=packing.size_class, n_classes=classes,
-                         coordination=coordination_numbers(c, r, box, pairs=pairs))
+                         coordination=coordination_numbers(c, r, box,
+                                                           sphere_contacts=contacts))
     # The height profile over the window's x-y rectangle, floor to top included.
     column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
     height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column)
@@ -317,7 +319,7 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
         report = check(packing)
         if not report.ok:
             raise TaskError("the packing failed check(): " + "; ".join(report.problems))
-        arrays = analyse(case, packing)
+        arrays = analyse(case, packing, report.contacts)
         analysis_seconds = time.perf_counter() - started
     except KeyboardInterrupt:
         raise

@@ -140,11 +140,12 @@ def test_check_solves_the_force_balance_on_three_supports():
     assert unstable.figures["min_support_force"] < 0.0
 
 
-def test_overlap_search_against_brute_force():
+def test_overlap_scan_against_brute_force():
     """check's cell lists find every overlapping pair of a random four-class set (overlaps within
     and across classes, a sparse coarse class): the count beyond tol and the worst depth of an
-    all-pairs computation."""
-    from packbed.check import _overlaps
+    all-pairs computation; and the contacts of each sphere are those of profiles.contact_pairs."""
+    from packbed.check import _scan
+    from packbed.profiles import contact_counts, contact_pairs
 
     rng = np.random.default_rng(5)
     r = rng.choice([0.06, 0.03, 0.011, 0.004], size=1500, p=[0.02, 0.08, 0.3, 0.6])
@@ -152,8 +153,19 @@ def test_overlap_search_against_brute_force():
     d = np.linalg.norm(c[:, None] - c[None], axis=2)
     depth = (r[:, None] + r[None] - d) / np.minimum(r[:, None], r[None])
     i, j = np.triu_indices(r.size, 1)
-    for tol in (1e-9, 0.2):
-        count, worst, wi, wj = _overlaps(c, r, tol)
+    for tol, contact_tol in ((1e-9, 1e-10), (0.2, 0.01)):
+        count, worst, wi, wj, contacts = _scan(c, r, tol, contact_tol)
         assert count == np.count_nonzero(depth[i, j] > tol) > 100
-        assert worst == depth[i, j].max()
-        assert depth[wi, wj] == worst
+        assert worst == pytest.approx(depth[i, j].max(), rel=1e-12)
+        assert depth[wi, wj] == pytest.approx(worst, rel=1e-12)
+        pairs = contact_pairs(c, r, tol=contact_tol)
+        np.testing.assert_array_equal(contacts, np.bincount(pairs.ravel(), minlength=r.size))
+        np.testing.assert_array_equal(contacts, contact_counts(c, r, tol=contact_tol))
+
+
+def test_check_counts_the_contacts_of_contact_pairs(binary_bed):
+    """The contacts check() reports for the coordination numbers are profiles' own."""
+    from packbed.profiles import contact_counts
+
+    np.testing.assert_array_equal(check(binary_bed).contacts,
+                                  contact_counts(binary_bed.centers, binary_bed.radii))

@@ -36,11 +36,13 @@ def band_plane_areas(x, y, z, r, positions, y0, y1, edges, out):
             if rho2 <= 0.0:
                 continue
             rho = sqrt(rho2)
-            inside = y[i] - rho >= y0 and y[i] + rho <= y1
-            for k in range(k0, k1):
-                if inside:
-                    area = 2.0 * (_half_chord_integral(edges[k + 1] - z[i], rho)
-                                  - _half_chord_integral(edges[k] - z[i], rho))
-                else:
-                    area = disc_rect_area(y[i], z[i], rho, y0, y1, edges[k], edges[k + 1])
-                out[k, p] += area
+            if y[i] - rho >= y0 and y[i] + rho <= y1:
+                # between two chords; each edge's half-chord integral serves both its bands
+                below = _half_chord_integral(edges[k0] - z[i], rho)
+                for k in range(k0, k1):
+                    above = _half_chord_integral(edges[k + 1] - z[i], rho)
+                    out[k, p] += 2.0 * (above - below)
+                    below = above
+            else:
+                for k in range(k0, k1):
+                    out[k, p] += disc_rect_area(y[i], z[i], rho, y0, y1, edges[k], edges[k + 1])

@@ -24,9 +24,9 @@ SINGULAR_DET = 1e-14
 
 
 @kernel
-def _cell(x, origin, cell, n):
-    """Cell of coordinate x on a grid from origin: (x - origin) // cell clipped to [0, n - 1]."""
-    k = (x - origin) / cell
+def _cell(x, cell, n):
+    """Cell of coordinate x >= 0 on a grid from 0: x // cell clipped to [0, n - 1]."""
+    k = x / cell
     if not k >= 0.0:
         return 0
     if k >= n:
@@ -35,7 +35,7 @@ def _cell(x, origin, cell, n):
 
 
 @kernel
-def bin_class(x, y, z, members, origin, cell, dims):
+def bin_class(x, y, z, members, cell, dims):
     """Counting sort of the spheres ``members`` into the cells of one grid.
 
     Returns (order, start): members in cell order, and cell c's slice start[c]:start[c + 1].
@@ -45,8 +45,7 @@ def bin_class(x, y, z, members, origin, cell, dims):
     start = np.zeros(nx * ny * nz + 1, dtype=np.int64)
     for m in range(members.size):
         i = members[m]
-        key[m] = ((_cell(x[i], origin[0], cell, nx) * ny + _cell(y[i], origin[1], cell, ny)) * nz
-                  + _cell(z[i], origin[2], cell, nz))
+        key[m] = (_cell(x[i], cell, nx) * ny + _cell(y[i], cell, ny)) * nz + _cell(z[i], cell, nz)
         start[key[m] + 1] += 1
     for c in range(start.size - 1):
         start[c + 1] += start[c]
@@ -59,73 +58,80 @@ def bin_class(x, y, z, members, origin, cell, dims):
 
 
 @kernel
-def _depth(xi, yi, zi, ri, xj, yj, zj, rj):
-    """Overlap of two spheres relative to the smaller radius (negative: the gap)."""
-    dx = xi - xj
-    dy = yi - yj
-    dz = zi - zj
-    return (ri + rj - sqrt(dx * dx + dy * dy + dz * dz)) / min(ri, rj)
+def _meet(xa, ya, za, ra, ia, xb, yb, zb, rb, ib, same, tol, contact_tol, tally, worst):
+    """Sphere ia against sphere ib (of the same class, or ib of a coarser class): an overlap
+    deeper than tol (relative to the smaller radius) is counted in tally[0], the deepest kept
+    in worst[0] and tally[1:]; returns whether they touch (gap at most contact_tol). The gap is
+    taken as profiles.contact_pairs takes it, less the radius of the lower index (same class)
+    or of the coarser sphere first, so that both find the same contacts."""
+    dx = xa - xb
+    dy = ya - yb
+    dz = za - zb
+    dist = sqrt(dx * dx + dy * dy + dz * dz)
+    depth = (ra + rb - dist) / min(ra, rb)
+    if depth > tol:
+        tally[0] += 1
+    if depth > worst[0]:
+        worst[0], tally[1], tally[2] = depth, ia, ib
+    first, second = (ra, rb) if same and ia < ib else (rb, ra)
+    return dist - first - second <= contact_tol
 
 
 @kernel
-def overlaps_within(x, y, z, r, ids, start, dims, tol):
-    """Overlaps among the spheres of one class: (count deeper than tol, worst depth, i, j).
+def scan_within(x, y, z, r, ids, start, dims, tol, contact_tol, tally, worst, counts):
+    """Overlaps and contacts among the spheres of one class (see _meet); counts[m] gets the
+    contacts of sphere m.
 
-    x, y, z, r, ids are the class's spheres in cell order (ids: their indices in the packing),
-    start the cell offsets of a grid whose cells are at least the class's largest diameter.
-    The worst depth is at least 0 (i = j = -1 when no pair overlaps).
+    x, y, z, r, ids, counts are the class's spheres in cell order (ids: their indices in the
+    packing), start the cell offsets of a grid whose cells are at least a contact reach of the
+    class, so that a cell meets only itself and the 13 neighbours after it.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
-    count, worst, wi, wj = 0, 0.0, -1, -1
     for ix in range(nx):
         for iy in range(ny):
             for iz in range(nz):
                 c = (ix * ny + iy) * nz + iz
                 for m in range(start[c], start[c + 1]):
-                    xm, ym, zm, rm = x[m], y[m], z[m], r[m]
+                    xm, ym, zm, rm, im = x[m], y[m], z[m], r[m], ids[m]
                     for n in range(m + 1, start[c + 1]):
-                        d = _depth(xm, ym, zm, rm, x[n], y[n], z[n], r[n])
-                        if d > tol:
-                            count += 1
-                        if d > worst:
-                            worst, wi, wj = d, ids[m], ids[n]
+                        if _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n], ids[n], True, tol,
+                                 contact_tol, tally, worst):
+                            counts[m] += 1
+                            counts[n] += 1
                     for f in range(_FORWARD.shape[0]):
                         jx, jy, jz = ix + _FORWARD[f, 0], iy + _FORWARD[f, 1], iz + _FORWARD[f, 2]
                         if jx < 0 or jx >= nx or jy < 0 or jy >= ny or jz < 0 or jz >= nz:
                             continue
                         e = (jx * ny + jy) * nz + jz
                         for n in range(start[e], start[e + 1]):
-                            d = _depth(xm, ym, zm, rm, x[n], y[n], z[n], r[n])
-                            if d > tol:
-                                count += 1
-                            if d > worst:
-                                worst, wi, wj = d, ids[m], ids[n]
-    return count, worst, wi, wj
+                            if _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n], ids[n], True,
+                                     tol, contact_tol, tally, worst):
+                                counts[m] += 1
+                                counts[n] += 1
 
 
 @kernel
-def overlaps_across(qx, qy, qz, qr, qids, x, y, z, r, ids, start, origin, cell, dims, rmax, tol):
-    """Overlaps of the query spheres (one finer class) with the spheres of a coarser class's
-    grid (as for overlaps_within, largest radius rmax): (count, worst, i, j) likewise."""
+def scan_across(qx, qy, qz, qr, qids, qcounts, x, y, z, r, ids, start, cell, dims, rmax, tol,
+                contact_tol, tally, worst, counts):
+    """Overlaps and contacts of the query spheres (one finer class in cell order, qcounts
+    theirs) with the spheres of a coarser class's grid (as for scan_within, its largest radius
+    rmax, counts its spheres')."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    count, worst, wi, wj = 0, 0.0, -1, -1
     for q in range(qr.size):
-        xq, yq, zq, rq = qx[q], qy[q], qz[q], qr[q]
-        reach = rq + rmax
-        x0, x1 = _cell(xq - reach, origin[0], cell, nx), _cell(xq + reach, origin[0], cell, nx)
-        y0, y1 = _cell(yq - reach, origin[1], cell, ny), _cell(yq + reach, origin[1], cell, ny)
-        z0, z1 = _cell(zq - reach, origin[2], cell, nz), _cell(zq + reach, origin[2], cell, nz)
+        xq, yq, zq, rq, iq = qx[q], qy[q], qz[q], qr[q], qids[q]
+        reach = rq + rmax + contact_tol
+        x0, x1 = _cell(xq - reach, cell, nx), _cell(xq + reach, cell, nx)
+        y0, y1 = _cell(yq - reach, cell, ny), _cell(yq + reach, cell, ny)
+        z0, z1 = _cell(zq - reach, cell, nz), _cell(zq + reach, cell, nz)
         for ix in range(x0, x1 + 1):
             for iy in range(y0, y1 + 1):
                 for iz in range(z0, z1 + 1):
                     c = (ix * ny + iy) * nz + iz
                     for n in range(start[c], start[c + 1]):
-                        d = _depth(xq, yq, zq, rq, x[n], y[n], z[n], r[n])
-                        if d > tol:
-                            count += 1
-                        if d > worst:
-                            worst, wi, wj = d, qids[q], ids[n]
-    return count, worst, wi, wj
+                        if _meet(xq, yq, zq, rq, iq, x[n], y[n], z[n], r[n], ids[n], False, tol,
+                                 contact_tol, tally, worst):
+                            qcounts[q] += 1
+                            counts[n] += 1
 
 
 @kernel
@@ -146,6 +152,15 @@ def _support_gap(x, y, z, r, i, s, wall_normals, wall_offsets):
 
 
 @kernel
+def _note(found, k, i, bad):
+    """Count sphere i under problem k of sphere_checks if bad, remembering the first."""
+    if bad:
+        if found[k, 0] == 0:
+            found[k, 1] = i
+        found[k, 0] += 1
+
+
+@kernel
 def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets, tol, found):
     """One pass over the spheres for every check but the overlaps; returns the smallest support
     force of the rested spheres (-inf where their balance is singular, +inf without any).
@@ -158,19 +173,17 @@ def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets,
     """
     found[:, 0] = 0
     found[:, 1] = -1
-    bad = np.zeros(found.shape[0], dtype=np.bool_)
     smallest = np.inf
     for i in range(r.size):
-        bad[:] = False
         slack = tol * r[i]
         lo = r[i] - slack
-        bad[0] = (x[i] < lo or x[i] > box[0] - r[i] + slack or y[i] < lo
-                  or y[i] > box[1] - r[i] + slack or z[i] < lo or z[i] > box[2] - r[i] + slack)
+        _note(found, 0, i, x[i] < lo or x[i] > box[0] - r[i] + slack or y[i] < lo
+              or y[i] > box[1] - r[i] + slack or z[i] < lo or z[i] > box[2] - r[i] + slack)
         if status[i] == ON_BOTTOM:
-            bad[1] = abs(z[i] - r[i]) > slack
+            _note(found, 1, i, abs(z[i] - r[i]) > slack)
         elif status[i] == STUCK:
             gap = _support_gap(x, y, z, r, i, supports[i, 0], wall_normals, wall_offsets)[0]
-            bad[2] = abs(gap) > tol
+            _note(found, 2, i, abs(gap) > tol)
         elif status[i] == RESTED:
             g0, ax, ay, az = _support_gap(x, y, z, r, i, supports[i, 0], wall_normals,
                                           wall_offsets)
@@ -178,7 +191,8 @@ def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets,
                                           wall_offsets)
             g2, cx, cy, cz = _support_gap(x, y, z, r, i, supports[i, 2], wall_normals,
                                           wall_offsets)
-            bad[3] = max(abs(g0), abs(g1), abs(g2)) > tol
+            untouched = max(abs(g0), abs(g1), abs(g2)) > tol
+            _note(found, 3, i, untouched)
             # n0 = a, n1 = b, n2 = c; x12 = b x c
             x12x, x12y, x12z = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
             det = ax * x12x + ay * x12y + az * x12z
@@ -186,12 +200,7 @@ def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets,
             if abs(det) > SINGULAR_DET:
                 force = min(x12z / det, (cx * ay - cy * ax) / det, (ax * by - ay * bx) / det)
             smallest = min(smallest, force)
-            bad[4] = not force >= -tol and not bad[3]
+            _note(found, 4, i, not force >= -tol and not untouched)
         else:
-            bad[5] = True
-        for k in range(bad.size):
-            if bad[k]:
-                if found[k, 0] == 0:
-                    found[k, 1] = i
-                found[k, 0] += 1
+            _note(found, 5, i, True)
     return smallest
