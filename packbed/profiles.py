@@ -163,11 +163,29 @@ def _radius_classes(radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cls.astype(np.int64), tops
 
 
-def _sorted_along(centers: np.ndarray, radii: np.ndarray, axis: str) -> _Sorted:
+def axis_order(centers, axis: str) -> np.ndarray:
+    """The spheres in ascending order of their coordinate along axis (ties in index order): what
+    a profile along that axis sorts by, to pass as its ``order`` when several profiles along
+    one axis are taken of one bed (or, through subset_order, of parts of it)."""
+    return np.argsort(np.asarray(centers)[:, _axis_index(axis)], kind="stable")
+
+
+def subset_order(order: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The order of the spheres selected by mask (indices into the selection) from the order of
+    all of them: axis_order(centers[mask], axis) = subset_order(axis_order(centers, axis), mask)."""
+    rank = np.cumsum(mask) - 1
+    return rank[order[mask[order]]]
+
+
+def _sorted_along(centers: np.ndarray, radii: np.ndarray, axis: str, order=None) -> _Sorted:
     k = _axis_index(axis)
     cls, tops = _radius_classes(radii)
     a = centers[:, k]
-    order = np.lexsort((a, cls))
+    if order is None:
+        order = np.lexsort((a, cls))
+    elif tops.size > 1:
+        # a stable sort by class of the order along a: the order lexsort((a, cls)) gives
+        order = order[np.argsort(cls[order], kind="stable")]
     others = [j for j in range(3) if j != k]
     start = np.zeros(tops.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(cls, minlength=tops.size), out=start[1:])
@@ -200,6 +218,7 @@ def porosity_profile(
     window: Window | None = None,
     kind: str = "plane",
     bin_width: float | None = None,
+    order=None,
 ) -> np.ndarray:
     """Porosity at each position along ``axis``, inside the window's transverse rectangle.
 
@@ -207,6 +226,7 @@ def porosity_profile(
     kind="slab": 1 - solid volume fraction of the slab of width ``bin_width`` centred on the
     position, clipped to the box (a slab centred on a wall is half as wide).
     The default window is ``default_window`` (floor layers and rough top left out).
+    ``order``: axis_order(centers, axis), if at hand (the same result, without sorting again).
     """
     if kind not in KINDS:
         raise ValueError(f"kind {kind!r} not in options: {', '.join(KINDS)}")
@@ -218,7 +238,7 @@ def porosity_profile(
         window = default_window(c, r, dims)
     u0, u1, v0, v1 = window.transverse(axis, dims)
     area = (u1 - u0) * (v1 - v0)
-    s = _sorted_along(c, r, axis)
+    s = _sorted_along(c, r, axis, order)
     if kind == "plane":
         if bin_width is not None:
             raise ValueError("bin_width applies to kind='slab' only")
@@ -249,13 +269,14 @@ def solid_volume(centers, radii, bounds) -> float:
     return float(vol[0])
 
 
-def band_solid_volumes(centers, radii, edges, rect) -> np.ndarray:
+def band_solid_volumes(centers, radii, edges, rect, *, order=None) -> np.ndarray:
     """Exact solid volume in each band z from edges[k] to edges[k + 1] (ascending) inside the
-    x-y rectangle rect ((x0, x1), (y0, y1)): one pass of the slab kernel along z."""
+    x-y rectangle rect ((x0, x1), (y0, y1)): one pass of the slab kernel along z. ``order``:
+    axis_order(centers, "z"), if at hand."""
     c, r = _spheres(centers, radii)
     e = np.ascontiguousarray(edges, dtype=np.float64)
     (x0, x1), (y0, y1) = rect
-    s = _sorted_along(c, r, "z")
+    s = _sorted_along(c, r, "z", order)
     return _sections.slab_solid_volumes(s.a, s.u, s.v, s.r, s.group_start, s.group_rmax,
                                         e[:-1], e[1:], float(x0), float(x1), float(y0),
                                         float(y1))

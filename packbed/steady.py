@@ -24,6 +24,7 @@ from packbed.profiles import (
     Window,
     band_solid_volumes,
     porosity_profile,
+    subset_order,
     wall_contacts,
 )
 from packbed.stats import summarize
@@ -74,7 +75,7 @@ def _in_band(lo: np.ndarray, hi: np.ndarray, z0: float, z1: float) -> np.ndarray
 
 def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str = "plane",
                  bin_width: float | None = None, size_class=None, n_classes: int = 1,
-                 coordination=None) -> dict[str, np.ndarray]:
+                 coordination=None, z_order=None) -> dict[str, np.ndarray]:
     """Per band k (z from edges[k] to edges[k + 1]) of one packing:
 
     - ``porosity_bands`` (n_bands, n_points): the x profile over the rectangle rect's y range
@@ -87,7 +88,8 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     - ``wall_contacts_bands`` (n_bands, 4): spheres touching each side wall (SIDE_WALLS) whose
       contact point lies in the wall's face of rect and the band.
 
-    rect and core are ((x0, x1), (y0, y1)).
+    rect and core are ((x0, x1), (y0, y1)); z_order is profiles.axis_order(centers, "z"), if
+    at hand.
     """
     c = np.asarray(centers, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64)
@@ -125,7 +127,8 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     for j in range(n_classes):
         mine = classes == j
         if np.any(mine):
-            volume[:, j] = band_solid_volumes(c[mine], r[mine], edges, core_xy)
+            order = None if z_order is None else subset_order(z_order, mine)
+            volume[:, j] = band_solid_volumes(c[mine], r[mine], edges, core_xy, order=order)
     # Centres counted in the band that holds them, lower edge included.
     counted = (band_of >= 0) & (band_of < n_bands)
     if coordination is not None:

@@ -52,10 +52,12 @@ from packbed.profiles import (
     DEFAULT_MARGIN_DIAMETERS,
     SIDE_WALLS,
     Window,
+    axis_order,
     bed_top,
     coordination_numbers,
     fold,
     porosity_profile,
+    subset_order,
 )
 from packbed.stats import summarize
 from packbed.steady import (
@@ -191,14 +193,17 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     if p.analysis.kind == "slab" and bin_width is None:
         bin_width = p.container.lx / (p.analysis.n_points - 1)
     classes = n_classes(case)
+    z_order = axis_order(c, "z")  # one sort for every profile and band volume along z
     bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
                          kind=p.analysis.kind, bin_width=bin_width,
                          size_class=packing.size_class, n_classes=classes,
                          coordination=coordination_numbers(c, r, box,
-                                                           sphere_contacts=contacts))
+                                                           sphere_contacts=contacts),
+                         z_order=z_order)
     # The height profile over the window's x-y rectangle, floor to top included.
     column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
-    height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column)
+    height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column,
+                                      order=z_order)
     counts = packing.status_counts()
     by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
     out = {
@@ -218,7 +223,8 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
             mine = packing.size_class == j
             if np.any(mine):
                 solid[j] = 1.0 - porosity_profile(c[mine], r[mine], box, case.heights(),
-                                                  axis="z", window=column)
+                                                  axis="z", window=column,
+                                                  order=subset_order(z_order, mine))
         out["solid_fraction_z_by_class"] = solid
     return out
 

@@ -544,3 +544,24 @@ def test_profiles_and_contacts_without_jit_agree():
     np.testing.assert_allclose(plain["slab"], jitted["slab"], rtol=0, atol=1e-14)
     assert plain["pairs"] == jitted["pairs"]
     assert len(jitted["pairs"]) > 0
+
+
+def test_a_given_axis_order_gives_the_same_profiles():
+    """axis_order and subset_order are the sorts a profile does itself (ties included: spheres
+    on the floor share z): the profiles and band volumes come out bit for bit the same."""
+    rng = np.random.default_rng(4)
+    c, r = touching_cluster(rng, rng.choice([0.08, 0.02, 0.006], size=300), (1.0,) * 3)
+    c[::7, 2] = r[::7]  # ties in z
+    order = pr.axis_order(c, "z")
+    mask = r < 0.05
+    np.testing.assert_array_equal(pr.subset_order(order, mask), pr.axis_order(c[mask], "z"))
+    z = np.linspace(0.0, 1.0, 301)
+    window = pr.Window(x0=0.1, x1=0.9, y0=0.1, y1=0.9)
+    for sel, o in ((slice(None), order), (mask, pr.subset_order(order, mask))):
+        assert np.array_equal(
+            pr.porosity_profile(c[sel], r[sel], (1.0,) * 3, z, axis="z", window=window, order=o),
+            pr.porosity_profile(c[sel], r[sel], (1.0,) * 3, z, axis="z", window=window))
+        edges = np.linspace(0.0, 1.0, 6)
+        rect = ((0.1, 0.9), (0.2, 0.8))
+        assert np.array_equal(pr.band_solid_volumes(c[sel], r[sel], edges, rect, order=o),
+                              pr.band_solid_volumes(c[sel], r[sel], edges, rect))
