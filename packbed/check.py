@@ -59,15 +59,16 @@ class CheckReport:
 
 
 def _classes(radii: np.ndarray) -> list[np.ndarray]:
-    """Sphere indices by radius class, largest first: a class holds radii in (top / 2, top]."""
-    order = np.argsort(-radii, kind="stable")
-    classes, first = [], 0
-    while first < order.size:
-        top = radii[order[first]]
-        last = first + int(np.searchsorted(-radii[order[first:]], -0.5 * top, side="left"))
-        classes.append(np.sort(order[first:last]))
-        first = last
-    return classes
+    """Sphere indices by radius class, largest first: a class holds the radii in (t / 2, t],
+    t its largest radius (one pass over the radii per class, no sort)."""
+    tops = [float(radii.max())]
+    while True:
+        smaller = radii[radii <= 0.5 * tops[-1]]
+        if smaller.size == 0:
+            break
+        tops.append(float(smaller.max()))
+    cls = np.searchsorted(-np.asarray(tops), -radii, side="right") - 1
+    return [np.flatnonzero(cls == g) for g in range(len(tops))]
 
 
 def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
@@ -92,17 +93,19 @@ def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
         counts = np.zeros(order.size, dtype=np.int64)
         grids.append((x[order], y[order], z[order], r[order], order, counts, start, size, dims,
                       rmax))
-    tally, worst = np.array([0, -1, -1], dtype=np.int64), np.zeros(1)
+    found = []
     for h, (qx, qy, qz, qr, qids, qcounts, start, _, dims, _) in enumerate(grids):
-        _verify.scan_within(qx, qy, qz, qr, qids, start, dims, tol, contact_tol, tally, worst,
-                            qcounts)
+        found.append(_verify.scan_within(qx, qy, qz, qr, qids, start, dims, tol, contact_tol,
+                                         qcounts))
         for gx, gy, gz, gr, gids, gcounts, gstart, size, gdims, rmax in grids[:h]:
-            _verify.scan_across(qx, qy, qz, qr, qids, qcounts, gx, gy, gz, gr, gids, gstart,
-                                size, gdims, rmax, tol, contact_tol, tally, worst, gcounts)
+            found.append(_verify.scan_across(qx, qy, qz, qr, qids, qcounts, gx, gy, gz, gr, gids,
+                                             gstart, size, gdims, rmax, tol, contact_tol,
+                                             gcounts))
+    _, worst, i, j = max(found, key=lambda f: f[1])
     contacts = np.zeros(r.size, dtype=np.int64)
     for grid in grids:
         contacts[grid[4]] = grid[5]
-    return int(tally[0]), float(worst[0]), int(tally[1]), int(tally[2]), contacts
+    return sum(int(f[0]) for f in found), float(worst), int(i), int(j), contacts
 
 
 def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:

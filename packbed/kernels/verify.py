@@ -57,29 +57,34 @@ def bin_class(x, y, z, members, cell, dims):
     return order, start
 
 
+# Helpers below take and return scalars only: an array passed to a call inside the loops would
+# cost numba's atomic reference counts on every call.
+
+
 @kernel
-def _meet(xa, ya, za, ra, ia, xb, yb, zb, rb, ib, same, tol, contact_tol, tally, worst):
-    """Sphere ia against sphere ib (of the same class, or ib of a coarser class): an overlap
-    deeper than tol (relative to the smaller radius) is counted in tally[0], the deepest kept
-    in worst[0] and tally[1:]; returns whether they touch (gap at most contact_tol). The gap is
-    taken as profiles.contact_pairs takes it, less the radius of the lower index (same class)
-    or of the coarser sphere first, so that both find the same contacts."""
+def _meet(xa, ya, za, ra, ia, xb, yb, zb, rb, ib, same, contact_tol):
+    """(depth, touching) of sphere ia against sphere ib (of the same class, or ib of a coarser
+    class): the overlap relative to the smaller radius, and whether the gap is at most
+    contact_tol. The gap is taken as profiles.contact_pairs takes it, less the radius of the
+    lower index (same class) or of the coarser sphere first, so that both find the same
+    contacts. Spheres clearly farther apart (by 1e-9 of the squared reach) than a contact
+    return (-1, False) without a square root."""
     dx = xa - xb
     dy = ya - yb
     dz = za - zb
-    dist = sqrt(dx * dx + dy * dy + dz * dz)
-    depth = (ra + rb - dist) / min(ra, rb)
-    if depth > tol:
-        tally[0] += 1
-    if depth > worst[0]:
-        worst[0], tally[1], tally[2] = depth, ia, ib
+    d2 = dx * dx + dy * dy + dz * dz
+    reach = ra + rb + contact_tol
+    if d2 > reach * reach * (1.0 + 1e-9):
+        return -1.0, False
+    dist = sqrt(d2)
     first, second = (ra, rb) if same and ia < ib else (rb, ra)
-    return dist - first - second <= contact_tol
+    return (ra + rb - dist) / min(ra, rb), dist - first - second <= contact_tol
 
 
 @kernel
-def scan_within(x, y, z, r, ids, start, dims, tol, contact_tol, tally, worst, counts):
-    """Overlaps and contacts among the spheres of one class (see _meet); counts[m] gets the
+def scan_within(x, y, z, r, ids, start, dims, tol, contact_tol, counts):
+    """Overlaps and contacts among the spheres of one class: returns (count of pairs deeper
+    than tol, worst depth (at least 0), i, j of the worst or -1) and adds to counts[m] the
     contacts of sphere m.
 
     x, y, z, r, ids, counts are the class's spheres in cell order (ids: their indices in the
@@ -87,36 +92,46 @@ def scan_within(x, y, z, r, ids, start, dims, tol, contact_tol, tally, worst, co
     class, so that a cell meets only itself and the 13 neighbours after it.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
+    count, worst, wi, wj = 0, 0.0, -1, -1
     for ix in range(nx):
         for iy in range(ny):
             for iz in range(nz):
                 c = (ix * ny + iy) * nz + iz
                 for m in range(start[c], start[c + 1]):
                     xm, ym, zm, rm, im = x[m], y[m], z[m], r[m], ids[m]
-                    for n in range(m + 1, start[c + 1]):
-                        if _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n], ids[n], True, tol,
-                                 contact_tol, tally, worst):
-                            counts[m] += 1
-                            counts[n] += 1
-                    for f in range(_FORWARD.shape[0]):
-                        jx, jy, jz = ix + _FORWARD[f, 0], iy + _FORWARD[f, 1], iz + _FORWARD[f, 2]
-                        if jx < 0 or jx >= nx or jy < 0 or jy >= ny or jz < 0 or jz >= nz:
-                            continue
-                        e = (jx * ny + jy) * nz + jz
-                        for n in range(start[e], start[e + 1]):
-                            if _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n], ids[n], True,
-                                     tol, contact_tol, tally, worst):
+                    # f = -1: the rest of the sphere's own cell; then the forward neighbours
+                    for f in range(-1, _FORWARD.shape[0]):
+                        if f < 0:
+                            first, last = m + 1, start[c + 1]
+                        else:
+                            jx = ix + _FORWARD[f, 0]
+                            jy = iy + _FORWARD[f, 1]
+                            jz = iz + _FORWARD[f, 2]
+                            if jx < 0 or jx >= nx or jy < 0 or jy >= ny or jz < 0 or jz >= nz:
+                                continue
+                            e = (jx * ny + jy) * nz + jz
+                            first, last = start[e], start[e + 1]
+                        for n in range(first, last):
+                            depth, touching = _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n],
+                                                    ids[n], True, contact_tol)
+                            if depth > tol:
+                                count += 1
+                            if depth > worst:
+                                worst, wi, wj = depth, im, ids[n]
+                            if touching:
                                 counts[m] += 1
                                 counts[n] += 1
+    return count, worst, wi, wj
 
 
 @kernel
 def scan_across(qx, qy, qz, qr, qids, qcounts, x, y, z, r, ids, start, cell, dims, rmax, tol,
-                contact_tol, tally, worst, counts):
+                contact_tol, counts):
     """Overlaps and contacts of the query spheres (one finer class in cell order, qcounts
     theirs) with the spheres of a coarser class's grid (as for scan_within, its largest radius
-    rmax, counts its spheres')."""
+    rmax, counts its spheres'): returns (count, worst, i, j) likewise."""
     nx, ny, nz = dims[0], dims[1], dims[2]
+    count, worst, wi, wj = 0, 0.0, -1, -1
     for q in range(qr.size):
         xq, yq, zq, rq, iq = qx[q], qy[q], qz[q], qr[q], qids[q]
         reach = rq + rmax + contact_tol
@@ -128,36 +143,16 @@ def scan_across(qx, qy, qz, qr, qids, qcounts, x, y, z, r, ids, start, cell, dim
                 for iz in range(z0, z1 + 1):
                     c = (ix * ny + iy) * nz + iz
                     for n in range(start[c], start[c + 1]):
-                        if _meet(xq, yq, zq, rq, iq, x[n], y[n], z[n], r[n], ids[n], False, tol,
-                                 contact_tol, tally, worst):
+                        depth, touching = _meet(xq, yq, zq, rq, iq, x[n], y[n], z[n], r[n],
+                                                ids[n], False, contact_tol)
+                        if depth > tol:
+                            count += 1
+                        if depth > worst:
+                            worst, wi, wj = depth, iq, ids[n]
+                        if touching:
                             qcounts[q] += 1
                             counts[n] += 1
-
-
-@kernel
-def _support_gap(x, y, z, r, i, s, wall_normals, wall_offsets):
-    """(gap, nx, ny, nz): the gap between sphere i and its support s relative to the smaller
-    radius (a wall: to r_i) and the unit normal from the support to the sphere; an id that is
-    neither a sphere nor a wall gives an infinite gap and a zero normal."""
-    if s >= 0:
-        dx, dy, dz = x[i] - x[s], y[i] - y[s], z[i] - z[s]
-        dist = sqrt(dx * dx + dy * dy + dz * dz)
-        return (dist - r[i] - r[s]) / min(r[i], r[s]), dx / dist, dy / dist, dz / dist
-    w = WALL_ID_BASE - s
-    if 0 <= w < N_WALLS:
-        nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
-        along = nx * x[i] + ny * y[i] + nz * z[i]
-        return (along - wall_offsets[w] - r[i]) / r[i], nx, ny, nz
-    return np.inf, 0.0, 0.0, 0.0
-
-
-@kernel
-def _note(found, k, i, bad):
-    """Count sphere i under problem k of sphere_checks if bad, remembering the first."""
-    if bad:
-        if found[k, 0] == 0:
-            found[k, 1] = i
-        found[k, 0] += 1
+    return count, worst, wi, wj
 
 
 @kernel
@@ -168,39 +163,59 @@ def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets,
     found[k] = (number, first sphere) of: 0 outside the box by more than tol r, 1 'bottom' not
     on the floor, 2 stuck not touching its support, 3 rested not touching all three supports,
     4 rested (and touching) but not held by non-negative forces (down to -tol) along the three
-    normals, 5 unknown status. The forces f solve f0 n0 + f1 n1 + f2 n2 = e_z (Cramer's rule:
-    f = ((n1 x n2)_z, (n2 x n0)_z, (n0 x n1)_z) / det).
+    normals, 5 unknown status. A support's gap is relative to the smaller radius (a wall's to
+    the sphere's); an id that is neither a sphere nor a wall has an infinite gap and a zero
+    normal. The forces f solve f0 n0 + f1 n1 + f2 n2 = e_z (Cramer's rule: f = ((n1 x n2)_z,
+    (n2 x n0)_z, (n0 x n1)_z) / det, n the unit normals from the supports to the sphere).
     """
     found[:, 0] = 0
     found[:, 1] = -1
+    bad = np.zeros(found.shape[0], dtype=np.bool_)
+    touch = np.zeros((3, 4))  # gap, normal x, y, z of each support of the sphere in hand
     smallest = np.inf
     for i in range(r.size):
-        slack = tol * r[i]
-        lo = r[i] - slack
-        _note(found, 0, i, x[i] < lo or x[i] > box[0] - r[i] + slack or y[i] < lo
-              or y[i] > box[1] - r[i] + slack or z[i] < lo or z[i] > box[2] - r[i] + slack)
+        bad[:] = False
+        xi, yi, zi, ri = x[i], y[i], z[i], r[i]
+        slack = tol * ri
+        lo = ri - slack
+        bad[0] = (xi < lo or xi > box[0] - ri + slack or yi < lo or yi > box[1] - ri + slack
+                  or zi < lo or zi > box[2] - ri + slack)
+        held_by = 1 if status[i] == STUCK else 3 if status[i] == RESTED else 0
+        for k in range(held_by):
+            s = supports[i, k]
+            w = WALL_ID_BASE - s
+            if s >= 0:
+                dx, dy, dz = xi - x[s], yi - y[s], zi - z[s]
+                dist = sqrt(dx * dx + dy * dy + dz * dz)
+                touch[k, 0] = (dist - ri - r[s]) / min(ri, r[s])
+                touch[k, 1], touch[k, 2], touch[k, 3] = dx / dist, dy / dist, dz / dist
+            elif 0 <= w < N_WALLS:
+                nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+                touch[k, 0] = (nx * xi + ny * yi + nz * zi - wall_offsets[w] - ri) / ri
+                touch[k, 1], touch[k, 2], touch[k, 3] = nx, ny, nz
+            else:
+                touch[k, 0], touch[k, 1], touch[k, 2], touch[k, 3] = np.inf, 0.0, 0.0, 0.0
         if status[i] == ON_BOTTOM:
-            _note(found, 1, i, abs(z[i] - r[i]) > slack)
+            bad[1] = abs(zi - ri) > slack
         elif status[i] == STUCK:
-            gap = _support_gap(x, y, z, r, i, supports[i, 0], wall_normals, wall_offsets)[0]
-            _note(found, 2, i, abs(gap) > tol)
+            bad[2] = abs(touch[0, 0]) > tol
         elif status[i] == RESTED:
-            g0, ax, ay, az = _support_gap(x, y, z, r, i, supports[i, 0], wall_normals,
-                                          wall_offsets)
-            g1, bx, by, bz = _support_gap(x, y, z, r, i, supports[i, 1], wall_normals,
-                                          wall_offsets)
-            g2, cx, cy, cz = _support_gap(x, y, z, r, i, supports[i, 2], wall_normals,
-                                          wall_offsets)
-            untouched = max(abs(g0), abs(g1), abs(g2)) > tol
-            _note(found, 3, i, untouched)
-            # n0 = a, n1 = b, n2 = c; x12 = b x c
+            bad[3] = max(abs(touch[0, 0]), abs(touch[1, 0]), abs(touch[2, 0])) > tol
+            ax, ay, az = touch[0, 1], touch[0, 2], touch[0, 3]
+            bx, by, bz = touch[1, 1], touch[1, 2], touch[1, 3]
+            cx, cy, cz = touch[2, 1], touch[2, 2], touch[2, 3]
             x12x, x12y, x12z = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
             det = ax * x12x + ay * x12y + az * x12z
             force = -np.inf
             if abs(det) > SINGULAR_DET:
                 force = min(x12z / det, (cx * ay - cy * ax) / det, (ax * by - ay * bx) / det)
             smallest = min(smallest, force)
-            _note(found, 4, i, not force >= -tol and not untouched)
+            bad[4] = not force >= -tol and not bad[3]
         else:
-            _note(found, 5, i, True)
+            bad[5] = True
+        for k in range(bad.size):
+            if bad[k]:
+                if found[k, 0] == 0:
+                    found[k, 1] = i
+                found[k, 0] += 1
     return smallest
