@@ -231,3 +231,17 @@ def test_band_edges_are_printed_to_four_significant_digits():
     assert st.fmt_z(0.5314285714) == "0.5314"
     assert st.fmt_z(14.4) == "14.4"
     assert st.fmt_z(12.0) == "12"
+
+
+@pytest.mark.parametrize("values", [np.linspace(0.0, 1.0, 11),
+                                    np.array([0.0, 0.01, 0.5, 0.51, 0.52, 3.0]),
+                                    np.array([2.0, 2.0, 2.0])])
+def test_band_kernel_search_is_searchsorted(values):
+    """The band kernel's search from an even-spacing guess gives np.searchsorted's index on
+    any ascending array, values on the points, between, outside and repeated included."""
+    from packbed.kernels.bands import _search
+
+    probes = np.concatenate([values, values + 1e-12, values - 1e-12, [-5.0, 7.0, 0.505]])
+    for v in probes:
+        for right, side in ((False, "left"), (True, "right")):
+            assert _search(values, v, right) == np.searchsorted(values, v, side=side)

@@ -10,10 +10,31 @@ into bands one diameter high, nearly every disc is cut by a band edge.
 
 from math import sqrt
 
-import numpy as np
 from numba import njit
 
 from packbed.kernels.sections import _half_chord_integral, disc_rect_area
+
+
+@njit(cache=True, error_model="numpy")
+def _search(a, v, right):
+    """np.searchsorted(a, v, side="right" if right else "left") for ascending a, started from
+    the guess of evenly spaced a (exact for any ascending a; a step or two when even)."""
+    n = a.size
+    span = a[n - 1] - a[0]
+    g = 0
+    if span > 0.0:
+        g = min(max(int((v - a[0]) / span * (n - 1)), 0), n)
+    if right:
+        while g > 0 and a[g - 1] > v:
+            g -= 1
+        while g < n and a[g] <= v:
+            g += 1
+    else:
+        while g > 0 and a[g - 1] >= v:
+            g -= 1
+        while g < n and a[g] < v:
+            g += 1
+    return g
 
 
 @njit(cache=True, error_model="numpy")
@@ -26,10 +47,10 @@ def band_plane_areas(x, y, z, r, positions, y0, y1, edges, out):
         ri = r[i]
         if y[i] + ri <= y0 or y[i] - ri >= y1:
             continue
-        p0 = np.searchsorted(positions, x[i] - ri)
-        p1 = np.searchsorted(positions, x[i] + ri, side="right")
-        k0 = max(np.searchsorted(edges, z[i] - ri, side="right") - 1, 0)
-        k1 = min(np.searchsorted(edges, z[i] + ri), n_bands)
+        p0 = _search(positions, x[i] - ri, False)
+        p1 = _search(positions, x[i] + ri, True)
+        k0 = max(_search(edges, z[i] - ri, True) - 1, 0)
+        k1 = min(_search(edges, z[i] + ri, False), n_bands)
         for p in range(p0, p1):
             d = positions[p] - x[i]
             rho2 = ri * ri - d * d
