@@ -72,13 +72,13 @@ def split(config: str, case_index: int, replicas: int) -> dict:
 
 
 def markdown_row(line: dict) -> str:
-    """One row of docs/performance.md's per-packing split table."""
-    def ms(seconds: float) -> str:
-        return f"{1000 * seconds:.0f}"
+    """One row of docs/performance.md's per-packing split table: CPU ms (wall ms) per phase."""
+    def ms(phase: str) -> str:
+        return f"{1000 * line[phase + '_s']:.0f} ({1000 * line[phase + '_wall_s']:.0f})"
 
-    return (f"| `{line['config']}` case {line['case']} | {line['spheres']:,} | "
-            f"{ms(line['build_s'])} | {ms(line['search_s'])} | {ms(line['check_s'])} | "
-            f"{ms(line['analysis_s'])} | {line['ratio_to_build']:.2f} |")
+    return (f"| `{line['config']}` case {line['case']} | {line['spheres']:,} | {ms('build')} | "
+            f"{ms('search')} | {ms('check')} | {ms('analysis')} | "
+            f"{line['ratio_to_build']:.2f} |")
 
 
 def main() -> None:
@@ -91,8 +91,8 @@ def main() -> None:
     if args.replicas < 1:
         parser.error(f"--replicas must be at least 1, got {args.replicas}")
     if args.markdown:
-        print("| config | spheres | build (ms) | shared contact search (ms) | check (ms) | "
-              "analysis (ms) | (search + check + analysis) / build |")
+        print("| config | spheres | build | shared contact search | check | analysis | "
+              "(search + check + analysis) / build, CPU |")
         print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     for item in args.configs:
         config, _, index = item.partition(":")
