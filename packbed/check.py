@@ -20,9 +20,10 @@ from packbed.profiles import DEFAULT_CONTACT_TOL
 
 # Default tolerance, relative to the smaller radius (issue 2: 1e-9).
 RELATIVE_TOL = 1e-9
-# Cells of a class's grid are at least its largest diameter times this (so that rounding in the
-# binning cannot put two touching spheres two cells apart), and number at most this many per
-# sphere of the class (larger cells for a sparse class).
+# Cells of a class's grid are at least a contact reach of the class (its largest diameter plus
+# the contact tolerance) times this, so that rounding in the binning cannot put two touching
+# spheres two cells apart, and number at most this many per sphere of the class (larger cells
+# for a sparse class).
 _CELL_MARGIN = 1.0 + 1e-6
 _CELLS_PER_SPHERE = 8.0
 # What sphere_checks counts, in its order, and how each is reported.

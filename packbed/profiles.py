@@ -24,10 +24,8 @@ WALLS = (*SIDE_WALLS, "floor")
 DEFAULT_MARGIN_DIAMETERS = 3.0
 # Default contact tolerance, as a fraction of the largest sphere diameter.
 DEFAULT_CONTACT_TOL = 1e-9
-# Upper bound on grid cells per sphere of a class in the contact search, and the margin of a
-# cell over a contact reach.
+# Upper bound on grid cells per sphere of a class in the contact search.
 _CELLS_PER_SPHERE = 4.0
-_CELL_MARGIN = 1.0 + 1e-6
 # Status codes of the deposition engine.
 STATUS_CODES = {"bottom": 0, "stuck": 1, "rested": 2}
 
@@ -361,37 +359,6 @@ def _default_tol(radii: np.ndarray, tol: float | None) -> float:
     return float(tol)
 
 
-def _contact_grids(c: np.ndarray, r: np.ndarray, tol: float):
-    """(shifted centres, grids): one cell list per radius class, each (members in cell order,
-    cell starts, cell size, dims, the class's largest radius)."""
-    cls, tops = _radius_classes(r)
-    lo = c.min(axis=0)
-    shifted = np.ascontiguousarray(c - lo)
-    extent = np.maximum(shifted.max(axis=0), 0.0)
-    grids = []
-    for g, rmax in enumerate(tops):
-        members = np.flatnonzero(cls == g).astype(np.int64)
-        # cells no smaller than a contact reach (with a margin against rounding in the binning:
-        # two spheres in contact are never two cells apart), not many more cells than members
-        size = (2.0 * rmax + tol) * _CELL_MARGIN
-        ncell = np.prod(np.maximum(extent / size, 1.0))
-        size *= max(1.0, (ncell / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0))
-        dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
-        cell = np.maximum(extent / dims, size)
-        grid, start = _contacts.build_grid(shifted, members, cell, dims)
-        grids.append((grid, start, cell, dims, float(rmax)))
-    return shifted, grids
-
-
-def _grid_pairs(grids):
-    """(queries, g, same) for every class pair searched: each pair of spheres once, a sphere
-    querying its own class and every smaller class; queries in cell order (the grid's), so that
-    neighbouring queries touch the same memory."""
-    for h, (queries, *_) in enumerate(grids):
-        for g in range(h, len(grids)):
-            yield queries, grids[g], g == h
-
-
 def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
     """Pairs (i, j), i < j, of spheres with gap |c_i - c_j| - r_i - r_j <= tol, sorted.
 
@@ -402,33 +369,38 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
     tol = _default_tol(r, tol)
     if r.size < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    shifted, grids = _contact_grids(c, r, tol)
-    pairs = np.concatenate([_contacts.grid_contacts(shifted, r, tol, queries, *grid, same)
-                            for queries, grid, same in _grid_pairs(grids)])
+    cls, tops = _radius_classes(r)
+    lo = c.min(axis=0)
+    shifted = np.ascontiguousarray(c - lo)
+    extent = np.maximum(shifted.max(axis=0), 0.0)
+    grids = []
+    for g, rmax in enumerate(tops):
+        members = np.flatnonzero(cls == g).astype(np.int64)
+        size = 2.0 * rmax + tol
+        # cells no smaller than a contact reach, and not many more cells than members
+        ncell = np.prod(np.maximum(extent / size, 1.0))
+        size *= max(1.0, (ncell / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0))
+        dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
+        cell = np.maximum(extent / dims, size)
+        grid, start = _contacts.build_grid(shifted, members, cell, dims)
+        grids.append((grid, start, cell, dims, float(rmax)))
+    found = []
+    for h, (queries, *_) in enumerate(grids):
+        # each pair once: a sphere queries its own class and every smaller class; queries in
+        # cell order (the grid's), so that neighbouring queries touch the same memory
+        for g in range(h, len(grids)):
+            grid, start, cell, dims, rmax = grids[g]
+            found.append(
+                _contacts.grid_contacts(
+                    shifted, r, tol, queries, grid, start, cell, dims, rmax, g == h
+                )
+            )
+    pairs = np.concatenate(found)
     # Sorted by (i, j) through the single key i n + j (exact in int64 for n < 3e9 spheres): one
     # integer sort instead of lexsort's two passes, 15 times faster.
     n = np.int64(r.size)
     keys = np.sort(pairs[:, 0] * n + pairs[:, 1])
     return np.column_stack(np.divmod(keys, n))
-
-
-def contact_counts(centers, radii, *, tol: float | None = None) -> np.ndarray:
-    """Number of spheres in contact with each sphere (gap <= tol, as for contact_pairs): the
-    same search in one pass, without listing or sorting the pairs."""
-    c, r = _spheres(centers, radii)
-    tol = _default_tol(r, tol)
-    counts = np.zeros(r.size, dtype=np.int64)
-    if r.size < 2:
-        return counts
-    shifted, grids = _contact_grids(c, r, tol)
-    for queries, grid, same in _grid_pairs(grids):
-        if same:
-            ordered = [np.ascontiguousarray(shifted[queries, k]) for k in range(3)]
-            _contacts.class_contact_counts(*ordered, r[queries], queries, grid[1], grid[3], tol,
-                                           counts)
-        else:
-            _contacts.grid_contact_counts(shifted, r, tol, queries, *grid, counts)
-    return counts
 
 
 def wall_contacts(centers, radii, box, *, tol: float | None = None) -> dict[str, np.ndarray]:
@@ -452,15 +424,16 @@ def coordination_numbers(
     """Geometric contacts of each sphere: other spheres, plus side walls and floor if ``walls``.
 
     ``pairs`` may pass the result of contact_pairs(centers, radii, tol=tol) computed already,
-    or ``sphere_contacts`` that of contact_counts (as packbed.check's report.contacts).
+    or ``sphere_contacts`` the number of those pairs each sphere is in (packbed.check's
+    report.contacts, for the default tol).
     """
     c, r = _spheres(centers, radii)
     if sphere_contacts is not None:
         counts = np.array(sphere_contacts, dtype=np.int64)
-    elif pairs is not None:
-        counts = np.bincount(pairs.ravel(), minlength=r.size)
     else:
-        counts = contact_counts(c, r, tol=tol)
+        if pairs is None:
+            pairs = contact_pairs(c, r, tol=tol)
+        counts = np.bincount(pairs.ravel(), minlength=r.size)
     if walls:
         for mask in wall_contacts(c, r, box, tol=tol).values():
             counts += mask

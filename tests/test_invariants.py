@@ -145,7 +145,7 @@ def test_overlap_scan_against_brute_force():
     and across classes, a sparse coarse class): the count beyond tol and the worst depth of an
     all-pairs computation; and the contacts of each sphere are those of profiles.contact_pairs."""
     from packbed.check import _scan
-    from packbed.profiles import contact_counts, contact_pairs
+    from packbed.profiles import contact_pairs
 
     rng = np.random.default_rng(5)
     r = rng.choice([0.06, 0.03, 0.011, 0.004], size=1500, p=[0.02, 0.08, 0.3, 0.6])
@@ -160,12 +160,12 @@ def test_overlap_scan_against_brute_force():
         assert depth[wi, wj] == pytest.approx(worst, rel=1e-12)
         pairs = contact_pairs(c, r, tol=contact_tol)
         np.testing.assert_array_equal(contacts, np.bincount(pairs.ravel(), minlength=r.size))
-        np.testing.assert_array_equal(contacts, contact_counts(c, r, tol=contact_tol))
 
 
 def test_check_counts_the_contacts_of_contact_pairs(binary_bed):
     """The contacts check() reports for the coordination numbers are profiles' own."""
-    from packbed.profiles import contact_counts
+    from packbed.profiles import contact_pairs
 
+    pairs = contact_pairs(binary_bed.centers, binary_bed.radii)
     np.testing.assert_array_equal(check(binary_bed).contacts,
-                                  contact_counts(binary_bed.centers, binary_bed.radii))
+                                  np.bincount(pairs.ravel(), minlength=binary_bed.n_spheres))

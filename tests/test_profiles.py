@@ -449,17 +449,15 @@ def test_contact_pairs_against_brute_force():
     np.testing.assert_array_equal(loose, brute_pairs(c, r, 0.01))
 
 
-@pytest.mark.parametrize("tol", [None, 0.01])
-def test_contact_counts_are_the_pairs_of_each_sphere(tol):
+def test_coordination_numbers_take_given_sphere_contacts():
     rng = np.random.default_rng(2)
     c, r = touching_cluster(rng, rng.choice([0.08, 0.05, 0.02, 0.006], size=300), (1.0,) * 3)
-    brute = brute_pairs(c, r, 1e-9 * 0.16 if tol is None else tol)
-    counts = pr.contact_counts(c, r, tol=tol)
-    np.testing.assert_array_equal(counts, np.bincount(brute.ravel(), minlength=r.size))
-    pairs = pr.contact_pairs(c, r, tol=tol)
+    pairs = pr.contact_pairs(c, r)
+    given = np.bincount(pairs.ravel(), minlength=r.size)
     box = (1.0, 1.0, 1.0)
-    np.testing.assert_array_equal(pr.coordination_numbers(c, r, box, tol=tol),
-                                  pr.coordination_numbers(c, r, box, tol=tol, pairs=pairs))
+    found = pr.coordination_numbers(c, r, box)
+    np.testing.assert_array_equal(found, pr.coordination_numbers(c, r, box, pairs=pairs))
+    np.testing.assert_array_equal(found, pr.coordination_numbers(c, r, box, sphere_contacts=given))
 
 
 def test_coordination_of_cubic_lattice():

@@ -44,10 +44,8 @@ def build_grid(centers, members, cell, dims):
 
 
 @kernel
-def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill,
-          per_sphere):
-    """Count (fill=False) or write (fill=True) the contacts of each query with the grid; a
-    non-empty ``per_sphere`` also gets one for each sphere of each contact."""
+def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, fill):
+    """Count (fill=False) or write (fill=True) the contacts of each query with the grid."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(queries.size, dtype=np.int64)
     for q in range(queries.size):
@@ -76,9 +74,6 @@ def _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, off
                                 slot = offsets[q] + counts[q]
                                 pairs[slot, 0] = min(i, j)
                                 pairs[slot, 1] = max(i, j)
-                            if per_sphere.size:
-                                per_sphere[i] += 1
-                                per_sphere[j] += 1
                             counts[q] += 1
     return counts
 
@@ -105,7 +100,6 @@ def grid_contacts(centers, radii, tol, queries, grid, start, cell, dims, rmax, s
         empty_offsets,
         empty_pairs,
         False,
-        empty_offsets[:0],
     )
     offsets = np.zeros(queries.size, dtype=np.int64)
     total = 0
@@ -113,58 +107,5 @@ def grid_contacts(centers, radii, tol, queries, grid, start, cell, dims, rmax, s
         offsets[q] = total
         total += counts[q]
     pairs = np.empty((total, 2), dtype=np.int64)
-    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, True,
-          offsets[:0])
+    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, same, offsets, pairs, True)
     return pairs
-
-
-# The 13 neighbour offsets (dx, dy, dz) that follow (0, 0, 0) in lexicographic order.
-_FORWARD = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-                     if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
-
-
-@kernel
-def _count_if_touching(x, y, z, r, ids, m, n, tol, counts):
-    """One for each of spheres m and n (in cell order) if their gap is at most tol; the gap is
-    computed as _scan computes it (the smaller index's radius taken off first)."""
-    dx = x[n] - x[m]
-    dy = y[n] - y[m]
-    dz = z[n] - z[m]
-    lo, hi = (m, n) if ids[m] < ids[n] else (n, m)
-    if sqrt(dx * dx + dy * dy + dz * dz) - r[lo] - r[hi] <= tol:
-        counts[m] += 1
-        counts[n] += 1
-
-
-@kernel
-def class_contact_counts(x, y, z, r, ids, start, dims, tol, per_sphere):
-    """Add to per_sphere the contacts among the spheres of one class: x, y, z, r, ids are its
-    spheres in cell order (ids their indices), on a grid whose cells are at least a contact
-    reach in every axis, so a cell meets only itself and the 13 neighbours after it."""
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    counts = np.zeros(ids.size, dtype=np.int64)  # in cell order: written near where it is read
-    for ix in range(nx):
-        for iy in range(ny):
-            for iz in range(nz):
-                c = (ix * ny + iy) * nz + iz
-                for m in range(start[c], start[c + 1]):
-                    for n in range(m + 1, start[c + 1]):
-                        _count_if_touching(x, y, z, r, ids, m, n, tol, counts)
-                    for f in range(_FORWARD.shape[0]):
-                        jx, jy, jz = ix + _FORWARD[f, 0], iy + _FORWARD[f, 1], iz + _FORWARD[f, 2]
-                        if jx < 0 or jx >= nx or jy < 0 or jy >= ny or jz < 0 or jz >= nz:
-                            continue
-                        e = (jx * ny + jy) * nz + jz
-                        for n in range(start[e], start[e + 1]):
-                            _count_if_touching(x, y, z, r, ids, m, n, tol, counts)
-    for m in range(ids.size):
-        per_sphere[ids[m]] += counts[m]
-
-
-@kernel
-def grid_contact_counts(centers, radii, tol, queries, grid, start, cell, dims, rmax, per_sphere):
-    """Add to per_sphere[i] the contacts of sphere i between the queries (another class) and
-    one grid, found as grid_contacts finds them, without listing the pairs."""
-    none = np.zeros(0, dtype=np.int64)
-    _scan(centers, radii, tol, queries, grid, start, cell, dims, rmax, False, none,
-          np.zeros((0, 2), dtype=np.int64), False, per_sphere)
