@@ -1,0 +1,221 @@
+"""The kernels of packbed.check: overlaps by cell lists of its own, supports and force balance.
+
+Written apart from the engine's grids and contact code (and from the analysis layer's contact
+search), so that check() referees the engine rather than repeats it. Spheres come in classes of
+similar radii; each class is binned on its own grid of cells at least one class diameter wide, its
+coordinates copied in cell order so that a scan reads memory in sequence. Within a class a cell
+meets itself and the 13 neighbours that follow it (each pair once); a sphere of a finer class
+meets every cell of a coarser class's grid within its reach.
+"""
+
+from math import sqrt
+
+import numpy as np
+
+from packbed.kernels.container import N_WALLS, WALL_ID_BASE
+from packbed.kernels.deposition import ON_BOTTOM, RESTED, STUCK
+from packbed.kernels.jit import kernel
+
+# The 13 neighbour offsets (dx, dy, dz) that follow (0, 0, 0) in lexicographic order.
+_FORWARD = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                     if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+# Determinants of three unit contact normals below this leave the force balance unsolved.
+SINGULAR_DET = 1e-14
+
+
+@kernel
+def _cell(x, cell, n):
+    """Cell of coordinate x >= 0 on a grid from 0: x // cell clipped to [0, n - 1]."""
+    k = x / cell
+    if not k >= 0.0:
+        return 0
+    if k >= n:
+        return n - 1
+    return int(k)
+
+
+@kernel
+def bin_class(x, y, z, members, cell, dims):
+    """Counting sort of the spheres ``members`` into the cells of one grid.
+
+    Returns (order, start): members in cell order, and cell c's slice start[c]:start[c + 1].
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    key = np.empty(members.size, dtype=np.int64)
+    start = np.zeros(nx * ny * nz + 1, dtype=np.int64)
+    for m in range(members.size):
+        i = members[m]
+        key[m] = (_cell(x[i], cell, nx) * ny + _cell(y[i], cell, ny)) * nz + _cell(z[i], cell, nz)
+        start[key[m] + 1] += 1
+    for c in range(start.size - 1):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(members.size, dtype=np.int64)
+    for m in range(members.size):
+        order[fill[key[m]]] = members[m]
+        fill[key[m]] += 1
+    return order, start
+
+
+# Helpers below take and return scalars only: an array passed to a call inside the loops would
+# cost numba's atomic reference counts on every call.
+
+
+@kernel
+def _meet(xa, ya, za, ra, ia, xb, yb, zb, rb, ib, same, contact_tol):
+    """(depth, touching) of sphere ia against sphere ib (of the same class, or ib of a coarser
+    class): the overlap relative to the smaller radius, and whether the gap is at most
+    contact_tol. The gap is taken as profiles.contact_pairs takes it, less the radius of the
+    lower index (same class) or of the coarser sphere first, so that both find the same
+    contacts. Spheres clearly farther apart (by 1e-9 of the squared reach) than a contact
+    return (-1, False) without a square root."""
+    dx = xa - xb
+    dy = ya - yb
+    dz = za - zb
+    d2 = dx * dx + dy * dy + dz * dz
+    reach = ra + rb + contact_tol
+    if d2 > reach * reach * (1.0 + 1e-9):
+        return -1.0, False
+    dist = sqrt(d2)
+    first, second = (ra, rb) if same and ia < ib else (rb, ra)
+    return (ra + rb - dist) / min(ra, rb), dist - first - second <= contact_tol
+
+
+@kernel
+def scan_within(x, y, z, r, ids, start, dims, tol, contact_tol, counts):
+    """Overlaps and contacts among the spheres of one class: returns (count of pairs deeper
+    than tol, worst depth (at least 0), i, j of the worst or -1) and adds to counts[m] the
+    contacts of sphere m.
+
+    x, y, z, r, ids, counts are the class's spheres in cell order (ids: their indices in the
+    packing), start the cell offsets of a grid whose cells are at least a contact reach of the
+    class, so that a cell meets only itself and the 13 neighbours after it.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    count, worst, wi, wj = 0, 0.0, -1, -1
+    for ix in range(nx):
+        for iy in range(ny):
+            for iz in range(nz):
+                c = (ix * ny + iy) * nz + iz
+                for m in range(start[c], start[c + 1]):
+                    xm, ym, zm, rm, im = x[m], y[m], z[m], r[m], ids[m]
+                    # f = -1: the rest of the sphere's own cell; then the forward neighbours
+                    for f in range(-1, _FORWARD.shape[0]):
+                        if f < 0:
+                            first, last = m + 1, start[c + 1]
+                        else:
+                            jx = ix + _FORWARD[f, 0]
+                            jy = iy + _FORWARD[f, 1]
+                            jz = iz + _FORWARD[f, 2]
+                            if jx < 0 or jx >= nx or jy < 0 or jy >= ny or jz < 0 or jz >= nz:
+                                continue
+                            e = (jx * ny + jy) * nz + jz
+                            first, last = start[e], start[e + 1]
+                        for n in range(first, last):
+                            depth, touching = _meet(xm, ym, zm, rm, im, x[n], y[n], z[n], r[n],
+                                                    ids[n], True, contact_tol)
+                            if depth > tol:
+                                count += 1
+                            if depth > worst:
+                                worst, wi, wj = depth, im, ids[n]
+                            if touching:
+                                counts[m] += 1
+                                counts[n] += 1
+    return count, worst, wi, wj
+
+
+@kernel
+def scan_across(qx, qy, qz, qr, qids, qcounts, x, y, z, r, ids, start, cell, dims, rmax, tol,
+                contact_tol, counts):
+    """Overlaps and contacts of the query spheres (one finer class in cell order, qcounts
+    theirs) with the spheres of a coarser class's grid (as for scan_within, its largest radius
+    rmax, counts its spheres'): returns (count, worst, i, j) likewise."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    count, worst, wi, wj = 0, 0.0, -1, -1
+    for q in range(qr.size):
+        xq, yq, zq, rq, iq = qx[q], qy[q], qz[q], qr[q], qids[q]
+        reach = rq + rmax + contact_tol
+        x0, x1 = _cell(xq - reach, cell, nx), _cell(xq + reach, cell, nx)
+        y0, y1 = _cell(yq - reach, cell, ny), _cell(yq + reach, cell, ny)
+        z0, z1 = _cell(zq - reach, cell, nz), _cell(zq + reach, cell, nz)
+        for ix in range(x0, x1 + 1):
+            for iy in range(y0, y1 + 1):
+                for iz in range(z0, z1 + 1):
+                    c = (ix * ny + iy) * nz + iz
+                    for n in range(start[c], start[c + 1]):
+                        depth, touching = _meet(xq, yq, zq, rq, iq, x[n], y[n], z[n], r[n],
+                                                ids[n], False, contact_tol)
+                        if depth > tol:
+                            count += 1
+                        if depth > worst:
+                            worst, wi, wj = depth, iq, ids[n]
+                        if touching:
+                            qcounts[q] += 1
+                            counts[n] += 1
+    return count, worst, wi, wj
+
+
+@kernel
+def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets, tol, found):
+    """One pass over the spheres for every check but the overlaps; returns the smallest support
+    force of the rested spheres (-inf where their balance is singular, +inf without any).
+
+    found[k] = (number, first sphere) of: 0 outside the box by more than tol r, 1 'bottom' not
+    on the floor, 2 stuck not touching its support, 3 rested not touching all three supports,
+    4 rested (and touching) but not held by non-negative forces (down to -tol) along the three
+    normals, 5 unknown status. A support's gap is relative to the smaller radius (a wall's to
+    the sphere's); an id that is neither a sphere nor a wall has an infinite gap and a zero
+    normal. The forces f solve f0 n0 + f1 n1 + f2 n2 = e_z (Cramer's rule: f = ((n1 x n2)_z,
+    (n2 x n0)_z, (n0 x n1)_z) / det, n the unit normals from the supports to the sphere).
+    """
+    found[:, 0] = 0
+    found[:, 1] = -1
+    bad = np.zeros(found.shape[0], dtype=np.bool_)
+    touch = np.zeros((3, 4))  # gap, normal x, y, z of each support of the sphere in hand
+    smallest = np.inf
+    for i in range(r.size):
+        bad[:] = False
+        xi, yi, zi, ri = x[i], y[i], z[i], r[i]
+        slack = tol * ri
+        lo = ri - slack
+        bad[0] = (xi < lo or xi > box[0] - ri + slack or yi < lo or yi > box[1] - ri + slack
+                  or zi < lo or zi > box[2] - ri + slack)
+        held_by = 1 if status[i] == STUCK else 3 if status[i] == RESTED else 0
+        for k in range(held_by):
+            s = supports[i, k]
+            w = WALL_ID_BASE - s
+            if s >= 0:
+                dx, dy, dz = xi - x[s], yi - y[s], zi - z[s]
+                dist = sqrt(dx * dx + dy * dy + dz * dz)
+                touch[k, 0] = (dist - ri - r[s]) / min(ri, r[s])
+                touch[k, 1], touch[k, 2], touch[k, 3] = dx / dist, dy / dist, dz / dist
+            elif 0 <= w < N_WALLS:
+                nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+                touch[k, 0] = (nx * xi + ny * yi + nz * zi - wall_offsets[w] - ri) / ri
+                touch[k, 1], touch[k, 2], touch[k, 3] = nx, ny, nz
+            else:
+                touch[k, 0], touch[k, 1], touch[k, 2], touch[k, 3] = np.inf, 0.0, 0.0, 0.0
+        if status[i] == ON_BOTTOM:
+            bad[1] = abs(zi - ri) > slack
+        elif status[i] == STUCK:
+            bad[2] = abs(touch[0, 0]) > tol
+        elif status[i] == RESTED:
+            bad[3] = max(abs(touch[0, 0]), abs(touch[1, 0]), abs(touch[2, 0])) > tol
+            ax, ay, az = touch[0, 1], touch[0, 2], touch[0, 3]
+            bx, by, bz = touch[1, 1], touch[1, 2], touch[1, 3]
+            cx, cy, cz = touch[2, 1], touch[2, 2], touch[2, 3]
+            x12x, x12y, x12z = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+            det = ax * x12x + ay * x12y + az * x12z
+            force = -np.inf
+            if abs(det) > SINGULAR_DET:
+                force = min(x12z / det, (cx * ay - cy * ax) / det, (ax * by - ay * bx) / det)
+            smallest = min(smallest, force)
+            bad[4] = not force >= -tol and not bad[3]
+        else:
+            bad[5] = True
+        for k in range(bad.size):
+            if bad[k]:
+                if found[k, 0] == 0:
+                    found[k, 1] = i
+                found[k, 0] += 1
+    return smallest
