@@ -539,6 +539,21 @@ def _build(cls, tree: dict, path: str):
 _TOP_ONLY = ("base_seed", "output", "cases")
 
 
+def _check_unique_names(trees: list[dict], entries: list) -> None:
+    """Refuse two cases: entries with the same name: the name is how the output and the summary
+    tell cases apart (unnamed entries are labelled by their swept values instead)."""
+    first: dict[str, int] = {}
+    for i, tree in enumerate(trees):
+        name = tree.get("name", "")
+        if not name:
+            continue
+        if name in first:
+            path = f"cases[{i}].name" + ("" if "name" in entries[i] else " (from the top level)")
+            raise _bad(path, name, f"a name no other case has (cases[{first[name]}] is named "
+                       f"{_show(name)} too; the name labels the case in the output)")
+        first[name] = i
+
+
 def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
@@ -562,6 +577,7 @@ def _parse_top(raw: Any) -> SweepConfig:
         trees = [_merge(base, _parse_block(CaseTemplate, entry, f"cases[{i}]"))
                  for i, entry in enumerate(entries)]
         paths = [f"cases[{i}]" for i in range(len(entries))]
+        _check_unique_names(trees, entries)
     else:
         trees, paths = [base], [""]
     templates = tuple(_build(CaseTemplate, t, p) for t, p in zip(trees, paths, strict=True))
@@ -608,6 +624,11 @@ def _resolve(params: CaseTemplate) -> CaseTemplate:
         if len(sizes.fractions) != len(sizes.radii):
             raise _bad("sizes.fractions", list(sizes.fractions),
                        f"one fraction per radius (radii has {len(sizes.radii)})")
+        repeated = sorted({r for r in sizes.radii if sizes.radii.count(r) > 1})
+        if repeated:
+            raise _bad("sizes.radii", list(sizes.radii),
+                       f"distinct radii ({_show(repeated[0])} is given more than once: one size "
+                       "fraction per radius, with the sum of its volume fractions)")
         total = math.fsum(sizes.fractions)
         if abs(total - 1.0) > 1e-9:
             raise _bad("sizes.fractions", list(sizes.fractions),

@@ -77,6 +77,12 @@ class DiscreteSizes:
     def __post_init__(self):
         radii = tuple(_finite_positive(f"sizes.radii[{i}]", r) for i, r in enumerate(self.radii))
         _require(len(radii) > 0, "sizes.radii", self.radii, "needs at least one radius")
+        _require(
+            len(set(radii)) == len(radii),
+            "sizes.radii",
+            self.radii,
+            "needs distinct radii (one fraction per radius, with the sum of its volume fractions)",
+        )
         fractions = tuple(float(f) for f in self.volume_fractions)
         _require(
             len(fractions) == len(radii),

@@ -29,6 +29,7 @@ from packbed.packing import (
         (lambda: DiscreteSizes((-0.01,), (1.0,)), "sizes.radii[0]"),
         (lambda: DiscreteSizes((0.01, 0.02), (0.5, 0.4)), "must sum to 1"),
         (lambda: DiscreteSizes((0.01, 0.02), (1.0,)), "one fraction per radius"),
+        (lambda: DiscreteSizes((0.01, 0.01), (0.5, 0.5)), "needs distinct radii"),
         (lambda: ConstantAdhesion(k=1.5), "adhesion.K = 1.5"),
         (lambda: ConstantAdhesion(k_wall=-0.1), "adhesion.K_wall"),
         (lambda: ConstantAdhesion(k_wall=0.5), "would act exactly as 0"),

@@ -168,6 +168,10 @@ BAD_CONFIGS = [
     ("sizes: {radii: [0.05, -0.1], fractions: [0.5, 0.5]}", ["sizes.radii[1]", "-0.1", "> 0"]),
     ("sizes: {radii: [0.05, 0.005], fractions: [0.7, 0.2]}",
      ["case 0", "sizes.fractions", "sum to 1", "0.9"]),
+    ("sizes: {radii: [0.01, 0.01], fractions: [0.5, 0.5]}",
+     ["case 0", "sizes.radii", "[0.01, 0.01]", "distinct radii", "0.01 is given more than once"]),
+    ("sizes: {radii: [[0.02, 0.01], [0.01, 0.01]], fractions: [0.5, 0.5]}",
+     ["case 1", "sizes.radii", "[0.01, 0.01]", "distinct radii"]),
     ("sizes: {radii: [0.6]}", ["case 0", "sizes.radii", "0.6", "fit in the box"]),
     ("sizes: {radii: [0.1]}", ["case 0", "container", "lx: 1.0", "longer than 1.2"]),
     ("sizes: {radii: [0.05], lognormal: {}}", ["sizes", "either lognormal or radii"]),
@@ -186,6 +190,10 @@ BAD_CONFIGS = [
     ("cases: []", ["cases", "a non-empty list"]),
     ("cases: [{name: a, adhesion: {K: 2}}]", ["cases[0].adhesion.K", "2", "[0, 1]"]),
     ("cases: [{base_seed: 3}]", ["cases[0].base_seed", "unknown key"]),
+    ("cases: [{name: a}, {name: b}, {name: a, adhesion: {K: 0.3}}]",
+     ["cases[2].name", "'a'", "a name no other case has", "cases[0] is named 'a' too"]),
+    ("name: m\ncases: [{adhesion: {K: 0.1}}, {adhesion: {K: 0.2}}]",
+     ["cases[1].name (from the top level)", "'m'", "cases[0] is named 'm' too"]),
     ("container: 1.0", ["container", "1.0", "a mapping with the keys lx, ly, height"]),
     ("- 1\n- 2", ["the config must be a mapping"]),
     ("adhesion: {K: [0.1", ["invalid YAML", "line 1"]),
@@ -231,3 +239,10 @@ def test_every_schema_leaf_has_doc_unit_and_check():
         assert f.metadata["unit"], f.name
         assert callable(f.metadata["check"]), f.name
     assert yaml.safe_load(DEFAULT_CONFIG_YAML)["replicas"] == CaseTemplate().replicas
+
+
+def test_unnamed_case_entries_need_no_unique_name():
+    """Only names are compared: entries without one are labelled by their own values."""
+    cases = expand_cases(load_config("cases: [{adhesion: {K: 0.1}}, {adhesion: {K: 0.2}}, "
+                                     "{name: a}, {name: b}]"))
+    assert [c.params.name for c in cases] == ["", "", "a", "b"]
