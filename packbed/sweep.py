@@ -46,7 +46,7 @@ from packbed.io import (
     read_results,
     write_results,
 )
-from packbed.packing import DepositionError, build_packing, report_hint
+from packbed.packing import WALL_K_REASON, DepositionError, build_packing, report_hint
 from packbed.profiles import (
     AXES,
     DEFAULT_MARGIN_DIAMETERS,
@@ -828,7 +828,8 @@ def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
 
 def adhesion_lines(case: Case) -> list[str]:
     """The derived adhesion of a hamaker case, for --dry-run and the summary, with a warning
-    where F/(m g) > 1 caps K at 1 (such spheres stick at their first contact)."""
+    where F/(m g) > 1 caps K at 1 (such spheres stick at their first contact), and a note where
+    a K_wall between 0 and 1 acts as 0."""
     derived = derived_adhesion(case)
     if derived is None:
         return []
@@ -838,6 +839,12 @@ def adhesion_lines(case: Case) -> list[str]:
                       for i in range(radii.size) for j in range(radii.size))
     walls = ", ".join(f"{w:.4g}" for w in derived["adhesion_K_wall"])
     lines = [f"    derived adhesion (hamaker): K (moving on support) {pairs}; K_wall {walls}"]
+    k_wall = derived["adhesion_K_wall"]
+    weak = (k_wall > 0.0) & (k_wall < 1.0)
+    if np.any(weak):
+        which = ", ".join(f"{r:.4g}" for r in radii[weak])
+        lines.append(f"    K_wall < 1 has no effect (r = {which}): those spheres do not stick to "
+                     f"the walls, as with K_wall = 0; {WALL_K_REASON}")
     capped = ratio > 1.0
     if np.any(capped) or np.any(derived["adhesion_wall_force_ratio"] > 1.0):
         worst = max(float(ratio.max()), float(derived["adhesion_wall_force_ratio"].max()))

@@ -1,5 +1,6 @@
 """The sweep on one process: seeds, the results file, refusals, signals and resume, errors."""
 
+import dataclasses
 import os
 import signal
 
@@ -452,6 +453,31 @@ def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys)
     assert "case 0 (case 0)" not in printed
     assert run(path, "--dry-run") == sweep.EXIT_OK
     assert "caps K at 1" in capsys.readouterr().out
+
+
+def test_a_derived_wall_coefficient_below_1_is_said_to_act_as_0(tmp_path, capsys):
+    # 1 L = 0.05 m: K_wall = 0.21 and 0.84, which stick to no vertical wall (sin(theta) = 1)
+    (case,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "0.05")))
+    assert 0.0 < sweep.derived_adhesion(case)["adhesion_K_wall"].min() < 1.0
+    notes = [line for line in sweep.adhesion_lines(case) if "K_wall < 1 has no effect" in line]
+    assert len(notes) == 1
+    assert "r = 0.05, 0.025" in notes[0]
+    assert "as with K_wall = 0" in notes[0]
+    # what the note says: the packing is the one without wall adhesion, bit for bit
+    spec = case.packing_spec()
+    no_wall = dataclasses.replace(spec, adhesion=dataclasses.replace(spec.adhesion, wall=False))
+    a = build_packing(spec, np.random.default_rng(3))
+    b = build_packing(no_wall, np.random.default_rng(3))
+    np.testing.assert_array_equal(a.centers, b.centers)
+    path = tmp_path / "h.yaml"
+    path.write_text(HAMAKER.replace("LENGTH", "0.05"))
+    assert run(path, "--dry-run") == sweep.EXIT_OK
+    assert "K_wall < 1 has no effect" in capsys.readouterr().out
+    # K_wall = 1 (capped) and K_wall = 0 (wall: false) need no note
+    (capped,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0e-3")))
+    (off,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "0.05").replace("true", "false")))
+    for c in (capped, off):
+        assert not any("no effect" in line for line in sweep.adhesion_lines(c))
 
 
 @pytest.mark.parametrize(("gradient", "flagged"), [(0.2, True), (0.0, False)])
