@@ -37,6 +37,8 @@ POROSITY_LABEL = r"porosity $\varepsilon$ [-]"
 # Points of the Mueller curve over the plotted range (it oscillates about once per diameter).
 _REFERENCE_POINTS = 1001
 _BAND_ALPHA = 0.25
+# Constrained layout's padding between a legend below the axes and the x label [in].
+_LEGEND_PAD_INCHES = 0.055
 
 
 class PlotError(Exception):
@@ -206,6 +208,18 @@ def _legend(ax: Axes, handles: list, labels: list[str]) -> None:
               bbox_to_anchor=(1.01, 1.0), fontsize="small")
 
 
+def _legend_below(fig: Figure, handles: list, labels: list[str]) -> None:
+    """A legend of many entries below the axes, the figure taller by the legend's height, so the
+    axes keep the size they have beside a short legend instead of being squeezed by a long one."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    legend = fig.legend(handles, labels, loc="outside lower center",
+                        ncols=2 if len(labels) > 1 else 1, fontsize="small")
+    inches = legend.get_window_extent(FigureCanvasAgg(fig).get_renderer()).height / fig.dpi
+    width, height = fig.get_size_inches()
+    fig.set_size_inches(width, height + inches + _LEGEND_PAD_INCHES)
+
+
 def _diameter_label(diameters: list[float], fraction: int) -> str:
     which = "largest" if fraction == 0 else f"fraction {fraction}"
     if np.allclose(diameters, diameters[0], rtol=1e-12, atol=0.0):
@@ -320,8 +334,7 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
         ax.set_ylabel("solid fraction of the class [-]")
         ax.set_title(f"{path.name}: solid fraction of each size class in the planes z = const, "
                      "band $\\pm$1 SE", fontsize="medium")
-        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-                  fontsize="small")
+        _legend_below(fig, handles, labels)
         return fig
     _finish_axes(ax, max(tops), xlabel,
                  f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",

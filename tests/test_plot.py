@@ -313,3 +313,27 @@ def test_height_by_class_draws_each_class_solid_fraction_and_the_window(mixture,
     np.testing.assert_allclose(dotted, data["/case_000/window"][0, 2] / DIAMETER)
     with pytest.raises(PlotError, match="no height profile per size class"):
         height_figure(files["results"], by_class=True)
+
+
+def _drawn_axes_and_legend(fig):
+    """(axes, legend) window extents in inches after the layout, as savefig leaves them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    legend = fig.legends[0] if fig.legends else fig.axes[0].get_legend()
+    renderer = canvas.get_renderer()
+    box, leg = fig.axes[0].get_window_extent(renderer), legend.get_window_extent(renderer)
+    return [[v / fig.dpi for v in b.bounds] for b in (box, leg)]
+
+
+def test_height_by_class_legend_leaves_the_axes_their_size(mixture):
+    """The long legend entries (case, class, radius) go below the axes: the axes are as tall as
+    those of the porosity picture beside its short legend, and wider, not squeezed by it."""
+    (_, _, width, height), _ = _drawn_axes_and_legend(height_figure(mixture))
+    (x, y, w, h), (lx, ly, lw, lh) = _drawn_axes_and_legend(height_figure(mixture, by_class=True))
+    assert h == pytest.approx(height, rel=0.02)
+    assert w > width
+    assert ly + lh < y  # below the axes
+    assert x <= lx
+    assert lx + lw <= x + w
