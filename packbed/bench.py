@@ -133,6 +133,9 @@ REFCOUNT_TARGETS = (
 )
 # Set in the child process that --refcounts starts for one target with an empty numba cache.
 _FRESH_CACHE = "PACKBED_BENCH_FRESH_NUMBA_CACHE"
+# What LLVM says of a CPU name it does not know (e.g. znver4 before LLVM 16, numba < 0.62): it
+# would compile generic code, so that target is reported as unknown rather than inspected.
+_UNKNOWN_CPU = "is not a recognized processor for this target"
 
 
 def _demangled_path(mangled: str) -> str:
@@ -181,8 +184,10 @@ def kernel_refcounts() -> dict[str, dict[str, int]]:
 def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
     """kernel_refcounts() for each CPU target, each in a child process with an empty numba cache
     and NUMBA_CPU_NAME set (with NUMBA_CPU_FEATURES empty: the named CPU's own features), as many
-    at a time as there are cores."""
+    at a time as there are cores. A target this LLVM does not know gives {"unknown_cpu": why}."""
     from concurrent.futures import ThreadPoolExecutor
+
+    from llvmlite import binding
 
     def inspect(target: str, caches: str) -> dict:
         env = {**_target_environment(target, os.path.join(caches, target)), _FRESH_CACHE: "1"}
@@ -190,6 +195,9 @@ def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
             [sys.executable, "-m", "packbed.bench", "--refcounts"],
             env=env, capture_output=True, text=True, check=False,
         )
+        if _UNKNOWN_CPU in done.stderr:
+            llvm = ".".join(map(str, binding.llvm_version_info))
+            return {"unknown_cpu": f"LLVM {llvm} does not know the CPU {target}"}
         if done.returncode:
             raise RuntimeError(f"--refcounts for target {target} failed:\n{done.stderr}")
         return json.loads(done.stdout)

@@ -4,9 +4,14 @@ import json
 import subprocess
 import sys
 
+import numba
 import pytest
 
 from packbed import bench
+
+# The guard applies from this numba on: 0.68.1 leaves the per-sphere path free of reference counts
+# on every target; 0.59.0 and 0.62.0 do not (the versions in between are not checked).
+REFCOUNT_FREE_NUMBA = (0, 68)
 
 
 def test_one_case_prints_its_figures(capsys):
@@ -30,6 +35,11 @@ def test_repeat_must_be_positive(capsys):
     assert "--repeat must be at least 1" in capsys.readouterr().err
 
 
+@pytest.mark.skipif(
+    tuple(int(part) for part in numba.__version__.split(".")[:2]) < REFCOUNT_FREE_NUMBA,
+    reason="checked free of reference counts with numba 0.68; 0.59 and 0.62 leave 24 in "
+    "settle_sphere on some targets (correct results, slower; docs/performance.md)",
+)
 def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
     """numba's atomic reference counts took a third of the deposition time until every kernel
     taking arrays got one way out (docs/performance.md). An early return or a break in such a
@@ -44,6 +54,7 @@ def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
     )
     by_target = json.loads(done.stdout)["refcounts"]
     assert set(by_target) == set(bench.REFCOUNT_TARGETS)
+    assert not [found for found in by_target.values() if "unknown_cpu" in found], by_target
     prefix = "packbed.kernels.deposition."
     for target, found in by_target.items():
         counts = found["kernels"]
