@@ -174,12 +174,13 @@ def _xdmf(h5_name: str, n: int) -> str:
 
 
 def write_packing(path, packing, *, command: str | None = None, overwrite: bool = False,
-                  attrs: Mapping[str, Any] | None = None) -> Path:
+                  attrs: Mapping[str, Any] | None = None, length_unit: str = LENGTH_UNIT) -> Path:
     """Write one packing to path (HDF5) and a ParaView-ready companion path.with_suffix('.xdmf').
 
     The root holds centers (N, 3) and radii (N,) in deposition order, plus status, supports and
     size_class; the inputs (packing.spec), counts and timing are root attributes. attrs: extra
-    root attributes (e.g. the seed). Returns the HDF5 path.
+    root attributes (e.g. the seed). length_unit: the name of L (a sweep config's length_unit),
+    which the root attribute and the units of centers and radii carry. Returns the HDF5 path.
     """
     path = Path(path)
     xdmf = path.with_suffix(".xdmf")
@@ -214,6 +215,9 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
             f"{code} {name}" for code, name in STATUS_NAMES.items())
         f.create_dataset("vertex_ids", data=np.arange(n, dtype=np.int32))
         f["vertex_ids"].attrs["description"] = "0..N-1: the XDMF Polyvertex connectivity"
+        if length_unit != LENGTH_UNIT:
+            f.attrs["length_unit"] = length_unit
+            _name_length_unit(f, length_unit)
     _write_text_atomic(xdmf, _xdmf(path.name, n), overwrite)
     return path
 
@@ -302,6 +306,10 @@ FAILURE_INFO = {
 }
 
 
+# Those of them that depend on the run (which rank, which session, how long): failures/timing/.
+FAILURE_TIMING = ("build_seconds", "rank", "session")
+
+
 def _dataset(group: h5py.Group, name: str, data, *, info: str | None = None,
              table: Mapping[str, tuple[str, str]] = DATASET_INFO) -> h5py.Dataset:
     """A dataset with its units and description (from table[info or name])."""
@@ -355,8 +363,10 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         failures = g.create_group("failures")
         failures.attrs["description"] = ("packings that failed (on_failure: record): left out of "
                                          "every other dataset of the case")
+        timing = failures.create_group("timing")  # run-dependent, as the case's timing/
         for name, values in case.failures.items():
-            _dataset(failures, name, values, table=FAILURE_INFO)
+            group = timing if name in FAILURE_TIMING else failures
+            _dataset(group, name, values, table=FAILURE_INFO)
     scales = {"x": _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")}
     if case.distance is not None:
         scales["distance"] = _scale(g, "distance", case.distance, LENGTH_UNIT,

@@ -132,6 +132,7 @@ def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
     entropy = seed_entropy(cfg, case, replica)
     rng = np.random.default_rng(np.random.SeedSequence(entropy))
     attrs = {"seed_entropy": entropy, "config_source": cfg.source, "case": index,
+             "length_unit": cfg.length_unit,
              "case_label": case.label, "replica": replica}
     spec = case.packing_spec()
     if args.max_memory is not None:
@@ -179,9 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     if problem is not None:
         print(f"packbed.pack: refused: {problem}", file=sys.stderr)
         return 2
-    from packbed.io import OutputExistsError, write_packing
+    from packbed.io import LENGTH_UNIT, OutputExistsError, write_packing
 
     out = args.output
+    if not Path(out).resolve().parent.is_dir():
+        print(f"packbed.pack: {Path(out).parent} is not a directory: create it first",
+              file=sys.stderr)
+        return 2
     if not args.overwrite:
         for path in (Path(out), Path(out).with_suffix(".xdmf")):
             if path.exists():
@@ -219,9 +224,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     command = shlex.join([sys.executable, "-m", "packbed.pack", *(argv or sys.argv[1:])])
     try:
-        write_packing(
-            out, packing, command=command, overwrite=args.overwrite, attrs=attrs
-        )
+        unit = attrs.pop("length_unit", LENGTH_UNIT)
+        write_packing(out, packing, command=command, overwrite=args.overwrite, attrs=attrs,
+                      length_unit=unit)
     except OutputExistsError as exc:
         print(f"packbed.pack: {exc}", file=sys.stderr)
         return 2

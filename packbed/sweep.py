@@ -554,7 +554,8 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
                         help="replace an existing results file (and discard checkpoints "
                              "unless --resume)")
     parser.add_argument("--dry-run", action="store_true",
-                        help="print the cases and tasks with size estimates; compute nothing")
+                        help="print the cases and tasks with estimates of time (from pilot "
+                             "packings built and timed here) and memory; write nothing")
     parser.add_argument("--ranks", type=int, metavar="N",
                         help="with --dry-run: the number of ranks to estimate for (default: "
                              "the ranks of this run)")
@@ -567,7 +568,8 @@ def build_parser(rank: int = 0) -> argparse.ArgumentParser:
                         help="stop as on SIGUSR1 once PATH exists (rank 0 checks about once a "
                              "second); jobs/sweep.sbatch uses OUTPUT.stop")
     loud = parser.add_mutually_exclusive_group()
-    loud.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    loud.add_argument("-q", "--quiet", action="store_true",
+                      help="print errors and warnings only (a failed packing is a warning)")
     loud.add_argument("-v", "--verbose", action="store_true",
                       help="also print a line per finished packing (from each rank)")
     return parser
@@ -745,10 +747,20 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         timed = dataclasses.replace(case, params=dataclasses.replace(case.params,
                                                                      stopping=stopping))
     wanted = case.auto.min if case.auto is not None else None
-    rows, times, spheres = [], [], 0
+    rows, times, spheres, replica, failed = [], [], 0, 0, 0
     while (len(rows) < wanted) if wanted else (not rows or sum(times) < PILOT_SECONDS):
         started = time.perf_counter()
-        packing, arrays, _ = build_and_analyse(cfg, timed, len(rows))
+        try:
+            packing, arrays, _ = build_and_analyse(cfg, timed, replica)
+        except TaskError as exc:
+            # Under on_failure: record a failed pilot is what the run will record: go on, but
+            # not without end (a case whose every packing fails is an error of the run too).
+            failed += 1
+            if cfg.on_failure != "record" or not exc.recordable or failed > 2 + 2 * len(rows):
+                raise
+            replica += 1
+            continue
+        replica += 1
         times.append(time.perf_counter() - started)
         spheres += packing.n_spheres
         rows.append(arrays)

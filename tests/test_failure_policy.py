@@ -17,7 +17,7 @@ import pytest
 
 from packbed import parallel, sweep
 from packbed.config import ConfigError, expand_cases, load_config
-from packbed.io import CheckpointStore, read_results
+from packbed.io import CheckpointStore, read_results, result_differences
 from packbed.packing import DepositionError, PackingSpec, build_packing, report_hint
 
 CONFIG = """\
@@ -102,6 +102,7 @@ def test_record_leaves_failures_out_of_every_statistic_and_stores_them(config, t
                                rtol=1e-12)
     assert data[f"{g}/bulk_porosity_n"] == 10
     failures = {k.rsplit("/", 1)[1]: v for k, v in data.items() if k.startswith(f"{g}/failures/")}
+    assert f"{g}/failures/timing/rank" in data  # run-dependent, left out of result_differences
     assert failures["replica"].tolist() == FAILING
     assert failures["seed_entropy"].tolist() == [[2016, 0, r] for r in FAILING]
     assert all("within 4 events" in e for e in failures["error"])
@@ -154,9 +155,10 @@ def test_a_case_whose_every_packing_fails_is_an_error_and_its_failures_are_kept(
 def test_recorded_failures_are_the_same_on_one_and_two_ranks(config, tmp_path):
     env = {k: v for k, v in os.environ.items()
            if k not in parallel.LAUNCHER_VARIABLES}
-    files = []
+    files, paths = [], []
     for ranks in (1, 2):
         out = tmp_path / f"r{ranks}.h5"
+        paths.append(out)
         subprocess.run([shutil.which("mpiexec"), "-n", str(ranks), sys.executable, "-m",
                         "packbed.sweep", str(config), "-o", str(out), "-q",
                         "--on-failure", "record"], check=True, env=env, timeout=300,
@@ -166,4 +168,13 @@ def test_recorded_failures_are_the_same_on_one_and_two_ranks(config, tmp_path):
     for name in ("porosity", "replica", "failures/replica", "failures/error",
                  "failures/last_position", "bulk_porosity_mean"):
         assert np.array_equal(a[f"/case_000/{name}"], b[f"/case_000/{name}"]), name
-    assert sorted(set(b["/case_000/timing/rank"]) | set(b["/case_000/failures/rank"])) == [0, 1]
+    assert sorted(set(b["/case_000/timing/rank"])
+                  | set(b["/case_000/failures/timing/rank"])) == [0, 1]
+    assert result_differences(*paths) == []
+
+
+def test_dry_run_goes_past_a_failed_pilot_under_record(config, capsys):
+    assert _main(config, "--dry-run") == sweep.EXIT_FAILED  # abort: the pilot's failure ends it
+    capsys.readouterr()
+    assert _main(config, "--dry-run", "--on-failure", "record") == sweep.EXIT_OK
+    assert "12 packings" in capsys.readouterr().out

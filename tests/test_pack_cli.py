@@ -101,3 +101,20 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
         assert message in capsys.readouterr().err
     assert main(["--case", "1", "-o", str(tmp_path / "x.h5")]) == 2
     assert "go with --config" in capsys.readouterr().err
+
+
+def test_pack_refuses_an_output_in_a_missing_directory_before_building(tmp_path, capsys):
+    assert main(["--max-spheres", "10", "-o", str(tmp_path / "nodir" / "x.h5")]) == 2
+    assert "is not a directory: create it first" in capsys.readouterr().err
+
+
+def test_pack_from_a_config_keeps_its_length_unit(tmp_path):
+    config = tmp_path / "mm.yaml"
+    config.write_text("length_unit: mm\ncontainer: {lx: 2, ly: 2, height: 2}\n"
+                      "sizes: {radii: [0.1]}\nreplicas: 2\nstopping: {max_spheres: 50}\n")
+    out = tmp_path / "bed.h5"
+    assert main(["--config", str(config), "-o", str(out), "--quiet"]) == 0
+    with h5py.File(out) as f:
+        assert f.attrs["length_unit"] == "mm"
+        assert f["centers"].attrs["units"] == "mm"
+        assert f["radii"].attrs["units"] == "mm"
