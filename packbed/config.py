@@ -642,21 +642,6 @@ def _build(cls, tree: dict, path: str):
 _TOP_ONLY = ("base_seed", "on_failure", "length_unit", "output", "cases")
 
 
-def _check_unique_names(trees: list[dict], entries: list) -> None:
-    """Refuse two cases: entries with the same name: the name is how the output and the summary
-    tell cases apart (unnamed entries are labelled by their swept values instead)."""
-    first: dict[str, int] = {}
-    for i, tree in enumerate(trees):
-        name = tree.get("name", "")
-        if not name:
-            continue
-        if name in first:
-            path = f"cases[{i}].name" + ("" if "name" in entries[i] else " (from the top level)")
-            raise _bad(path, name, f"a name no other case has (cases[{first[name]}] is named "
-                       f"{_show(name)} too; the name labels the case in the output)")
-        first[name] = i
-
-
 def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
@@ -682,7 +667,6 @@ def _parse_top(raw: Any) -> SweepConfig:
         trees = [_merge(base, _parse_block(CaseTemplate, entry, f"cases[{i}]"))
                  for i, entry in enumerate(entries)]
         paths = [f"cases[{i}]" for i in range(len(entries))]
-        _check_unique_names(trees, entries)
     else:
         trees, paths = [base], [""]
     templates = tuple(_build(CaseTemplate, t, p) for t, p in zip(trees, paths, strict=True))
@@ -787,13 +771,20 @@ def expand_cases(cfg: SweepConfig) -> list[Case]:
     varying slowest. Every case is checked, including by the engine's own input validation.
     """
     cases: list[Case] = []
-    for template in cfg.cases:
+    labelled: dict[str, int] = {}
+    for entry, template in enumerate(cfg.cases):
         sweeps = _find_sweeps(template)
         paths = [p for p, _ in sweeps]
         for combo in itertools.product(*(s.values for _, s in sweeps)):
             index = len(cases)
             swept = tuple(zip(paths, combo, strict=True))
             label = _label(template.name, swept, index)
+            if label in labelled:
+                # The label is how the output, the summary and plots tell the cases apart.
+                where = f"cases[{entry}]" if len(cfg.cases) > 1 else "name"
+                raise ConfigError(f"{where}: case {index} would be labelled {_show(label)}, as "
+                                  f"case {labelled[label]} is: give the cases different names")
+            labelled[label] = index
             try:
                 params = _resolve(_substitute(template, dict(swept)))
                 case = Case(index=index, label=label, params=params, swept=swept)
