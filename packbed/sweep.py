@@ -896,11 +896,12 @@ class _Prepared:
     problem: str | None = None
 
 
-def _same_results(out: Path, fingerprint: str) -> bool:
+def _results_fingerprint(out: Path) -> str | None:
+    """The config fingerprint of a results file (None: not a results file)."""
     try:
-        return read_results(out).get("/@attrs", {}).get("config_fingerprint") == fingerprint
-    except OSError:  # not a results file
-        return False
+        return read_results(out).get("/@attrs", {}).get("config_fingerprint")
+    except OSError:  # not an HDF5 file
+        return None
 
 
 def _same_packings(manifest: dict, cfg: SweepConfig) -> str | None:
@@ -923,8 +924,14 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
     out = args.output
     store = CheckpointStore.for_output(out)
     if out.exists() and not args.overwrite:
-        if args.resume and not store.exists() and _same_results(out, fingerprint):
+        found = _results_fingerprint(out) if args.resume and not store.exists() else None
+        if found == fingerprint:
             return _Prepared(notes=[f"{out} is complete: nothing to do"], complete=True)
+        if found is not None:
+            raise SweepError(f"{out} is a finished run of another config, and its packings are no "
+                             "longer saved (the checkpoints are removed once the results file is "
+                             "written): a finished run cannot be extended; --overwrite computes "
+                             "every packing again, or write to another -o")
         raise SweepError(f"{out} exists: use --overwrite to replace it, or another -o")
     session_info = {"started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                     "n_ranks": ctx.size, "slurm_job_id": _slurm_job_id()}

@@ -138,6 +138,12 @@ def test_existing_output_is_refused_and_overwrite_replaces_it(tmp_path, config, 
     assert out.read_text() == "precious"
     assert run(config, "-o", out, "-q", "--overwrite") == sweep.EXIT_OK
     assert "/case_001/porosity" in read_results(out)
+    # A finished run cannot be extended by --resume: it says why, not only that the file exists.
+    more = tmp_path / "more.yaml"
+    more.write_text(config.read_text().replace("replicas: 4", "replicas: 6"))
+    capsys.readouterr()
+    assert run(more, "-o", out, "-q", "--resume") == sweep.EXIT_USAGE
+    assert "a finished run cannot be extended" in capsys.readouterr().err
 
 
 def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, config, capsys):
