@@ -13,7 +13,7 @@ G = 9.81
 
 
 def _kernel(fn, mode):
-    return fn if mode == "jit" else fn.py_func
+    return fn if mode == "jit" else getattr(fn, "py_func", fn)  # plain under NUMBA_DISABLE_JIT
 
 
 def _parabola(p0, v0, t):

@@ -13,7 +13,9 @@ MODES = ["jit", "python"]
 
 
 def _project(mode, normals, v):
-    fn = impact.project_velocity if mode == "jit" else impact.project_velocity.py_func
+    fn = impact.project_velocity
+    if mode == "python":
+        fn = getattr(fn, "py_func", fn)  # plain already under NUMBA_DISABLE_JIT
     n = np.zeros((MAX_CONTACTS, 3))
     normals = np.asarray(normals, dtype=float)
     normals /= np.linalg.norm(normals, axis=1)[:, None]

@@ -19,7 +19,7 @@ NO_OFFSETS = np.zeros(1)
 
 
 def _kernel(fn, mode):
-    return fn if mode == "jit" else fn.py_func
+    return fn if mode == "jit" else getattr(fn, "py_func", fn)  # plain under NUMBA_DISABLE_JIT
 
 
 def _slide(mode, p, v, c=(0.0, 0.0, 1.0), k=0.0, tau=0.0, r=0.05, t_max=50.0, spheres=None,
