@@ -41,23 +41,21 @@ def project_velocity(n, count, vx, vy, vz):
     """
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     tol = IMPACT_TOL * speed
-    best = -math.inf
-    bx, by, bz, b_mask = vx, vy, vz, 0
+    # One way out (no early return): numba can then prune the reference counts of n on the
+    # per-event path (docs/architecture.md). best is the least violation met so far.
     # No contact active: v itself.
-    worst = _worst_rate(n, count, vx, vy, vz, -1, -1, -1)
-    if worst >= -tol:
-        return vx, vy, vz, 0
-    best = worst
+    best = _worst_rate(n, count, vx, vy, vz, -1, -1, -1)
+    bx, by, bz, b_mask = vx, vy, vz, 0
+    found = best >= -tol
     # One contact: v - n (v . n), for a closing contact.
     for i in range(count):
         rate = n[i, 0] * vx + n[i, 1] * vy + n[i, 2] * vz
-        if rate >= 0.0:
+        if found or rate >= 0.0:
             continue
         wx, wy, wz = vx - rate * n[i, 0], vy - rate * n[i, 1], vz - rate * n[i, 2]
         worst = _worst_rate(n, count, wx, wy, wz, i, -1, -1)
-        if worst >= -tol:
-            return wx, wy, wz, 1 << i
-        if worst > best:
+        found = worst >= -tol
+        if found or worst > best:
             best, bx, by, bz, b_mask = worst, wx, wy, wz, 1 << i
     # Two contacts: w = v + li n_i + lj n_j with n_i . w = n_j . w = 0 (the line of their
     # groove's axis).
@@ -65,7 +63,7 @@ def project_velocity(n, count, vx, vy, vz):
         for j in range(i + 1, count):
             c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
             det = 1.0 - c * c
-            if det < GRAM_TOL:
+            if found or det < GRAM_TOL:
                 continue
             ri = n[i, 0] * vx + n[i, 1] * vy + n[i, 2] * vz
             rj = n[j, 0] * vx + n[j, 1] * vy + n[j, 2] * vz
@@ -77,35 +75,32 @@ def project_velocity(n, count, vx, vy, vz):
             wy = vy + li * n[i, 1] + lj * n[j, 1]
             wz = vz + li * n[i, 2] + lj * n[j, 2]
             worst = _worst_rate(n, count, wx, wy, wz, i, j, -1)
-            mask = (1 << i) | (1 << j)
-            if worst >= -tol:
-                return wx, wy, wz, mask
-            if worst > best:
-                best, bx, by, bz, b_mask = worst, wx, wy, wz, mask
+            found = worst >= -tol
+            if found or worst > best:
+                best, bx, by, bz, b_mask = worst, wx, wy, wz, (1 << i) | (1 << j)
     # Three independent contacts: w = 0, impulses from v + N lambda = 0 (Cramer's rule).
     for i in range(count):
         for j in range(i + 1, count):
             for k in range(j + 1, count):
                 ax, ay, az = n[i, 0], n[i, 1], n[i, 2]
-                bx3, by3, bz3 = n[j, 0], n[j, 1], n[j, 2]
+                qx, qy, qz = n[j, 0], n[j, 1], n[j, 2]
                 cx, cy, cz = n[k, 0], n[k, 1], n[k, 2]
-                det = ax * (by3 * cz - bz3 * cy) - bx3 * (ay * cz - az * cy) + cx * (
-                    ay * bz3 - az * by3
+                det = ax * (qy * cz - qz * cy) - qx * (ay * cz - az * cy) + cx * (
+                    ay * qz - az * qy
                 )
-                if abs(det) < GRAM_TOL:
+                if found or abs(det) < GRAM_TOL:
                     continue
-                # Solve li a + lj b + lk c = -v.
+                # Solve li a + lj q + lk c = -v.
                 rx, ry, rz = -vx, -vy, -vz
-                li = (rx * (by3 * cz - bz3 * cy) - bx3 * (ry * cz - rz * cy) + cx * (
-                    ry * bz3 - rz * by3)) / det
+                li = (rx * (qy * cz - qz * cy) - qx * (ry * cz - rz * cy) + cx * (
+                    ry * qz - rz * qy)) / det
                 lj = (ax * (ry * cz - rz * cy) - rx * (ay * cz - az * cy) + cx * (
                     ay * rz - az * ry)) / det
-                lk = (ax * (by3 * rz - bz3 * ry) - bx3 * (ay * rz - az * ry) + rx * (
-                    ay * bz3 - az * by3)) / det
+                lk = (ax * (qy * rz - qz * ry) - qx * (ay * rz - az * ry) + rx * (
+                    ay * qz - az * qy)) / det
                 worst = min(li, lj, lk)
-                mask = (1 << i) | (1 << j) | (1 << k)
-                if worst >= -tol:
-                    return 0.0, 0.0, 0.0, mask
-                if worst > best:
-                    best, bx, by, bz, b_mask = worst, 0.0, 0.0, 0.0, mask
+                found = worst >= -tol
+                if found or worst > best:
+                    best, bx, by, bz = worst, 0.0, 0.0, 0.0
+                    b_mask = (1 << i) | (1 << j) | (1 << k)
     return bx, by, bz, b_mask

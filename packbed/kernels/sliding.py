@@ -37,6 +37,7 @@ EVENT_SPHERE = 3  # touched an obstacle sphere
 EVENT_PLANE = 4  # touched a plane (a side wall)
 EVENT_FLOOR = 5  # touched the floor
 EVENT_FAILED = -1  # the integrator gave up (step budget)
+_RUNNING = -2  # slide_on_sphere's state while no event is found
 
 # Root tolerances of the sinusoids, relative to their natural scales (g; v^2 against g rho).
 SINUSOID_TOL = 1e-12
@@ -318,10 +319,14 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
     a_max = 2.0 * (g + inv_tau * v_max) + v_max * v_max / rho
     t = 0.0
     h = 0.05 * math.sqrt(rho / g)
-    for _ in range(MAX_STEPS):
+    # One way out (no early return or break): see docs/architecture.md on reference counts.
+    kind, who = _RUNNING, -1
+    n_steps = 0
+    while kind == _RUNNING and n_steps < MAX_STEPS:
+        n_steps += 1
         if t >= t_max:
-            return (t, cx + state[0], cy + state[1], cz + state[2], state[3], state[4], state[5],
-                    EVENT_NONE, -1)
+            kind = EVENT_NONE
+            continue
         # Step limit: no obstacle clear of contact can be reached within it.
         h_safe = t_max - t
         sx, sy, sz = cx + state[0], cy + state[1], cz + state[2]
@@ -355,15 +360,15 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
         if err > tol:
             h = step * max(0.1, 0.9 * (tol / err) ** 0.2)
             continue
-        kind, who, _ = _first_violation(
+        end_kind, end_who, _ = _first_violation(
             new, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals, plane_offsets,
             n_planes, touching
         )
-        kind_mid, who_mid, _ = _first_violation(
+        mid_kind, mid_who, _ = _first_violation(
             mid, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals, plane_offsets,
             n_planes, touching
         )
-        if kind == EVENT_NONE and kind_mid == EVENT_NONE:
+        if end_kind == EVENT_NONE and mid_kind == EVENT_NONE:
             state = new
             t += step
             h = step * min(4.0, 0.9 * (tol / max(err, 1e-300)) ** 0.2) if step == h else h
@@ -371,26 +376,29 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
         # Locate the event: the largest sub-step with no violation, by bisection (from the
         # midpoint if the violation was there: in and out again within the step).
         lo, hi = 0.0, step
-        if kind_mid != EVENT_NONE:
-            hi, kind, who = 0.5 * step, kind_mid, who_mid
+        kind, who = end_kind, end_who
+        if mid_kind != EVENT_NONE:
+            hi, kind, who = 0.5 * step, mid_kind, mid_who
         good = state
         for _ in range(MAX_BISECT):
             sub = 0.5 * (lo + hi)
             if sub <= lo or sub >= hi:
-                break
+                continue
             trial, _, _ = _doubled_step(
                 state[0], state[1], state[2], state[3], state[4], state[5], g, rho, inv_tau, sub,
                 energy
             )
-            kind_t, who_t, _ = _first_violation(
+            trial_kind, trial_who, _ = _first_violation(
                 trial, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
                 plane_offsets, n_planes, touching
             )
-            if kind_t == EVENT_NONE:
+            if trial_kind == EVENT_NONE:
                 lo, good = sub, trial
             else:
-                hi, kind, who = sub, kind_t, who_t
-        return (t + lo, cx + good[0], cy + good[1], cz + good[2], good[3], good[4], good[5],
-                kind, who)
-    return (t, cx + state[0], cy + state[1], cz + state[2], state[3], state[4], state[5],
-            EVENT_FAILED, -1)
+                hi, kind, who = sub, trial_kind, trial_who
+        state = good
+        t += lo
+    if kind == _RUNNING:
+        kind = EVENT_FAILED
+    return (t, cx + state[0], cy + state[1], cz + state[2], state[3], state[4], state[5], kind,
+            who)
