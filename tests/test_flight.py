@@ -92,6 +92,10 @@ def test_vertical_drop_onto_a_sphere_and_the_floor(mode):
     assert np.linalg.norm(_parabola(p0, np.zeros(3), t) - c) - (r + big) >= -1e-14
     t_floor = plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0)
     assert t_floor == pytest.approx(math.sqrt(2 * (p0[2] - r) / G), rel=1e-14)
+    # No horizon: the same roots.
+    assert plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, np.inf) == t_floor
+    assert touch(*p0, 0.0, 0.0, 0.0, G, *c, r + big, np.inf) == t
+    assert touch(*p0, 1.0, 0.0, 0.0, G, *c, r + big, np.inf) == np.inf
     # Thrown up at speed w from the floor it comes back at 2 w / g; a horizon before that: none.
     assert plane(0.5, 0.5, r, 0.0, 0.0, 2.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0) == pytest.approx(
         4.0 / G, rel=1e-14

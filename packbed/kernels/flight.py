@@ -146,7 +146,8 @@ def _cubic_roots_in(d3, d2, d1, d0, lo, hi):
 
 @kernel
 def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
-    """First t in [0, t_max] where the gap polynomial f(t) = sum c_k t^k falls to zero, else inf.
+    """First t in [0, t_max] where the gap polynomial f(t) = sum c_k t^k falls to zero, else inf
+    (t_max may be inf).
 
     f is a gap function in units of f_scale (positive apart, negative in overlap), t_scale a time
     unit of the motion; coefficients within ZERO_TOL of rounding (see the module) are contact at
@@ -177,6 +178,12 @@ def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
                     c3 = 0.0
                     if c4 <= 0.0:
                         return 0.0 if c4 < 0.0 else np.inf
+    if t_max == np.inf:
+        # Past the Cauchy bound 1 + max |c_k / c_lead| of the roots the sign no longer changes.
+        lead = c4 if c4 != 0.0 else (c3 if c3 != 0.0 else (c2 if c2 != 0.0 else c1))
+        if lead == 0.0:
+            return np.inf
+        t_max = 1.0 + max(abs(c3), abs(c2), abs(c1), abs(c0)) / abs(lead)
     # Monotone pieces of f on [0, t_max]: its critical points are the roots of f'.
     n_c, x1, x2, x3 = _cubic_roots_in(4.0 * c4, 3.0 * c3, 2.0 * c2, c1, 0.0, t_max)
     a = 0.0

@@ -46,6 +46,8 @@ START_SKIP = 1e-9
 # Integrator defaults: local error per step (positions in rho, velocities in sqrt(g rho)), the
 # step budget, and the bisection depth of event location.
 SLIDE_TOL = 1e-11
+# A gap within CONTACT_TOL (relative to the contact distance) is a touch.
+CONTACT_TOL = 1e-12
 MAX_STEPS = 200_000
 MAX_BISECT = 80
 
@@ -269,9 +271,11 @@ def _doubled_step(x, y, z, vx, vy, vz, g, rho, inv_tau, h, energy):
 def _first_violation(state, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
                      plane_offsets, n_planes, touching):
     """The most violated event at a state (relative to the support), as (kind, index, value):
-    a negative push N (lift-off), an overlap with an obstacle, a plane or the floor; kind
-    EVENT_NONE if none. Obstacles flagged in touching (already in contact at the start of the
-    path and not closing) count only once they overlap by more than rounding."""
+    a negative push N (lift-off), or a gap to an obstacle, a plane or the floor within
+    CONTACT_TOL of its contact distance (a touch: the safe steps only approach a contact from
+    outside, so a strict overlap would never come); kind EVENT_NONE if none. Obstacles flagged
+    in touching (in contact at the start of the path and not closing) count only once they
+    overlap by more than CONTACT_TOL."""
     x, y, z, vx, vy, vz = state
     px, py, pz = cx + x, cy + y, cz + z
     v2 = vx * vx + vy * vy + vz * vz
@@ -279,18 +283,21 @@ def _first_violation(state, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, pl
     kind, who, worst = EVENT_NONE, -1, 0.0
     if push < 0.0:
         kind, worst = EVENT_LIFT_OFF, push / g
-    if pz - r < worst * r:
-        kind, who, worst = EVENT_FLOOR, -1, (pz - r) / r
+    value = (pz - r) / r - CONTACT_TOL
+    if value < worst:
+        kind, who, worst = EVENT_FLOOR, -1, value
     for p in range(n_planes):
         gap = (plane_normals[p, 0] * px + plane_normals[p, 1] * py + plane_normals[p, 2] * pz
                - plane_offsets[p] - r) / r
-        if gap < worst and not (touching[n_spheres + p] and gap > -1e-12):
-            kind, who, worst = EVENT_PLANE, p, gap
+        value = gap + CONTACT_TOL if touching[n_spheres + p] else gap - CONTACT_TOL
+        if value < worst:
+            kind, who, worst = EVENT_PLANE, p, value
     for j in range(n_spheres):
         dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
         gap = (math.sqrt(dx * dx + dy * dy + dz * dz) - rr[j]) / rr[j]
-        if gap < worst and not (touching[j] and gap > -1e-12):
-            kind, who, worst = EVENT_SPHERE, j, gap
+        value = gap + CONTACT_TOL if touching[j] else gap - CONTACT_TOL
+        if value < worst:
+            kind, who, worst = EVENT_SPHERE, j, value
     return kind, who, worst
 
 

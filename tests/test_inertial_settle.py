@@ -1,0 +1,123 @@
+"""The first inertial settle step (kernels/inertial.py): single spheres dropped onto small
+hand-built beds end non-overlapping, inside the box, and at rest."""
+
+import math
+
+import numpy as np
+import pytest
+from engine_helpers import make_packing
+from inertial_helpers import drop_inertial
+
+from packbed.kernels import deposition as dep
+from packbed.kernels import geometry, inertial
+from packbed.kernels.container import box_walls, wall_index
+
+R = 0.05
+TRIANGLE = np.array([
+    [0.5 - R, 0.5 - R / math.sqrt(3.0), R],
+    [0.5 + R, 0.5 - R / math.sqrt(3.0), R],
+    [0.5, 0.5 + 2.0 * R / math.sqrt(3.0), R],
+])  # three touching spheres on the floor, centroid (0.5, 0.5)
+POCKET_Z = R + math.sqrt((2 * R) ** 2 - (2 * R / math.sqrt(3.0)) ** 2)
+
+
+def _check_final(centers, radii, r, status, final, supports, box=(1.0, 1.0, 1.0)):
+    """Non-overlapping, inside, and at rest for its status (the test's own geometry)."""
+    assert status in (dep.ON_BOTTOM, dep.STUCK, dep.RESTED)
+    tol = 1e-9 * r
+    if len(radii):
+        gaps = np.linalg.norm(centers - final, axis=1) - radii - r
+        assert gaps.min() >= -tol
+    for axis in (0, 1):
+        assert final[axis] - r >= -tol
+        assert box[axis] - final[axis] - r >= -tol
+    assert final[2] - r >= -tol
+    if status == dep.ON_BOTTOM:
+        assert final[2] == pytest.approx(r, abs=tol)
+    elif status == dep.RESTED:
+        wall_normals, wall_offsets = box_walls(box[0], box[1])
+        n = np.zeros((geometry.MAX_CONTACTS, 3))
+        for a, s in enumerate(supports):
+            if s >= 0:
+                d = final - centers[s]
+                assert np.linalg.norm(d) - radii[s] - r == pytest.approx(0.0, abs=tol)
+                n[a] = d / np.linalg.norm(d)
+            else:
+                w = wall_index(s)
+                n[a] = wall_normals[w]
+                assert n[a] @ final - wall_offsets[w] - r == pytest.approx(0.0, abs=tol)
+        assert geometry.solve_supports(n, 3, 0)[0] == geometry.REST
+
+
+def test_falls_to_the_floor_of_an_empty_box():
+    status, final, _, counts, _ = drop_inertial(np.zeros((0, 3)), np.zeros(0), R, 0.3, 0.6,
+                                                release_height=0.4)
+    assert status == dep.ON_BOTTOM
+    assert final == pytest.approx([0.3, 0.6, R], abs=1e-15)
+    assert counts[inertial.COUNT_IMPACTS] == 0
+
+
+def test_head_on_landing_rolls_off_and_lifts_off():
+    """Exactly on top of a sphere the impact stops it dead on an unstable equilibrium: it
+    leaves in a random direction, lifts off (no longer a great circle to the equator) and falls
+    to the floor."""
+    status, final, _, counts, shared = drop_inertial(TRIANGLE[:1], [R], R, *TRIANGLE[0, :2])
+    assert status == dep.ON_BOTTOM
+    assert shared[dep.COUNT_RANDOM_TIES] == 1
+    assert counts[inertial.COUNT_LIFT_OFFS] == 1
+    _check_final(TRIANGLE[:1], np.array([R]), R, status, final, [-1, -1, -1])
+
+
+def test_straight_into_a_pocket_of_three_rests_at_once():
+    status, final, supports, counts, _ = drop_inertial(TRIANGLE, [R, R, R], R, 0.5, 0.5,
+                                                       release_height=0.3)
+    assert status == dep.RESTED
+    assert sorted(supports) == [0, 1, 2]
+    assert final == pytest.approx([0.5, 0.5, POCKET_Z], abs=1e-9)
+    assert counts[inertial.COUNT_REST_RULE] == 0  # stopped dead by the impact itself
+    _check_final(TRIANGLE, np.full(3, R), R, status, final, supports)
+
+
+@pytest.mark.parametrize("offset", [0.004, 0.012, 0.02])
+def test_off_centre_from_rest_settles_in_the_pocket(offset):
+    """Released at rest just above the bed, off the pocket's centre: plastic impacts, slides in
+    the grooves (with turning points) and the collapse rule take it into the pocket, where the
+    last impact stops it on all three."""
+    status, final, supports, counts, _ = drop_inertial(
+        TRIANGLE, [R, R, R], R, 0.5 + offset, 0.5 + 0.3 * offset
+    )
+    assert status == dep.RESTED
+    assert final == pytest.approx([0.5, 0.5, POCKET_Z], abs=1e-9)
+    assert counts[inertial.COUNT_IMPACTS] > 1
+    assert counts[inertial.COUNT_COLLAPSE] > 0
+    _check_final(TRIANGLE, np.full(3, R), R, status, final, supports)
+
+
+@pytest.mark.parametrize("height", [0.05, 0.3])
+@pytest.mark.parametrize("offset", [0.004, 0.012, 0.02])
+def test_off_centre_from_higher_ends_valid(height, offset):
+    """From one to six diameters it may keep enough speed to ride over a support and leave the
+    pocket: wherever it ends, it is inside, not overlapping and at rest."""
+    status, final, supports, _, _ = drop_inertial(
+        TRIANGLE, [R, R, R], R, 0.5 + offset, 0.5 + 0.3 * offset, release_height=height
+    )
+    _check_final(TRIANGLE, np.full(3, R), R, status, final, supports)
+
+
+@pytest.mark.parametrize(("k", "height"), [(0.0, 0.0), (0.0, 0.1), (0.3, 0.0), (0.3, 0.1)])
+def test_random_drops_onto_a_small_bed(k, height):
+    """Spheres dropped at random onto a quasi-static bed of 40 spheres (each onto the
+    same bed): every one ends inside, not overlapping, on the floor, stuck or at rest."""
+    bed = make_packing((0.03,), (1.0,), k=0.0, box=(0.3, 0.3, 0.15), seed=2)
+    centers, radii = bed.centers, bed.radii
+    assert 30 < len(radii) < 60
+    rng = np.random.default_rng(7)
+    statuses = []
+    for _ in range(12):
+        x, y = rng.uniform(0.03, 0.27, size=2)
+        status, final, supports, _, _ = drop_inertial(
+            centers, radii, 0.03, x, y, box=(0.3, 0.3, 1.0), k=k, release_height=height,
+            seed=int(rng.integers(1000)))
+        _check_final(centers, radii, 0.03, status, final, supports, box=(0.3, 0.3, 1.0))
+        statuses.append(status)
+    assert dep.RESTED in statuses or dep.STUCK in statuses
