@@ -1,7 +1,12 @@
 """The first inertial settle step (kernels/inertial.py): single spheres dropped onto small
 hand-built beds end non-overlapping, inside the box, and at rest."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,3 +126,28 @@ def test_random_drops_onto_a_small_bed(k, height):
         _check_final(centers, radii, 0.03, status, final, supports, box=(0.3, 0.3, 1.0))
         statuses.append(status)
     assert dep.RESTED in statuses or dep.STUCK in statuses
+
+
+def test_jitted_and_interpreted_settle_agree():
+    """The same drops with NUMBA_DISABLE_JIT=1 in a subprocess give the same final centres."""
+    script = (
+        "import sys, json; sys.path.insert(0, 'tests')\n"
+        "from test_inertial_settle import _parity_drops\n"
+        "print(json.dumps(_parity_drops()))\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(root))
+    done = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, check=True,
+                          capture_output=True, text=True)
+    interpreted = json.loads(done.stdout)
+    assert interpreted == _parity_drops()
+
+
+def _parity_drops():
+    """Final status and centre of a few pocket drops (compared jitted against interpreted)."""
+    out = []
+    for offset, height in ((0.004, 0.0), (0.02, 0.05), (0.012, 0.3)):
+        status, final, _, _, _ = drop_inertial(TRIANGLE, [R, R, R], R, 0.5 + offset,
+                                               0.5 + 0.3 * offset, release_height=height)
+        out.append([status, *final.tolist()])
+    return out

@@ -53,10 +53,11 @@ from packbed.kernels.sliding import (
 )
 
 # The model's parameters, in the workspace's `motion` array.
-MOTION_G, MOTION_TAU, MOTION_REST_ENERGY, MOTION_RELEASE_MODE, MOTION_RELEASE_HEIGHT = 0, 1, 2, 3, 4
-MOTION_VX, MOTION_VY, MOTION_VZ = 5, 6, 7
-MOTION_COLLAPSE_RATE = 8
-N_MOTION = 9
+# Drag-free: the flight and slide kernels take drag, the circles do not yet (docs/inertial.md).
+MOTION_G, MOTION_REST_ENERGY, MOTION_RELEASE_MODE, MOTION_RELEASE_HEIGHT = 0, 1, 2, 3
+MOTION_VX, MOTION_VY, MOTION_VZ = 4, 5, 6
+MOTION_COLLAPSE_RATE = 7
+N_MOTION = 8
 # Release modes: `height` above the start point deposit() gives (just above the local bed), or
 # at the top of the container (the paper's choice: z = box height - r, or the start if higher).
 RELEASE_ABOVE_BED = 0
@@ -91,12 +92,12 @@ OBSTACLE_CAPACITY = 4096
 _MOVING = -2
 
 
-def make_inertial_workspace(g=9.81, tau=0.0, rest_energy=REST_ENERGY, release_mode=0,
+def make_inertial_workspace(g=9.81, rest_energy=REST_ENERGY, release_mode=0,
                             release_height=0.0, velocity=(0.0, 0.0, 0.0),
                             collapse_rate=COLLAPSE_RATE):
     """Scratch arrays and parameters of settle_sphere_inertial (allocated once per run)."""
     motion = np.array(
-        [g, tau, rest_energy, release_mode, release_height, *velocity, collapse_rate],
+        [g, rest_energy, release_mode, release_height, *velocity, collapse_rate],
         dtype=np.float64,
     )
     return (
@@ -298,7 +299,7 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
     """
     (contacts, old, normals, curv, pull, obst_centers, obst_rr, touching, motion,
      icounters) = workspace
-    g, tau = motion[MOTION_G], motion[MOTION_TAU]
+    g = motion[MOTION_G]
     rest_energy = motion[MOTION_REST_ENERGY]
     collapse_rate = motion[MOTION_COLLAPSE_RATE]
     if motion[MOTION_RELEASE_MODE] == RELEASE_AT_TOP:
@@ -445,7 +446,7 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
                         TOUCH_TOL * r)
                 icounters[COUNT_PENDULUM] += 1
                 t, px, py, pz, vx, vy, vz, kind, _ = slide_on_sphere(
-                    px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, pull[i0] / g, tau, r,
+                    px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, pull[i0] / g, 0.0, r,
                     1000.0 * math.sqrt(rho / g), obst_centers, obst_rr, n_obst, wall_normals,
                     wall_offsets, N_WALLS, touching, SLIDE_TOL)
                 if kind == EVENT_LIFT_OFF:
