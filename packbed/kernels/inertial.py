@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.container import N_WALLS, NO_SUPPORT, wall_arc_coefficients, wall_gap
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
@@ -29,12 +30,19 @@ from packbed.kernels.deposition import (
     RESTED,
     STUCK,
     _arc_sphere_event,
-    adhesion_coefficient,
-    sticks,
 )
 from packbed.kernels.flight import flight_state, plane_touch_time, sphere_touch_time
 from packbed.kernels.geometry import MAX_CONTACTS, REST, TWO_PI, entering_root, solve_supports
-from packbed.kernels.grid import CELL_SIZE, CLASS_RMAX, HEAD_START, NX, NY, NZ, cell_index
+from packbed.kernels.grid import (
+    CELL_SIZE,
+    CLASS_RMAX,
+    HEAD_START,
+    NX,
+    NY,
+    NZ,
+    NZ_ALLOC,
+    cell_index,
+)
 from packbed.kernels.impact import project_velocity
 from packbed.kernels.jit import kernel
 from packbed.kernels.sliding import (
@@ -188,7 +196,8 @@ def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_c
         h = grid_sizes[c, CELL_SIZE]
         reach = r + grid_sizes[c, CLASS_RMAX] + tol
         nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-        for iz in range(cell_index(pz - reach, h, nz), cell_index(pz + reach, h, nz) + 1):
+        iz_top = min(cell_index(pz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
+        for iz in range(cell_index(pz - reach, h, nz), iz_top + 1):
             for ix in range(cell_index(px - reach, h, nx), cell_index(px + reach, h, nx) + 1):
                 base = layout[c, HEAD_START] + (iz * nx + ix) * ny
                 for iy in range(cell_index(py - reach, h, ny), cell_index(py + reach, h, ny) + 1):
@@ -231,7 +240,8 @@ def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, 
             h = grid_sizes[c, CELL_SIZE]
             reach = r + grid_sizes[c, CLASS_RMAX]
             nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-            for iz in range(cell_index(z_lo - reach, h, nz), cell_index(z_hi + reach, h, nz) + 1):
+            iz_top = min(cell_index(z_hi + reach, h, nz), layout[c, NZ_ALLOC] - 1)
+            for iz in range(cell_index(z_lo - reach, h, nz), iz_top + 1):
                 for ix in range(cell_index(min(x0, x1) - reach, h, nx),
                                 cell_index(max(x0, x1) + reach, h, nx) + 1):
                     base = layout[c, HEAD_START] + (iz * nx + ix) * ny
@@ -259,7 +269,8 @@ def _gather_obstacles(cx, cy, cz, reach_out, support, r, centers, radii, grid_si
         h = grid_sizes[c, CELL_SIZE]
         reach = reach_out + r + grid_sizes[c, CLASS_RMAX]
         nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-        for iz in range(cell_index(cz - reach, h, nz), cell_index(cz + reach, h, nz) + 1):
+        iz_top = min(cell_index(cz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
+        for iz in range(cell_index(cz - reach, h, nz), iz_top + 1):
             for ix in range(cell_index(cx - reach, h, nx), cell_index(cx + reach, h, nx) + 1):
                 base = layout[c, HEAD_START] + (iz * nx + ix) * ny
                 for iy in range(cell_index(cy - reach, h, ny), cell_index(cy + reach, h, ny) + 1):
