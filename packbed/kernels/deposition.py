@@ -171,6 +171,9 @@ def _fall_event(
     py,
     pz,
     r,
+    floor_z,
+    touching,
+    n_touching,
     released,
     n_released,
     centers,
@@ -180,13 +183,15 @@ def _fall_event(
     head,
     next_in_cell,
 ):
-    """First event of a vertical fall from (px, py, pz): (landing height, sphere hit or -1 = floor).
+    """First event of a vertical descent from (px, py, pz) to the centre height floor_z (r: the
+    floor): (height reached, sphere hit or -1 = none before floor_z), ignoring the spheres of
+    touching[:n_touching] (contacts kept during the descent).
 
-    The landing height is computed from the sphere hit (or the floor) alone, not from pz, so that
+    The landing height is computed from the sphere hit (or floor_z) alone, not from pz, so that
     where the fall started (which depends on the grid) leaves no trace in the result.
     """
-    best_t = pz - r
-    best_z = r
+    best_t = pz - floor_z
+    best_z = floor_z
     best = -1
     skip = RELEASE_SKIP * r
     for c in range(grid_sizes.shape[0]):
@@ -211,7 +216,7 @@ def _fall_event(
                         dy = py - centers[j, 1]
                         rr = r + radii[j]
                         h2 = rr * rr - dx * dx - dy * dy
-                        if h2 > 0.0:
+                        if h2 > 0.0 and not _member(j, touching, n_touching):
                             z_touch = centers[j, 2] + math.sqrt(h2)
                             t = pz - z_touch
                             ok = t >= skip if _member(j, released, n_released) else t >= -1e-12 * rr
@@ -625,8 +630,42 @@ def settle_sphere(
             for a in range(n_contacts):
                 closing = max(closing, drop * normals[a, 2])
             if 0.0 < drop <= FLOOR_SNAP * scale and closing <= FLOOR_SNAP_OVERLAP * r:
-                pz = level
+                # The drop is a motion like any other: a sphere it does not touch yet may lie
+                # within it (one that fell from this same equator before, right below). Then it
+                # stops on that sphere, which becomes a new contact, instead of entering it.
+                z_hit, hit = _fall_event(
+                    px,
+                    py,
+                    pz,
+                    r,
+                    level,
+                    contacts,
+                    n_contacts,
+                    released,
+                    n_released,
+                    centers,
+                    radii,
+                    grid_sizes,
+                    layout,
+                    head,
+                    next_in_cell,
+                )
                 counters[COUNT_LEVEL_SNAPS] += 1
+                if hit >= 0 and n_contacts == MAX_CONTACTS:
+                    state = FAILED  # as for an arc's contact: more than a sphere can have
+                    continue
+                if hit >= 0:
+                    rejoin = pz - z_hit <= RELEASE_SKIP * r
+                    if not rejoin:
+                        n_released = 0
+                        n_blocked = 0
+                    pz = z_hit
+                    contacts[n_contacts] = hit
+                    n_contacts += 1
+                    n_released = _remove(hit, released, n_released)
+                    pending = hit
+                    continue
+                pz = level
                 if level == r:
                     for a in range(min(n_contacts, 3)):
                         supports[a] = contacts[a]
@@ -662,6 +701,9 @@ def settle_sphere(
                 py,
                 pz,
                 r,
+                r,
+                contacts,
+                0,
                 released,
                 n_released,
                 centers,
