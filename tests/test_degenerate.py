@@ -9,6 +9,7 @@ from packbed.check import check
 from packbed.packing import (
     ON_BOTTOM,
     RESTED,
+    STUCK,
     Box,
     ConstantAdhesion,
     DiscreteSizes,
@@ -305,3 +306,43 @@ def test_a_fine_grazing_to_the_floor_on_a_coarse_support_stops_on_it():
     assert packing.n_spheres == 19_960
     assert packing.counters["level_snaps"] >= 1
     check(packing).raise_if_failed()
+
+
+# Fourteen spheres of sand2.yaml replica 2 (SeedSequence([7, 0, 2]), radii 0.4 and 0.04, K 0.3)
+# that fine 92203 meets on its way down: (x, y, z, radius), the last one (92200) a fine on the
+# floor right below the equator of fine 87031 (the one before it), from which it fell.
+_SAND2_PATH = (
+    (3.8525159381103076, 13.67080218998255, 0.11999999999975663, 0.04),
+    (3.8991636587307923, 14.07195672840639, 2.0547446614234963, 0.4),
+    (3.6426338695537557, 14.227032945297669, 2.7964614768048617, 0.4),
+    (3.906052359641904, 13.670414099932225, 0.18888024334744155, 0.04),
+    (3.3680755430597435, 13.995791870310125, 3.51140573378677, 0.4),
+    (3.953491719604411, 13.681505365493456, 0.2884811993692017, 0.04),
+    (3.7668879332733316, 14.456231761316387, 4.0300036360022204, 0.4),
+    (3.8055011735358986, 14.504271704614062, 4.827625840761078, 0.4),
+    (4.002834239332762, 13.631825489445994, 0.3271751997150713, 0.04),
+    (3.8313391095626357, 14.758090516560483, 5.622173138065711, 0.4),
+    (3.323931852651183, 13.943852900765604, 5.13425550905118, 0.4),
+    (3.868113394155007, 13.57568286836307, 0.11999999999884567, 0.04),
+    (3.922684694659728, 13.578912076947312, 0.17840843580346982, 0.04),
+    (3.797302611357599, 13.612909900076726, 0.04, 0.04),
+)
+
+
+def test_a_sphere_lowered_to_an_equator_stops_on_the_sphere_below_it():
+    """An outside tester's sand filter (sand2.yaml, replicas 2, 4, 15 of 20 failed check()): a
+    fine rolls in a groove to 1e-12 above the equator of fine 87031 and is lowered to it (the
+    level snap), right above fine 92200 that fell from there before, 1e-13 below it. The drop
+    closed that gap without an event search; the fall from the equator then took the sphere
+    already entered for one behind it and went through it to the floor. Now the drop is searched
+    like a fall: the fine stops on 92200."""
+    bed = np.array(_SAND2_PATH)
+    drop = drop_sphere(
+        bed[:, :3], bed[:, 3], 0.04, 3.7392715675971275, 14.45062949763332,
+        box=Box(20.0, 20.0, 10.0), adhesion=ConstantAdhesion(0.3),
+    )
+    gaps = np.linalg.norm(bed[:, :3] - drop.center, axis=1) - bed[:, 3] - 0.04
+    assert gaps.min() >= -1e-9 * 0.04
+    assert drop.status == STUCK
+    assert set(drop.supports) == {len(bed) - 1, len(bed) - 3}
+    assert drop.center[2] == pytest.approx(0.12, abs=1e-9)
