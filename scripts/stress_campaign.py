@@ -45,6 +45,9 @@ REGIMES = {
     },
     # The bed of an outside try that stalled (seed 2): a taller box, more fines per packing.
     "fines-r100-0.1pc-tall": _fines(100, 0.1 / 100, height=0.4),
+    # A sand filter with fines at the scale of an outside tester's (sand2.yaml: radii 0.4 and
+    # 0.04 mm, 2 %, 20 x 20 x 10 mm): the small boxes above lower no sphere to an equator.
+    "sand-r10-2pc": (DiscreteSizes((_R, _R / 10), (0.98, 0.02)), Box(2.5, 2.5, 1.25), None),
     # A first layer of spheres stopped early: the floor is a loose square-ish lattice.
     "floor-layer": (DiscreteSizes((_R,), (1.0,)), Box(0.4, 0.4, 0.4), 12),
     **{
