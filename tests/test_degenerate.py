@@ -332,7 +332,7 @@ _SAND2_PATH = (
 def test_a_sphere_lowered_to_an_equator_stops_on_the_sphere_below_it():
     """An outside tester's sand filter (sand2.yaml, replicas 2, 4, 15 of 20 failed check()): a
     fine rolls in a groove to 1e-12 above the equator of fine 87031 and is lowered to it (the
-    level snap), right above fine 92200 that fell from there before, 1e-13 below it. The drop
+    level snap), right above fine 92200 that fell from there before, 3e-13 below it. The drop
     closed that gap without an event search; the fall from the equator then took the sphere
     already entered for one behind it and went through it to the floor. Now the drop is searched
     like a fall: the fine stops on 92200."""
