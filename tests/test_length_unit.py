@@ -64,5 +64,6 @@ def test_plot_labels_use_the_unit(files):
         assert f"d = 1.6 {unit}," in texts[0]
         assert f"d = 1.6 {unit}," in texts[1]
         assert texts[2] == f"x [{unit}]"
-        legend = height_figure(files[unit], by_class=True).axes[0].get_legend()
+        fig = height_figure(files[unit], by_class=True)
+        (legend,) = fig.legends  # the by-class legend is the figure's, below the axes
         assert any(f"r = 0.4 {unit}" in t.get_text() for t in legend.get_texts())
