@@ -735,6 +735,11 @@ def expected_replicas(case: Case, n: int, figure: float) -> int:
     return next((c for c in counts if c >= need), counts[-1])
 
 
+def spec_max_radius(case: Case) -> float:
+    """The largest radius of a case's spheres."""
+    return case.packing_spec().sizes.max_radius
+
+
 def pilot(cfg: SweepConfig, case: Case) -> Pilot:
     """Time pilot packings of the case here (see PILOT_SECONDS); for replicas: auto, its first
     min packings, whose standard error gives the expected replicas."""
@@ -742,10 +747,21 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
     capped = estimate_spheres(case) > PILOT_MAX_SPHERES and case.auto is None
     timed = case
     if capped:
-        stopping = dataclasses.replace(case.params.stopping, max_spheres=min(
+        # A wide bed is timed on a smaller floor of the same height, so that its spheres meet
+        # the bed they meet in the run (the first 30,000 spheres on a wide floor only land on
+        # it: 5 times too fast for a thin layer of fines); what is still too many is capped.
+        p = case.params
+        shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate_spheres(case)))
+        least = 2.2 * DEFAULT_MARGIN_DIAMETERS * 2.0 * spec_max_radius(case)
+        container = dataclasses.replace(
+            p.container, lx=min(p.container.lx, max(least, p.container.lx * shrink)),
+            ly=min(p.container.ly, max(least, p.container.ly * shrink)))
+        points = max(2, round((p.analysis.n_points - 1) * container.lx / p.container.lx) + 1)
+        stopping = dataclasses.replace(p.stopping, max_spheres=min(
             PILOT_MAX_SPHERES, spec_cap or PILOT_MAX_SPHERES))
-        timed = dataclasses.replace(case, params=dataclasses.replace(case.params,
-                                                                     stopping=stopping))
+        timed = dataclasses.replace(case, params=dataclasses.replace(
+            p, container=container, stopping=stopping,
+            analysis=dataclasses.replace(p.analysis, n_points=points, dx=None)))
     wanted = case.auto.min if case.auto is not None else None
     rows, times, spheres, replica, failed = [], [], 0, 0, 0
     while (len(rows) < wanted) if wanted else (not rows or sum(times) < PILOT_SECONDS):

@@ -510,3 +510,25 @@ def test_segregation_is_flagged_when_the_window_composition_changes_with_height(
     change = measured.per_packing["composition_drift"][:, 1]
     height = np.diff(measured.per_packing["window"][0, 2])[0]
     assert np.mean(change) == pytest.approx(gradient * height, abs=0.01)
+
+
+def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch):
+    """The first spheres of a wide floor only land on it: --dry-run times a thin layer of fines
+    on a floor cut down to about PILOT_MAX_SPHERES spheres, at the bed's own height."""
+    cfg = load_config("container: {lx: 1, ly: 1, height: 0.016}\nsizes: {radii: [0.001]}\n"
+                      "replicas: 2\n")
+    (case,) = expand_cases(cfg)
+    timed = []
+
+    def build_and_analyse(cfg, case, replica, poll=None):
+        timed.append(case)
+        raise KeyboardInterrupt  # nothing to build: only which case would be timed
+
+    monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.pilot(cfg, case)
+    box = timed[0].params.container
+    assert box.height == 0.016
+    assert 0.05 < box.lx == box.ly < 0.2  # sqrt(30,000 / 2.2 million) of the floor's side
+    assert sweep.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES
+    assert timed[0].params.analysis.n_points == round(1000 * box.lx) + 1
