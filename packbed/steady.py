@@ -254,7 +254,8 @@ def steady_range(edges, statistics, tops, cap_margin: float, names=None) -> Stea
         return SteadyRange(0, k1, False, (
             f"no steady range: fewer than {MIN_CANDIDATE_BANDS} bands between the floor margin "
             f"z = {fmt_z(edges[0])} and {cap_margin:.4g} below the mean bed top {mean_top:.4g} "
-            "(the bed is too shallow for its adhesion)"), (0, k1))
+            "(the bed is too shallow for a steady range: a taller container, or a looser "
+            "window)"), (0, k1))
     r0 = candidates // 4
     reference = (r0, max(r0 + 2, (candidates + 1) // 2))
     # The larger departure (in SE) of the statistics, band by band (all have the same dof).

@@ -773,7 +773,14 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
             # not without end (a case whose every packing fails is an error of the run too).
             failed += 1
             if cfg.on_failure != "record" or not exc.recordable or failed > 2 + 2 * len(rows):
-                raise
+                reduced = timed.params.container != case.params.container
+                floor = (f", built on a floor reduced to {timed.params.container.lx:g} x "
+                         f"{timed.params.container.ly:g} for timing (not the run's packing)"
+                         if reduced else "")
+                raise TaskError(f"a pilot packing of --dry-run failed ({failed} of "
+                                f"{failed + len(rows)}{floor}): {exc}",
+                                recordable=exc.recordable, error=exc.error, sphere=exc.sphere,
+                                position=exc.position) from exc
             replica += 1
             continue
         replica += 1

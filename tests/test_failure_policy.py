@@ -175,6 +175,6 @@ def test_recorded_failures_are_the_same_on_one_and_two_ranks(config, tmp_path):
 
 def test_dry_run_goes_past_a_failed_pilot_under_record(config, capsys):
     assert _main(config, "--dry-run") == sweep.EXIT_FAILED  # abort: the pilot's failure ends it
-    capsys.readouterr()
+    assert "a pilot packing of --dry-run failed (1 of 4): " in capsys.readouterr().err
     assert _main(config, "--dry-run", "--on-failure", "record") == sweep.EXIT_OK
     assert "12 packings" in capsys.readouterr().out
