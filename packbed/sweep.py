@@ -409,6 +409,8 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
         raise TaskError(f"{where}: {exc}. {report_hint(spec)}", recordable=True, error=str(exc),
                         sphere=exc.sphere, position=exc.position) from exc
     except Exception as exc:
+        if _interrupted(exc):
+            raise KeyboardInterrupt(str(exc)) from exc
         raise TaskError(f"{where}: {type(exc).__name__}: {exc}") from exc
     if not report.ok:
         problems = "the packing failed check(): " + "; ".join(report.problems)
@@ -416,6 +418,18 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
     meta = {"case": case.index, "replica": replica, "stop_reason": packing.stop_reason,
             "build_seconds": packing.seconds, "analysis_seconds": analysis_seconds}
     return packing, arrays, meta
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether exc stems from a KeyboardInterrupt: Ctrl-C inside a compiled kernel can come
+    back as a SystemError ("returned a result with an exception set") whose cause it is."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def failure_meta(case: Case, replica: int, exc: TaskError, seconds: float) -> dict:

@@ -532,3 +532,18 @@ def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch
     assert 0.05 < box.lx == box.ly < 0.2  # sqrt(30,000 / 2.2 million) of the floor's side
     assert sweep.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES
     assert timed[0].params.analysis.n_points == round(1000 * box.lx) + 1
+
+
+def test_ctrl_c_inside_a_kernel_is_an_interrupt_not_a_failed_packing(monkeypatch, config):
+    """numba can turn a KeyboardInterrupt raised inside a compiled call into a SystemError
+    caused by it (seen with numba 0.59 under mpiexec): the sweep must still stop as on Ctrl-C."""
+    def check(packing):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("returned a result with an exception set") from exc
+
+    monkeypatch.setattr(sweep, "check", check)
+    cfg = load_config(config)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.build_and_analyse(cfg, expand_cases(cfg)[0], 0)
