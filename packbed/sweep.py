@@ -749,24 +749,20 @@ def expected_replicas(case: Case, n: int, figure: float) -> int:
     return next((c for c in counts if c >= need), counts[-1])
 
 
-def spec_max_radius(case: Case) -> float:
-    """The largest radius of a case's spheres."""
-    return case.packing_spec().sizes.max_radius
-
-
 def pilot(cfg: SweepConfig, case: Case) -> Pilot:
     """Time pilot packings of the case here (see PILOT_SECONDS); for replicas: auto, its first
     min packings, whose standard error gives the expected replicas."""
     spec_cap = case.params.stopping.max_spheres
-    capped = estimate_spheres(case) > PILOT_MAX_SPHERES and case.auto is None
+    estimate = estimate_spheres(case)
+    capped = estimate > PILOT_MAX_SPHERES and case.auto is None
     timed = case
     if capped:
         # A wide bed is timed on a smaller floor of the same height, so that its spheres meet
         # the bed they meet in the run (the first 30,000 spheres on a wide floor only land on
         # it: 5 times too fast for a thin layer of fines); what is still too many is capped.
         p = case.params
-        shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate_spheres(case)))
-        least = 2.2 * DEFAULT_MARGIN_DIAMETERS * 2.0 * spec_max_radius(case)
+        shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate))
+        least = 2.2 * _margin(case)  # a little over the smallest measurable side
         container = dataclasses.replace(
             p.container, lx=min(p.container.lx, max(least, p.container.lx * shrink)),
             ly=min(p.container.ly, max(least, p.container.ly * shrink)))
@@ -803,7 +799,7 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         rows.append(arrays)
     seconds = float(np.mean(times))  # the sweep's time is the sum: the mean, not the median
     if capped:
-        seconds *= estimate_spheres(case) / (spheres / len(rows))
+        seconds *= estimate / (spheres / len(rows))
     if case.auto is None:
         return Pilot(seconds=seconds, packings=len(rows), capped=capped)
     figure = target_figure(case, {k: _stack(rows, k) for k in BAND_ARRAYS},

@@ -21,6 +21,7 @@ from packbed.kernels.container import N_WALLS, NO_SUPPORT, wall_arc_coefficients
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.deposition import (
+    _MOVING,
     COUNT_EVENTS,
     COUNT_FAILED_SPHERE,
     COUNT_RANDOM_TIES,
@@ -97,7 +98,6 @@ PLANAR_TOL = 1e-9
 # Obstacles gathered for one integrated slide (spheres within reach of the support).
 OBSTACLE_CAPACITY = 4096
 
-_MOVING = -2
 
 
 def make_inertial_workspace(g=9.81, rest_energy=REST_ENERGY, release_mode=0,
