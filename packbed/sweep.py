@@ -1349,6 +1349,11 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
         lines.append(f"  {case_name(case)}: {what} {float(mean):.4f} {spread}, z = {fmt_z(z0)} to "
                      f"{fmt_z(z1)} {unit}")
         lines.append(f"    window: {attrs['window_note']}")
+        top = float(np.max(data[f"{g}/bed_top"]))
+        if z0 >= top:
+            lines.append(f"    WARNING: the window lies above the bed (its highest top is at z = "
+                         f"{fmt_z(top)}): the porosity {float(mean):.4f} is that of empty space, "
+                         "not of the bed; the bed is shallower than the floor margin")
         if attrs["n_failed"]:
             failed = data[f"{g}/failures/replica"]
             shown = ", ".join(str(r) for r in failed[:10]) + (", ..." if failed.size > 10 else "")

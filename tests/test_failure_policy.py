@@ -88,6 +88,7 @@ def test_record_leaves_failures_out_of_every_statistic_and_stores_them(config, t
     assert _main(config, "-o", out, "--on-failure", "record") == sweep.EXIT_OK
     printed = capfd.readouterr()
     assert "WARNING: 2 of 12 packings failed (replicas 3, 11)" in printed.out
+    assert "the window lies above the bed" in printed.out  # 30 spheres: under the floor margin
     assert printed.err.count("recorded and left out of the statistics") == 2
     data = read_results(out)
     g = "/case_000"
