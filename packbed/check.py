@@ -9,6 +9,7 @@ over the spheres and one scan of the cells per pair of size classes.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,10 +23,8 @@ from packbed.profiles import DEFAULT_CONTACT_TOL
 RELATIVE_TOL = 1e-9
 # Cells of a class's grid are at least a contact reach of the class (its largest diameter plus
 # the contact tolerance) times this, so that rounding in the binning cannot put two touching
-# spheres two cells apart, and number at most this many per sphere of the class (larger cells
-# for a sparse class).
+# spheres two cells apart, and number at most verify.CELLS_PER_SPHERE per sphere of the class.
 _CELL_MARGIN = 1.0 + 1e-6
-_CELLS_PER_SPHERE = 8.0
 # What sphere_checks counts, in its order, and how each is reported.
 _SPHERE_PROBLEMS = (
     "{n} spheres outside the container (first: {i})",
@@ -59,9 +58,10 @@ class CheckReport:
             raise AssertionError("packing check failed: " + "; ".join(self.problems))
 
 
-def _classes(radii: np.ndarray) -> list[np.ndarray]:
+def _classes(radii: np.ndarray) -> Iterator[np.ndarray]:
     """Sphere indices by radius class, largest first: a class holds the radii in (t / 2, t],
-    t its largest radius (one pass over the radii per class, no sort)."""
+    t its largest radius (one pass over the radii per class, no sort; one class's indices held
+    at a time)."""
     tops = [float(radii.max())]
     while True:
         smaller = radii[radii <= 0.5 * tops[-1]]
@@ -69,7 +69,22 @@ def _classes(radii: np.ndarray) -> list[np.ndarray]:
             break
         tops.append(float(smaller.max()))
     cls = np.searchsorted(-np.asarray(tops), -radii, side="right") - 1
-    return [np.flatnonzero(cls == g) for g in range(len(tops))]
+    for g in range(len(tops)):
+        yield np.flatnonzero(cls == g)
+
+
+def _cell_edge(extent: np.ndarray, size: float, limit: float) -> float:
+    """Cell edge of at least size whose grid over extent has at most about limit cells.
+
+    Coarsened only along the axes the bed spans more than one cell of (a thin layer has one
+    cell in z: scaling all three edges alike would leave it with far more cells than limit)."""
+    for _ in range(3):
+        spans = extent / size
+        cells = float(np.prod(np.maximum(spans, 1.0)))
+        if cells <= limit:
+            break
+        size *= (cells / limit) ** (1.0 / max(1, int(np.count_nonzero(spans > 1.0))))
+    return size
 
 
 def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
@@ -80,20 +95,20 @@ def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
     gap of at most contact_tol, found from the same centres shifted to start at 0 as
     profiles.contact_pairs finds them.
     """
-    shifted = np.ascontiguousarray(c - c.min(axis=0))
-    x, y, z = (np.ascontiguousarray(shifted[:, k]) for k in range(3))
-    extent = shifted.max(axis=0)
+    c = np.ascontiguousarray(c, dtype=np.float64)
+    r = np.ascontiguousarray(r, dtype=np.float64)
+    origin = c.min(axis=0)
+    extent = c.max(axis=0) - origin
     grids = []
     for members in _classes(r):
         rmax = float(r[members].max())
-        size = (2.0 * rmax + contact_tol) * _CELL_MARGIN
-        cells = np.prod(np.maximum(extent / size, 1.0))
-        size *= max(1.0, cells / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0)
+        size = _cell_edge(extent, (2.0 * rmax + contact_tol) * _CELL_MARGIN,
+                          _verify.CELLS_PER_SPHERE * members.size)
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
-        order, start = _verify.bin_class(x, y, z, members, size, dims)
+        order, start = _verify.bin_class(c, origin, members, size, dims)
         counts = np.zeros(order.size, dtype=np.int64)
-        grids.append((x[order], y[order], z[order], r[order], order, counts, start, size, dims,
-                      rmax))
+        grids.append((*_verify.gather_class(c, r, origin, order), order, counts, start, size,
+                      dims, rmax))
     found = []
     for h, (qx, qy, qz, qr, qids, qcounts, start, _, dims, _) in enumerate(grids):
         found.append(_verify.scan_within(qx, qy, qz, qr, qids, start, dims, tol, contact_tol,

@@ -17,6 +17,7 @@ import numpy as np
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
+from packbed.kernels import verify as _verify
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.container import box_walls
 from packbed.kernels.filling import MOTION_MODELS
@@ -586,29 +587,44 @@ def available_memory() -> int | None:
 
 @dataclass(frozen=True)
 class MemoryEstimate:
-    """What a build of a spec is expected to hold: spheres, the rows of their arrays (capacity)
-    and the search grids."""
+    """What a build of a spec and its check() are expected to hold: spheres, the rows of their
+    arrays (capacity), the search grids (during the build) and check()'s arrays (after it, beside
+    the packing). The peak is the larger of the two phases."""
 
     spheres: int
     capacity: int
     grid_bytes: int
+    check_bytes: int
 
     @property
     def bytes(self) -> int:
-        return self.capacity * BED_BYTES_PER_SPHERE + self.grid_bytes
+        bed = self.capacity * BED_BYTES_PER_SPHERE
+        return bed + max(self.grid_bytes, self.check_bytes)
 
     def describe(self) -> str:
         return (
             f"about {format_bytes(self.bytes)} (an estimated {self.spheres:,} spheres, arrays "
-            f"for {self.capacity:,} at {BED_BYTES_PER_SPHERE} B each, search grids "
-            f"{format_bytes(self.grid_bytes)})"
+            f"for {self.capacity:,} at {BED_BYTES_PER_SPHERE} B each, then the larger of the "
+            f"search grids, {format_bytes(self.grid_bytes)}, and check()'s arrays, "
+            f"{format_bytes(self.check_bytes)})"
         )
 
 
+def _check_bytes(spheres: int, class_rmax: np.ndarray, area: float, bed_height: float) -> int:
+    """check()'s arrays for a bed of this many spheres: per sphere, and per cell of its class
+    grids (cells one class diameter wide over the floor and the bed's height, at least one layer;
+    at most verify.CELLS_PER_SPHERE per sphere in all)."""
+    diameters = 2.0 * class_rmax
+    cells = float(np.sum(area / diameters**2 * np.maximum(1.0, bed_height / diameters)))
+    cells = min(cells, _verify.CELLS_PER_SPHERE * spheres)
+    return int(spheres * _verify.CHECK_BYTES_PER_SPHERE + cells * _verify.CHECK_BYTES_PER_CELL)
+
+
 def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
-    """Memory a build of spec will allocate: the per-sphere arrays at the capacity build_packing
-    starts with (or the estimated spheres, if more), the grids' columns, and their layers up to
-    the estimated bed height with the growth allowance. Allocates nothing large."""
+    """Memory a build of spec and its check() will allocate: the per-sphere arrays at the
+    capacity build_packing starts with (or the estimated spheres, if more), the grids' columns,
+    and their layers up to the estimated bed height with the growth allowance; then check()'s
+    arrays. Allocates nothing large."""
     spheres = estimate_spheres(spec)
     capacity = max(_initial_capacity(spec), spheres)
     _, _, _, _, class_rmax = _size_arrays(spec.sizes)
@@ -624,7 +640,8 @@ def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
     )
     columns = layout[:, _grid.NX] * layout[:, _grid.NY]
     grid_bytes = int(np.sum(columns * (8.0 + 4.0 * layers)))
-    return MemoryEstimate(spheres, capacity, grid_bytes)
+    check_bytes = _check_bytes(spheres, class_rmax, area, bed_height)
+    return MemoryEstimate(spheres, capacity, grid_bytes, check_bytes)
 
 
 class MemoryLimitError(MemoryError):

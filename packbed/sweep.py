@@ -420,16 +420,21 @@ def build_and_analyse(cfg: SweepConfig, case: Case, replica: int, poll=None):
     return packing, arrays, meta
 
 
-def _interrupted(exc: BaseException) -> bool:
-    """Whether exc stems from a KeyboardInterrupt: Ctrl-C inside a compiled kernel can come
-    back as a SystemError ("returned a result with an exception set") whose cause it is."""
+def _caused_by(exc: BaseException | None, kind: type[BaseException]) -> bool:
+    """Whether exc or an exception in its chain of causes and contexts is a kind."""
     seen = set()
     while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
+        if isinstance(exc, kind):
             return True
         seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__
     return False
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether exc stems from a KeyboardInterrupt: Ctrl-C inside a compiled kernel can come
+    back as a SystemError ("returned a result with an exception set") whose cause it is."""
+    return _caused_by(exc, KeyboardInterrupt)
 
 
 def failure_meta(case: Case, replica: int, exc: TaskError, seconds: float) -> dict:
@@ -772,6 +777,10 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         timed = dataclasses.replace(case, params=dataclasses.replace(
             p, container=container, stopping=stopping,
             analysis=dataclasses.replace(p.analysis, n_points=points, dx=None)))
+    # A pilot is timed, not judged: the case's max_memory is for its own packings (the dry run
+    # reports their estimate), not for a pilot that may be larger than a capped one.
+    timed = dataclasses.replace(timed, params=dataclasses.replace(
+        timed.params, stopping=dataclasses.replace(timed.params.stopping, max_memory=None)))
     wanted = case.auto.min if case.auto is not None else None
     rows, times, spheres, replica, failed = [], [], 0, 0, 0
     while (len(rows) < wanted) if wanted else (not rows or sum(times) < PILOT_SECONDS):
@@ -1438,7 +1447,7 @@ def main(argv: list[str] | None = None) -> int:
             return _stop_at_once(ctx, argv, str(exc) or "interrupted (SIGINT)")
         except TaskError as exc:
             # An engine failure is one line with what to report; anything else gets its traceback.
-            cause = None if exc.recordable or isinstance(exc.__cause__, MemoryError) else exc
+            cause = None if exc.recordable or _caused_by(exc, MemoryError) else exc
             ctx.abort(f"packbed.sweep: error: {exc}", cause)
             return EXIT_FAILED
         except SweepError as exc:  # found while assembling: the checkpoints are kept

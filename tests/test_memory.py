@@ -165,3 +165,46 @@ def test_the_sweep_refuses_before_any_work_and_dry_run_shows_the_estimate(tmp_pa
     assert "memory/packing" in printed
     assert f"memory: up to {format_bytes(big.bytes)} per rank" in printed
     assert "refused: case 1 (max_spheres=200000)" in printed
+
+
+_PEAK_SCRIPT = """
+import numpy as np
+from packbed.check import check
+from packbed.packing import Box, DiscreteSizes, PackingSpec, build_packing, memory_estimate
+
+def peak():
+    # VmHWM, the peak resident size since the last reset (Linux: clear_refs 5 resets it).
+    with open("/proc/self/status") as status:
+        line = next(line for line in status if line.startswith("VmHWM:"))
+    return int(line.split()[1]) * 1024
+
+sizes = DiscreteSizes((0.0005,), (1.0,))
+check(build_packing(PackingSpec(box=Box(), sizes=sizes, max_spheres=200),
+                    np.random.default_rng(0)))
+spec = PackingSpec(box=Box(), sizes=sizes, max_spheres=300_000)
+with open("/proc/self/clear_refs", "w") as reset:
+    reset.write("5")
+before = peak()
+packing = build_packing(spec, np.random.default_rng(1))
+built = peak()
+assert check(packing).ok
+print(memory_estimate(spec).bytes, built - before, peak() - before)
+"""
+
+
+def test_the_estimate_covers_the_build_and_its_check():
+    """A thin layer of 300,000 fines, built and checked in a fresh process: the growth of the
+    peak resident size stays within the estimate plus a small constant (the interpreter's own
+    allocations, 4 MiB), and check() is part of it (it holds more than the build's grids). The
+    estimate is not loose by more than half."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if not Path("/proc/self/clear_refs").exists():
+        pytest.skip("needs Linux's /proc/self/clear_refs to reset the peak resident size")
+    done = subprocess.run([sys.executable, "-c", _PEAK_SCRIPT], capture_output=True, text=True,
+                          check=True)
+    estimate, build, whole = (int(v) for v in done.stdout.split())
+    assert build < whole <= estimate + 4 * 2**20, (estimate, build, whole)
+    assert whole >= 0.5 * estimate, (estimate, build, whole)

@@ -19,6 +19,16 @@ from packbed.kernels.jit import kernel
 # The 13 neighbour offsets (dx, dy, dz) that follow (0, 0, 0) in lexicographic order.
 _FORWARD = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
                      if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+# Cells of a class's grid in check(): at most this many per sphere of the class (larger cells for
+# a sparse class).
+CELLS_PER_SPHERE = 8.0
+# Bytes per sphere that check() holds at its peak beside the packing, not counting the cells (8
+# bytes each): the coordinates and radius copied in cell order (32), the cell order, the contact
+# counts and the report's contacts (24), while a class is binned its indices, their cell keys
+# and the class of every sphere (24), and the masks of the finiteness test (8).
+# packing.memory_estimate adds it to a build's; tests/test_memory.py measures it.
+CHECK_BYTES_PER_SPHERE = 88
+CHECK_BYTES_PER_CELL = 8
 # Determinants of three unit contact normals below this leave the force balance unsolved.
 SINGULAR_DET = 1e-14
 
@@ -35,26 +45,51 @@ def _cell(x, cell, n):
 
 
 @kernel
-def bin_class(x, y, z, members, cell, dims):
-    """Counting sort of the spheres ``members`` into the cells of one grid.
+def bin_class(centers, origin, members, cell, dims):
+    """Counting sort of the spheres ``members`` into the cells of one grid from ``origin``.
 
     Returns (order, start): members in cell order, and cell c's slice start[c]:start[c + 1].
+    Coordinates are taken relative to origin here, sphere by sphere, so that no shifted copy of
+    the centres is held (check's memory is part of what a build is allowed).
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
     key = np.empty(members.size, dtype=np.int64)
     start = np.zeros(nx * ny * nz + 1, dtype=np.int64)
     for m in range(members.size):
         i = members[m]
-        key[m] = (_cell(x[i], cell, nx) * ny + _cell(y[i], cell, ny)) * nz + _cell(z[i], cell, nz)
+        key[m] = ((_cell(centers[i, 0] - origin[0], cell, nx) * ny
+                   + _cell(centers[i, 1] - origin[1], cell, ny)) * nz
+                  + _cell(centers[i, 2] - origin[2], cell, nz))
         start[key[m] + 1] += 1
     for c in range(start.size - 1):
         start[c + 1] += start[c]
-    fill = start[:-1].copy()
     order = np.empty(members.size, dtype=np.int64)
     for m in range(members.size):
-        order[fill[key[m]]] = members[m]
-        fill[key[m]] += 1
+        c = key[m]
+        order[start[c]] = members[m]
+        start[c] += 1
+    # Each start[c] now holds the end of cell c, the start of cell c + 1: shift back by one.
+    for c in range(start.size - 1, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
     return order, start
+
+
+@kernel
+def gather_class(centers, radii, origin, order):
+    """x, y, z (relative to origin) and r of the spheres ``order``, in that order."""
+    n = order.size
+    x = np.empty(n)
+    y = np.empty(n)
+    z = np.empty(n)
+    r = np.empty(n)
+    for m in range(n):
+        i = order[m]
+        x[m] = centers[i, 0] - origin[0]
+        y[m] = centers[i, 1] - origin[1]
+        z[m] = centers[i, 2] - origin[2]
+        r[m] = radii[i]
+    return x, y, z, r
 
 
 # Helpers below take and return scalars only: an array passed to a call inside the loops would
