@@ -1,19 +1,49 @@
-"""The container's side walls, behind one small interface used by the deposition kernel.
+"""The container's side walls: everything a motion model asks of a wall, for the box.
 
-The box [0, Lx] x [0, Ly] has four vertical planar walls, each an inward unit normal n and an
-offset o, so that the gap of a sphere of radius r centred at p is n . p - o - r. Walls carry
-negative contact ids (WALL_ID_BASE - w) so that they sit beside sphere indices in one support list.
-A cylindrical container would replace the functions of this module (gap, normal, the gap along an
-arc, the entry point, the groove axis) and nothing else.
+The deposition kernel (packbed.kernels.deposition) and packbed.kernels.verify reach the walls only
+through the names below; a container is one module that provides them all, with these signatures.
+The floor z = 0 and the height are common to every container and stay with the callers.
+
+Kernel arrays: ``dims`` = (lx, ly, height) and the wall table ``wall_normals`` (N_WALLS, 3),
+``wall_offsets`` (N_WALLS,), as packbed.container.Container.kernel_arrays() builds them. For the
+box wall w is the plane n . p = o, n its inward unit normal. Every function takes both tables,
+the wall number w and scalars, and has one way out (docs/architecture.md, "One rule for speed").
+
+- ``N_WALLS``; ``wall_id(w)`` / ``wall_index(cid)``: wall w's contact id WALL_ID_BASE - w, so
+  that walls sit beside sphere indices (>= 0) and NO_SUPPORT (-1) in one support list.
+- ``wall_gap(..., w, px, py, pz, r)``: distance between the sphere's surface and the wall.
+- ``wall_normal(..., w, px, py, pz)``: unit normal from the wall to a centre p touching it (for a
+  plane a constant; for a cylinder the radial direction at p).
+- ``wall_arc_root(..., w, Q, rho, u, v, r, s_max, h_tol, skip)``: first s in [0, s_max] where the
+  gap along the arc Q + rho (cos s u + sin s v) falls through zero, with entering_root's rules
+  for h_tol and skip (inf if none). For a plane the gap is a sinusoid D + A cos s + B sin s; for
+  a cylinder it is a trigonometric polynomial of degree 2 in s (a quartic in tan(s/2)).
+- ``wall_reenters(..., w, Q, rho, u, v, r, skip)``: the arc starts touching wall w and curves
+  into it, its gap's next zero before s = skip (a just-released wall the arc must not take).
+- ``wall_parallel(..., w, px, py, pz, r, u, v)``: the arc's (u, v) made exactly parallel to a
+  wall the sphere touches, when it runs along it within rounding (else returned unchanged).
+- ``groove_axis(..., w, ox, oy, oz, px, py, pz)``: axis of the circle on which a centre p rolls
+  in the groove of the sphere centred at o and wall w. Only a plane has one (its normal): against
+  a cylinder the centre moves on a sphere-cylinder intersection curve, not a circle, and the
+  motion model needs a second path type there (docs/model.md, "Containers").
+- ``entry_point(rng, r, dims)``: a uniform random (x, y) where a sphere of radius r fits.
 """
+
+import math
 
 import numpy as np
 
+from packbed.kernels.geometry import entering_root
 from packbed.kernels.jit import kernel
 
 N_WALLS = 4
-WALL_ID_BASE = -2  # wall w has contact id -2 - w: -2 x=0, -3 x=Lx, -4 y=0, -5 y=Ly
+WALL_ID_BASE = -2  # wall w has contact id WALL_ID_BASE - w (packbed.container.BOX_WALLS names them)
 NO_SUPPORT = -1
+# An arc is made parallel to a wall the sphere touches (gap within WALL_SNAP_GAP radii) when its
+# plane is within rounding of being parallel: |n . u| <= WALL_SNAP_U and |n . v| <= WALL_SNAP_V.
+WALL_SNAP_GAP = 1e-9
+WALL_SNAP_U = 1e-12
+WALL_SNAP_V = 1e-6
 
 
 def box_walls(lx, ly):
@@ -45,9 +75,17 @@ def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
 
 
 @kernel
+def wall_normal(wall_normals, wall_offsets, w, px, py, pz):
+    """Unit normal of wall w towards a centre at p touching it: a plane's inward normal, the
+    same at every p (the offsets and p are there for a curved wall)."""
+    return wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+
+
+@kernel
 def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
                           r):
-    """(D, A, B) of the wall gap D + A cos s + B sin s along the arc Q + rho (cos s u + sin s v)."""
+    """(D, A, B) of a plane's gap D + A cos s + B sin s along the arc Q + rho (cos s u + sin s v)
+    (the box's own; callers use wall_arc_root and wall_reenters)."""
     nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
     D = nx * qx + ny * qy + nz * qz - wall_offsets[w] - r
     A = rho * (nx * ux + ny * uy + nz * uz)
@@ -56,8 +94,60 @@ def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy
 
 
 @kernel
-def entry_point(rng, r, box):
+def wall_arc_root(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
+                  s_max, h_tol, skip):
+    """First s in [0, s_max] where the gap to wall w along the arc falls through zero, else inf
+    (entering_root's rules for h_tol and skip): for a plane the root of a sinusoid."""
+    D, A, B = wall_arc_coefficients(
+        wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r
+    )
+    return entering_root(D, A, B, s_max, h_tol, skip)
+
+
+@kernel
+def wall_reenters(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
+                  skip):
+    """Whether the arc starts touching wall w (within 1e-9 r) and curves into it (h''(0) < 0)
+    with the gap's next zero, 2 atan2(B, A) for a plane, before s = skip."""
+    D, A, B = wall_arc_coefficients(
+        wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r
+    )
+    return abs(D + A) <= 1e-9 * r and A > 0.0 and 2.0 * math.atan2(B, A) < skip
+
+
+@kernel
+def wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r, ux, uy, uz, vx, vy, vz):
+    """(u, v) of an arc from p made exactly parallel to wall w when the sphere touches it (gap
+    within WALL_SNAP_GAP r) and the arc's plane is parallel to it within rounding (WALL_SNAP_U,
+    WALL_SNAP_V); else unchanged. A drift of the direction by 1e-10 would otherwise count as
+    closing on the wall at s = 0, for ever."""
+    gap = wall_gap(wall_normals, wall_offsets, w, px, py, pz, r)
+    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+    nu = nx * ux + ny * uy + nz * uz
+    nv = nx * vx + ny * vy + nz * vz
+    if (abs(gap) <= WALL_SNAP_GAP * r and (nu != 0.0 or nv != 0.0) and abs(nu) <= WALL_SNAP_U
+            and abs(nv) <= WALL_SNAP_V):
+        ux, uy, uz = ux - nu * nx, uy - nu * ny, uz - nu * nz
+        un = math.sqrt(ux**2 + uy**2 + uz**2)
+        ux, uy, uz = ux / un, uy / un, uz / un
+        vx, vy, vz = vx - nv * nx, vy - nv * ny, vz - nv * nz
+        uv = ux * vx + uy * vy + uz * vz
+        vx, vy, vz = vx - uv * ux, vy - uv * uy, vz - uv * uz
+        vn = math.sqrt(vx**2 + vy**2 + vz**2)
+        vx, vy, vz = vx / vn, vy / vn, vz / vn
+    return ux, uy, uz, vx, vy, vz
+
+
+@kernel
+def groove_axis(wall_normals, wall_offsets, w, ox, oy, oz, px, py, pz):
+    """Axis of the circle a centre p rolls on in the groove of the sphere at o and wall w: for a
+    plane its normal (a curved wall has no such circle; see the module's docstring)."""
+    return wall_normal(wall_normals, wall_offsets, w, px, py, pz)
+
+
+@kernel
+def entry_point(rng, r, dims):
     """Uniformly random (x, y) of a sphere entering at the top, inside the side walls."""
-    x = r + (box[0] - 2.0 * r) * rng.random()
-    y = r + (box[1] - 2.0 * r) * rng.random()
+    x = r + (dims[0] - 2.0 * r) * rng.random()
+    y = r + (dims[1] - 2.0 * r) * rng.random()
     return x, y

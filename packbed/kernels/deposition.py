@@ -19,8 +19,12 @@ from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
-    wall_arc_coefficients,
+    groove_axis,
+    wall_arc_root,
     wall_gap,
+    wall_normal,
+    wall_parallel,
+    wall_reenters,
 )
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
@@ -66,11 +70,6 @@ COUNT_LEVEL_SNAPS = 5
 N_COUNTERS = 6
 # Arcs found blocked at one point (second-order re-entry) before the sphere gives up.
 MAX_BLOCKED = 6
-# An arc is made parallel to a wall the sphere touches (gap within WALL_SNAP_GAP radii) when its
-# plane is within rounding of being parallel: |n . u| <= WALL_SNAP_U and |n . v| <= WALL_SNAP_V.
-WALL_SNAP_GAP = 1e-9
-WALL_SNAP_U = 1e-12
-WALL_SNAP_V = 1e-6
 
 # The default event budget of one sphere: one that has not come to rest after this many events
 # is a failure (an engine defect; none is known in the stress campaign of docs/performance.md).
@@ -94,7 +93,7 @@ _EVENT_RELEASE = 3
 
 
 @kernel
-def _contact_normal(cid, px, py, pz, centers, wall_normals, out, row):
+def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, row):
     """Unit normal of contact cid, pointing from the support to the moving centre, into
     out[row] (a row index rather than a view: a view costs reference counting per call)."""
     if cid >= 0:
@@ -106,10 +105,9 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, out, row):
         out[row, 1] = dy / d
         out[row, 2] = dz / d
     else:
-        w = _wall_index(cid)
-        out[row, 0] = wall_normals[w, 0]
-        out[row, 1] = wall_normals[w, 1]
-        out[row, 2] = wall_normals[w, 2]
+        out[row, 0], out[row, 1], out[row, 2] = wall_normal(
+            wall_normals, wall_offsets, _wall_index(cid), px, py, pz
+        )
 
 
 @kernel
@@ -464,14 +462,15 @@ def _blocking_release(
                 qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
                 centers[cid, 0], centers[cid, 1], centers[cid, 2], rr
             )
-            touching = abs(D + A) <= 1e-9 * rr * rr
-        else:
-            D, A, B = wall_arc_coefficients(
-                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
-                vz, r
+            reenters = (
+                abs(D + A) <= 1e-9 * rr * rr and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP
             )
-            touching = abs(D + A) <= 1e-9 * r
-        if touching and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP:
+        else:
+            reenters = wall_reenters(
+                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
+                vz, r, RELEASE_SKIP
+            )
+        if reenters:
             return cid
     return NO_SUPPORT
 
@@ -565,7 +564,7 @@ def settle_sphere(
         n_events += 1
         counters[COUNT_EVENTS] += 1
         if pending != -1:
-            _contact_normal(pending, px, py, pz, centers, wall_normals, normals, 0)
+            _contact_normal(pending, px, py, pz, centers, wall_normals, wall_offsets, normals, 0)
             k = adhesion_coefficient(r, pending, radii, adhesion)
             if sticks(k, normals[0, 2]):
                 supports[0] = pending
@@ -599,7 +598,9 @@ def settle_sphere(
                     n_contacts += 1
         rejoin = False
         for a in range(n_contacts):
-            _contact_normal(contacts[a], px, py, pz, centers, wall_normals, normals, a)
+            _contact_normal(
+                contacts[a], px, py, pz, centers, wall_normals, wall_offsets, normals, a
+            )
         forbidden = 0
         if n_blocked > 0:
             forbidden = _forbidden_mask(blocked, n_blocked, contacts, n_contacts)
@@ -685,7 +686,7 @@ def settle_sphere(
                 n_released = _add_released(contacts[a], released, n_released)
         for a in range(n_released):
             _contact_normal(
-                released[a], px, py, pz, centers, wall_normals, released_normals, a
+                released[a], px, py, pz, centers, wall_normals, wall_offsets, released_normals, a
             )
         for a in range(m):
             kept[a] = contacts[active[a]]
@@ -742,8 +743,9 @@ def settle_sphere(
                 sphere = first if first >= 0 else second
                 wall = second if first >= 0 else first
                 ox, oy, oz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
-                w = _wall_index(wall)
-                ax, ay, az = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+                ax, ay, az = groove_axis(
+                    wall_normals, wall_offsets, _wall_index(wall), ox, oy, oz, px, py, pz
+                )
             an = math.sqrt(ax * ax + ay * ay + az * az)
             axis[0], axis[1], axis[2] = ax / an, ay / an, az / an
             t_axis = (px - ox) * axis[0] + (py - oy) * axis[1] + (pz - oz) * axis[2]
@@ -783,23 +785,11 @@ def settle_sphere(
             v[0], v[1], v[2] = wx / wn, wy / wn, wz / wn
 
         # A wall the sphere touches while the arc runs along it within rounding (the support's
-        # centre in the same wall plane) gets the arc exactly parallel to it: a drift of the
-        # direction by 1e-10 would otherwise count as closing on the wall at s = 0, for ever.
+        # centre in the same wall plane) gets the arc exactly parallel to it.
         for wall in range(N_WALLS):
-            if abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r)) > WALL_SNAP_GAP * r:
-                continue
-            wx, wy, wz = wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2]
-            nu = wx * u[0] + wy * u[1] + wz * u[2]
-            nv = wx * v[0] + wy * v[1] + wz * v[2]
-            if (nu != 0.0 or nv != 0.0) and abs(nu) <= WALL_SNAP_U and abs(nv) <= WALL_SNAP_V:
-                u[0], u[1], u[2] = u[0] - nu * wx, u[1] - nu * wy, u[2] - nu * wz
-                un = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
-                u[0], u[1], u[2] = u[0] / un, u[1] / un, u[2] / un
-                v[0], v[1], v[2] = v[0] - nv * wx, v[1] - nv * wy, v[2] - nv * wz
-                uv = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-                v[0], v[1], v[2] = v[0] - uv * u[0], v[1] - uv * u[1], v[2] - uv * u[2]
-                vn = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-                v[0], v[1], v[2] = v[0] / vn, v[1] / vn, v[2] / vn
+            u[0], u[1], u[2], v[0], v[1], v[2] = wall_parallel(
+                wall_normals, wall_offsets, wall, px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
+            )
         if n_released > 0:
             blocker = _blocking_release(
                 Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0], v[1], v[2], r, released,
@@ -866,11 +856,10 @@ def settle_sphere(
             if _member(cid, contacts, n_contacts):
                 continue
             skip = RELEASE_SKIP if _member(cid, released, n_released) else 0.0
-            D, A, B = wall_arc_coefficients(
+            s = wall_arc_root(
                 wall_normals, wall_offsets, wall, Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0],
-                v[1], v[2], r
+                v[1], v[2], r, best_s, 1e-12 * r, skip
             )
-            s = entering_root(D, A, B, best_s, 1e-12 * r, skip)
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
         s, hit = _arc_sphere_event(

@@ -12,7 +12,7 @@ from math import sqrt
 
 import numpy as np
 
-from packbed.kernels.container import N_WALLS, WALL_ID_BASE
+from packbed.kernels.container import N_WALLS, wall_gap, wall_index, wall_normal
 from packbed.kernels.deposition import ON_BOTTOM, RESTED, STUCK
 from packbed.kernels.jit import kernel
 
@@ -156,17 +156,18 @@ def scan_across(qx, qy, qz, qr, qids, qcounts, x, y, z, r, ids, start, cell, dim
 
 
 @kernel
-def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets, tol, found):
+def sphere_checks(x, y, z, r, status, supports, dims, wall_normals, wall_offsets, tol, found):
     """One pass over the spheres for every check but the overlaps; returns the smallest support
     force of the rested spheres (-inf where their balance is singular, +inf without any).
 
-    found[k] = (number, first sphere) of: 0 outside the box by more than tol r, 1 'bottom' not
-    on the floor, 2 stuck not touching its support, 3 rested not touching all three supports,
-    4 rested (and touching) but not held by non-negative forces (down to -tol) along the three
-    normals, 5 unknown status. A support's gap is relative to the smaller radius (a wall's to
-    the sphere's); an id that is neither a sphere nor a wall has an infinite gap and a zero
-    normal. The forces f solve f0 n0 + f1 n1 + f2 n2 = e_z (Cramer's rule: f = ((n1 x n2)_z,
-    (n2 x n0)_z, (n0 x n1)_z) / det, n the unit normals from the supports to the sphere).
+    found[k] = (number, first sphere) of: 0 through a wall, the floor or the top (dims[2]) by more
+    than tol r, 1 ON_BOTTOM not on the floor, 2 STUCK not touching its support, 3 RESTED not
+    touching all three supports, 4 rested (and touching) but not held by non-negative forces
+    (down to -tol) along the three normals, 5 unknown status. A support's gap is relative to the
+    smaller radius (a wall's to the sphere's); an id that is neither a sphere nor a wall has an
+    infinite gap and a zero normal. The forces f solve f0 n0 + f1 n1 + f2 n2 = e_z (Cramer's
+    rule: f = ((n1 x n2)_z, (n2 x n0)_z, (n0 x n1)_z) / det, n the unit normals from the supports
+    to the sphere).
     """
     found[:, 0] = 0
     found[:, 1] = -1
@@ -177,22 +178,23 @@ def sphere_checks(x, y, z, r, status, supports, box, wall_normals, wall_offsets,
         bad[:] = False
         xi, yi, zi, ri = x[i], y[i], z[i], r[i]
         slack = tol * ri
-        lo = ri - slack
-        bad[0] = (xi < lo or xi > box[0] - ri + slack or yi < lo or yi > box[1] - ri + slack
-                  or zi < lo or zi > box[2] - ri + slack)
+        bad[0] = zi < ri - slack or zi > dims[2] - ri + slack
+        for w in range(N_WALLS):
+            bad[0] = bad[0] or wall_gap(wall_normals, wall_offsets, w, xi, yi, zi, ri) < -slack
         held_by = 1 if status[i] == STUCK else 3 if status[i] == RESTED else 0
         for k in range(held_by):
             s = supports[i, k]
-            w = WALL_ID_BASE - s
+            w = wall_index(s)
             if s >= 0:
                 dx, dy, dz = xi - x[s], yi - y[s], zi - z[s]
                 dist = sqrt(dx * dx + dy * dy + dz * dz)
                 touch[k, 0] = (dist - ri - r[s]) / min(ri, r[s])
                 touch[k, 1], touch[k, 2], touch[k, 3] = dx / dist, dy / dist, dz / dist
             elif 0 <= w < N_WALLS:
-                nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
-                touch[k, 0] = (nx * xi + ny * yi + nz * zi - wall_offsets[w] - ri) / ri
-                touch[k, 1], touch[k, 2], touch[k, 3] = nx, ny, nz
+                touch[k, 0] = wall_gap(wall_normals, wall_offsets, w, xi, yi, zi, ri) / ri
+                touch[k, 1], touch[k, 2], touch[k, 3] = wall_normal(
+                    wall_normals, wall_offsets, w, xi, yi, zi
+                )
             else:
                 touch[k, 0], touch[k, 1], touch[k, 2], touch[k, 3] = np.inf, 0.0, 0.0, 0.0
         if status[i] == ON_BOTTOM:
