@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from packbed.kernels import verify as _verify
-from packbed.kernels.container import box_walls
-from packbed.packing import Packing
+from packbed.packing import ON_BOTTOM, RESTED, STATUS_NAMES, Packing
 from packbed.profiles import DEFAULT_CONTACT_TOL
 
 # Default tolerance, relative to the smaller radius (issue 2: 1e-9).
@@ -29,7 +28,7 @@ _CELLS_PER_SPHERE = 8.0
 # What sphere_checks counts, in its order, and how each is reported.
 _SPHERE_PROBLEMS = (
     "{n} spheres outside the container (first: {i})",
-    "{n} spheres marked 'bottom' not on the floor (first: {i})",
+    f"{{n}} spheres marked '{STATUS_NAMES[ON_BOTTOM]}' not on the floor (first: {{i}})",
     "{n} stuck spheres not touching the support they stuck to (first: {i})",
     "{n} rested spheres not touching all three supports (first: {i})",
     "{n} rested spheres not statically stable on their supports (first: {i})",
@@ -130,16 +129,14 @@ def check(packing: Packing, tol: float = RELATIVE_TOL) -> CheckReport:
             f"{count} overlapping pairs; worst {worst:.3g} of the smaller radius (spheres {i}, {j})"
         )
 
-    box = packing.spec.box
-    wall_normals, wall_offsets = box_walls(box.lx, box.ly)
+    dims, wall_normals, wall_offsets = packing.spec.box.kernel_arrays()
     found = np.zeros((len(_SPHERE_PROBLEMS), 2), dtype=np.int64)
     smallest = _verify.sphere_checks(
         np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]),
         np.ascontiguousarray(c[:, 2]), np.ascontiguousarray(r, dtype=np.float64),
         np.ascontiguousarray(packing.status), np.ascontiguousarray(packing.supports),
-        np.array([box.lx, box.ly, box.height], dtype=np.float64), wall_normals, wall_offsets,
-        float(tol), found)
-    rested = np.count_nonzero(packing.status == _verify.RESTED)
+        dims, wall_normals, wall_offsets, float(tol), found)
+    rested = np.count_nonzero(packing.status == RESTED)
     report.figures["min_support_force"] = float(smallest) if rested else np.nan
     for message, (count, first) in zip(_SPHERE_PROBLEMS, found, strict=True):
         if count:

@@ -26,8 +26,8 @@ import h5py
 import numpy as np
 
 from packbed import __version__
+from packbed.container import BOX_WALLS, RectangularContainer
 from packbed.packing import STATUS_NAMES
-from packbed.profiles import SIDE_WALLS
 
 PACKING_SCHEMA = "packbed.packing"
 PACKING_SCHEMA_VERSION = 1
@@ -38,6 +38,9 @@ CHECKPOINT_SCHEMA_VERSION = 2
 
 # Length unit of packbed geometry: the container's unit (the paper's container size, L = 1).
 LENGTH_UNIT = "L"
+# The walls a folded profile's distance is measured from (the box's, along its profile axis).
+_FOLDED_WALLS = " or ".join(
+    w.description for w in BOX_WALLS if w.axis == RectangularContainer.profile_axis)
 
 # Datasets of a results file that differ between runs of the same config (timings, which rank,
 # when): everything else is bit-identical whatever the rank count, order or interruptions.
@@ -209,8 +212,7 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
             ds = f.create_dataset(name, data=np.asarray(getattr(packing, name)))
             ds.attrs["units"] = unit
         f["supports"].attrs["description"] = (
-            "up to three contact ids per sphere: sphere indices, walls -2 x=0, -3 x=lx, "
-            "-4 y=0, -5 y=ly, -1 unused")
+            "up to three contact ids per sphere: " + packing.spec.box.supports_description())
         f["status"].attrs["description"] = "how each sphere came to rest: " + ", ".join(
             f"{code} {name}" for code, name in STATUS_NAMES.items())
         f.create_dataset("vertex_ids", data=np.arange(n, dtype=np.int32))
@@ -370,7 +372,7 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
     scales = {"x": _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")}
     if case.distance is not None:
         scales["distance"] = _scale(g, "distance", case.distance, LENGTH_UNIT,
-                                    "distance from the nearer wall (x=0 or x=lx)",
+                                    f"distance from the nearer wall ({_FOLDED_WALLS})",
                                     "distance from the nearer wall")
     if case.z is not None:
         scales["z"] = _scale(g, "z", case.z, LENGTH_UNIT, "height above the floor", "z")
@@ -380,8 +382,9 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         edges.attrs["description"] = "edges of the height bands the window is made of"
         scales["band"] = _scale(g, "z_band", 0.5 * (case.bands[:-1] + case.bands[1:]),
                                 LENGTH_UNIT, "height of the middle of each band", "z_band")
-    scales["wall"] = _scale(g, "wall", np.array(SIDE_WALLS, dtype=h5py.string_dtype()), "",
-                            "side walls x = 0, x = lx, y = 0, y = ly", "wall")
+    names = [wall.name for wall in BOX_WALLS]
+    scales["wall"] = _scale(g, "wall", np.array(names, dtype=h5py.string_dtype()), "",
+                            "side walls " + ", ".join(w.description for w in BOX_WALLS), "wall")
     # The scale of each profile's last axis (after replica, and class where there is one).
     axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
                "wall_contact_density": "wall", "bulk_porosity_bands": "band",

@@ -232,8 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     counts = packing.status_counts()
     print(
-        f"{packing.n_spheres} spheres ({counts['rested']} rested, {counts['stuck']} stuck, "
-        f"{counts['bottom']} on the bottom), stopped: {packing.stop_reason}, "
+        f"{packing.n_spheres} spheres ({', '.join(f'{n} {name}' for name, n in counts.items())}), "
+        f"stopped: {packing.stop_reason}, "
         f"{packing.seconds:.2f} s deposition, {time.perf_counter() - started:.2f} s in all; "
         f"wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
     )

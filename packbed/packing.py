@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from packbed.container import RectangularContainer
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
-from packbed.kernels.container import box_walls
 from packbed.kernels.filling import MOTION_MODELS
 from packbed.kernels.grid import grid_insert, make_grids
 
@@ -61,8 +61,9 @@ def _finite_positive(name: str, value) -> float:
 
 
 @dataclass(frozen=True)
-class Box:
-    """Rectangular container [0, lx] x [0, ly] with its floor at z = 0; filled up to height."""
+class Box(RectangularContainer):
+    """Rectangular container [0, lx] x [0, ly] with its floor at z = 0; filled up to height (its
+    walls, kernel arrays and geometry: packbed.container.RectangularContainer)."""
 
     lx: float = 1.0
     ly: float = 1.0
@@ -389,7 +390,7 @@ class Packing:
     """A finished bed: spheres in deposition order, how each came to rest, and run figures.
 
     status: ON_BOTTOM, STUCK or RESTED. supports: up to three contact ids per sphere (sphere
-    indices, walls as negative ids -2 x=0, -3 x=lx, -4 y=0, -5 y=ly, -1 unused); a stuck sphere's
+    indices, walls by the contact ids of spec.box.walls, NO_SUPPORT unused); a stuck sphere's
     first support is the one it stuck to.
     """
 
@@ -461,7 +462,7 @@ def _initial_capacity(spec: PackingSpec) -> int:
     bound from its volume, or from max_solid_volume); build_packing grows them if needed."""
     mixture = not (isinstance(spec.sizes, DiscreteSizes) and len(spec.sizes.radii) == 1)
     fraction = _ALLOCATION_PACKING_FRACTION[int(mixture)]
-    volume = spec.box.lx * spec.box.ly * spec.box.height * fraction
+    volume = spec.box.volume * fraction
     if spec.max_solid_volume is not None:
         volume = min(volume, spec.max_solid_volume * 1.05)
     bound = int(volume / spec.sizes.mean_sphere_volume() * 1.05) + 1000
@@ -494,19 +495,18 @@ def _cell_sizes(spec: PackingSpec, class_rmax: np.ndarray) -> np.ndarray:
     floor are at most max(_FLOOR_CELLS_MIN, estimated spheres / classes) (a bed that thin has
     few spheres per coarse cell). The grid leaves no trace in the packing."""
     columns = max(_FLOOR_CELLS_MIN, estimate_spheres(spec) / class_rmax.size)
-    floor_cell = math.sqrt(spec.box.lx * spec.box.ly / columns)
+    floor_cell = math.sqrt(spec.box.cross_section_area / columns)
     return np.maximum(_CELL_FACTOR * class_rmax, floor_cell)
 
 
 def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
     """The fixed inputs of the deposition kernel for spec: sizes, adhesion, box, walls, and the
     grids (with the layers a first sphere needs; build_packing grows them with the bed)."""
-    box = spec.box.as_array()
+    box, wall_normals, wall_offsets = spec.box.kernel_arrays()
     size_mode, size_cdf, size_values, class_edges, class_rmax = _size_arrays(spec.sizes)
     grid_sizes, layout, head, column_top = make_grids(
         _cell_sizes(spec, class_rmax), class_rmax, box, _grid_margin(spec)
     )
-    wall_normals, wall_offsets = box_walls(spec.box.lx, spec.box.ly)
     return {
         "size_mode": size_mode, "size_cdf": size_cdf, "size_values": size_values,
         "class_edges": class_edges, "adhesion": spec.adhesion.as_array(spec.sizes.max_radius),
@@ -615,7 +615,7 @@ def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
     cell_sizes = _cell_sizes(spec, class_rmax)
     layout = _grid.grid_layout(cell_sizes, spec.box.as_array())
     grid_sizes = np.column_stack((cell_sizes, class_rmax))
-    area = spec.box.lx * spec.box.ly
+    area = spec.box.cross_section_area
     bed_height = spheres * spec.sizes.mean_sphere_volume() / (_estimated_fraction(spec) * area)
     layers = np.minimum(
         np.ceil(_grid.layers_needed(grid_sizes, layout, bed_height + _grid_margin(spec))
@@ -812,15 +812,11 @@ def drop_sphere(
     if centers.shape[0] != radii.size:
         raise ValueError(f"centers has {centers.shape[0]} rows but radii has {radii.size} entries")
     radius = _finite_positive("radius", radius)
-    for name, value, size in (("x", x, box.lx), ("y", y, box.ly)):
-        _require(
-            radius <= value <= size - radius,
-            name,
-            value,
-            f"must keep the sphere inside the walls: [{radius:g}, {size - radius:g}]",
-        )
+    for name, value, (lo, hi) in zip(("x", "y"), (x, y), box.entry_bounds(radius), strict=True):
+        _require(lo <= value <= hi, name, value,
+                 f"must keep the sphere inside the walls: [{lo:g}, {hi:g}]")
     class_radii = np.unique(np.append(radii, radius))
-    box_array = box.as_array()
+    box_array, wall_normals, wall_offsets = box.kernel_arrays()
     top = float(centers[:, 2].max(initial=0.0)) + 4.0 * class_radii[-1]
     grid_sizes, layout, head, column_top = make_grids(
         2.0 * class_radii, class_radii, box_array, top
@@ -840,7 +836,6 @@ def drop_sphere(
             column_top,
             next_in_cell,
         )
-    wall_normals, wall_offsets = box_walls(box.lx, box.ly)
     z = _dep._start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from packbed.io import PACKING_SCHEMA, RESULTS_SCHEMA, read_results
+from packbed.packing import Box
 from packbed.profiles import Window, fold, fraction_diameter, porosity_profile
 from packbed.reference import mueller_porosity
 from packbed.stats import summarize
@@ -129,9 +130,14 @@ def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
     return fraction_diameter(radii, fraction)
 
 
-def _box(data: dict[str, Any], group: str) -> tuple[float, float, float]:
+def _box(data: dict[str, Any], group: str) -> Box:
     container = f"{group}/parameters/container"
-    return tuple(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height"))
+    return Box(*(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height")))
+
+
+def _folded_walls(box: Box) -> str:
+    """The walls a profile of box is folded over, for labels: "x = 0 and x = lx"."""
+    return " and ".join(w.description for w in box.walls if w.axis == box.profile_axis)
 
 
 def _require_particles(path: Path, data: dict[str, Any], group: str) -> None:
@@ -162,8 +168,8 @@ def _wall_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndar
     if f"{group}/porosity_folded_mean" in data:
         return (data[f"{group}/distance"], data[f"{group}/porosity_folded_mean"],
                 data[f"{group}/porosity_folded_se"])
-    lx = _box(data, group)[0]
-    folded = fold(data[f"{group}/x"], data[f"{group}/porosity"], lx)
+    _, length = _box(data, group).profile_walls
+    folded = fold(data[f"{group}/x"], data[f"{group}/porosity"], length)
     summary = summarize(folded.values)
     return folded.distance, summary.mean, summary.sem
 
@@ -179,8 +185,8 @@ def _height_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.nd
         return data[f"{group}/z"], data[f"{group}/porosity_z_mean"], data[f"{group}/porosity_z_se"]
     box = _box(data, group)
     x = data[f"{group}/x"]
-    n_points = max(2, round(box[2] / (x[1] - x[0])) + 1)
-    z = np.linspace(0.0, box[2], n_points)
+    n_points = max(2, round(box.height / (x[1] - x[0])) + 1)
+    z = np.linspace(0.0, box.height, n_points)
     profiles = []
     for replica, bounds in zip(data[f"{group}/replica"], data[f"{group}/window"], strict=True):
         spheres = _particles(data, group, int(replica))
@@ -239,7 +245,7 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
                    reference: bool = False, reference_bulk: bool = False) -> Figure:
     """Porosity against distance from the wall (in diameters), one curve +/- SE per case.
 
-    Each case is folded over its two walls x = 0 and x = lx, with its bulk porosity dashed;
+    Each case is folded over its two walls (x = 0 and x = lx), with its bulk porosity dashed;
     ``reference`` adds Mueller's (1992) flat-wall correlation, ``reference_bulk`` one Mueller
     curve per case rescaled to the case's simulated bulk porosity.
     """
@@ -276,7 +282,8 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
         labels.append(line.get_label())
     _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
                  f"{_diameter_label(diameters, fraction, _unit(data))}]",
-                 f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
+                 f"{path.name}: mean of the walls {_folded_walls(_box(data, groups[0]))}, "
+                 "band $\\pm$1 SE",
                  handles, labels)
     return fig
 
@@ -378,7 +385,7 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
         if case is not None or replica is not None:
             raise PlotError(f"{path} is a packing file: case and replica apply to results files")
         attrs = data["/@attrs"]
-        box = tuple(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height"))
+        box = Box(*(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height")))
         spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
         title = path.name
     else:
@@ -388,7 +395,7 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
         box = _box(data, group)
         spheres = _particles(data, group, replica)
         title = f"{path.name}, {_label(data, group)}, replica {replica}"
-    lx, ly, height = box
+    lx, ly, height = box.lx, box.ly, box.height
     y = 0.5 * ly if y is None else float(y)
     if not 0.0 <= y <= ly:
         raise PlotError(f"y = {y} lies outside the container's [0, ly = {ly:g}]")

@@ -12,13 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from packbed.container import BOX_WALLS, Container
 from packbed.kernels import contacts as _contacts
 from packbed.kernels import sections as _sections
-from packbed.packing import STATUS_NAMES
+from packbed.packing import STATUS_NAMES, Box
 
 AXES = ("x", "y", "z")
 KINDS = ("plane", "slab")
-SIDE_WALLS = ("x0", "x1", "y0", "y1")
+SIDE_WALLS = tuple(wall.name for wall in BOX_WALLS)
 WALLS = (*SIDE_WALLS, "floor")
 
 # Default window and bulk margins, in largest sphere diameters.
@@ -43,6 +44,11 @@ def _box(box) -> np.ndarray:
     if dims.shape != (3,) or not np.all(np.isfinite(dims)) or np.any(dims <= 0.0):
         raise ValueError(f"box must be three positive lengths (lx, ly, height), got {box!r}")
     return dims
+
+
+def _container(box) -> Container:
+    """The container of ``box``: a Container as given, else the Box of three lengths."""
+    return box if isinstance(box, Container) else Box(*(float(v) for v in _box(box)))
 
 
 def _spheres(centers, radii) -> tuple[np.ndarray, np.ndarray]:
@@ -403,17 +409,13 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
 
 
 def wall_contacts(centers, radii, box, *, tol: float | None = None) -> dict[str, np.ndarray]:
-    """Boolean mask per wall ("x0", "x1", "y0", "y1", "floor") of spheres within tol of it."""
-    dims = _box(box)
+    """Boolean mask per wall (the container's side walls, then "floor") of spheres within tol
+    of it."""
     c, r = _spheres(centers, radii)
     tol = _default_tol(r, tol)
-    return {
-        "x0": c[:, 0] - r <= tol,
-        "x1": dims[0] - c[:, 0] - r <= tol,
-        "y0": c[:, 1] - r <= tol,
-        "y1": dims[1] - c[:, 1] - r <= tol,
-        "floor": c[:, 2] - r <= tol,
-    }
+    touching = {name: gap <= tol for name, gap in _container(box).wall_gaps(c, r).items()}
+    touching["floor"] = c[:, 2] - r <= tol
+    return touching
 
 
 def coordination_numbers(
@@ -480,8 +482,9 @@ def wall_contact_density(
     b = window.bounds(dims)
     touching = wall_contacts(c, r, dims, tol=tol)
     out = {}
-    for name in SIDE_WALLS:
-        k = AXES.index(name[0])
+    for wall in _container(dims).walls:
+        name = wall.name
+        k = AXES.index(wall.axis)
         others = [j for j in range(3) if j != k]
         face = b[others]
         in_face = _inside(c[:, others], face)

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from packbed.container import BOX_WALLS
 from packbed.kernels import bands as _bands
 from packbed.profiles import (
     AXES,
-    SIDE_WALLS,
     Window,
     band_solid_volumes,
     porosity_profile,
@@ -85,7 +85,7 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     - ``coordination_bands`` (n_bands, 2): the sum of the coordination numbers ``coordination``
       of the spheres whose centre lies in rect and the band (lower edge included), and their
       number;
-    - ``wall_contacts_bands`` (n_bands, 4): spheres touching each side wall (SIDE_WALLS) whose
+    - ``wall_contacts_bands`` (n_bands, 4): spheres touching each side wall (BOX_WALLS) whose
       contact point lies in the wall's face of rect and the band.
 
     rect and core are ((x0, x1), (y0, y1)); z_order is profiles.axis_order(centers, "z"), if
@@ -100,7 +100,7 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     porosity = np.ones((n_bands, positions.size))
     volume = np.zeros((n_bands, n_classes))
     coord = np.zeros((n_bands, 2))  # stays 0 without coordination numbers
-    walls = np.zeros((n_bands, len(SIDE_WALLS)))
+    walls = np.zeros((n_bands, len(BOX_WALLS)))
     (x0, x1), (y0, y1) = rect
     core_xy = np.asarray(core, dtype=np.float64)
     touching = wall_contacts(c, r, box)
@@ -136,10 +136,10 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
         coord[:, 0] = np.bincount(band_of[centred], weights=coordination[centred],
                                   minlength=n_bands)
         coord[:, 1] = np.bincount(band_of[centred], minlength=n_bands)
-    for w, name in enumerate(SIDE_WALLS):
-        other = 1 - AXES.index(name[0])
+    for w, wall in enumerate(BOX_WALLS):
+        other = 1 - AXES.index(wall.axis)
         lo, hi = rect[other]
-        in_face = touching[name] & counted & (c[:, other] >= lo) & (c[:, other] <= hi)
+        in_face = touching[wall.name] & counted & (c[:, other] >= lo) & (c[:, other] <= hi)
         walls[:, w] = np.bincount(band_of[in_face], minlength=n_bands)
     return {"porosity_bands": porosity, "solid_volume_bands": volume,
             "coordination_bands": coord, "wall_contacts_bands": walls}

@@ -40,6 +40,7 @@ from packbed.config import (
     load_config,
     packing_fingerprints,
 )
+from packbed.container import BOX_WALLS
 from packbed.io import (
     CHECKPOINT_SCHEMA_VERSION,
     PARTICLE_ARRAYS,
@@ -49,6 +50,9 @@ from packbed.io import (
     write_results,
 )
 from packbed.packing import (
+    RESTED,
+    STATUS_NAMES,
+    STUCK,
     WALL_K_REASON,
     DepositionError,
     build_packing,
@@ -58,7 +62,6 @@ from packbed.packing import (
 from packbed.profiles import (
     AXES,
     DEFAULT_MARGIN_DIAMETERS,
-    SIDE_WALLS,
     Window,
     axis_order,
     bed_top,
@@ -237,8 +240,8 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
         **bands,
         "porosity_z": height_profile,
         "bed_top": np.float64(bed_top(c, r)),
-        "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
-        "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
+        "stuck_fraction": np.float64(counts[STATUS_NAMES[STUCK]] / packing.n_spheres),
+        "rested_fraction": np.float64(counts[STATUS_NAMES[RESTED]] / packing.n_spheres),
         "n_spheres": np.int64(packing.n_spheres),
         "n_by_class": by_class,
         **{f"n_{name}": np.int64(value) for name, value in counts.items()},
@@ -307,7 +310,7 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     coordination = window_sum(bands["coordination_bands"], k0, k1)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_coord = coordination[:, 0] / coordination[:, 1]
-    faces = np.array([rect[1 - AXES.index(name[0])] for name in SIDE_WALLS])
+    faces = np.array([rect[1 - AXES.index(wall.axis)] for wall in BOX_WALLS])
     face_area = (faces[:, 1] - faces[:, 0]) * height
     n_rep = tops.size
     bounds = np.array([[*rect[0]], [*rect[1]], [z0, z1]])
