@@ -4,10 +4,12 @@ The deposition kernel (packbed.kernels.deposition) and packbed.kernels.verify re
 through the names below; a container is one module that provides them all, with these signatures.
 The floor z = 0 and the height are common to every container and stay with the callers.
 
-Kernel arrays: ``dims`` = (lx, ly, height) and the wall table ``wall_normals`` (N_WALLS, 3),
-``wall_offsets`` (N_WALLS,), as packbed.container.Container.kernel_arrays() builds them. For the
-box wall w is the plane n . p = o, n its inward unit normal. Every function takes both tables,
-the wall number w and scalars, and has one way out (docs/architecture.md, "One rule for speed").
+Kernel arrays, as packbed.container.Container.kernel_arrays() builds them: ``dims``, the
+bounding box (lx, ly, height) that the grids cover (a tube of diameter D: (D, D, height)), and
+the wall table ``wall_normals`` (N_WALLS, 3), ``wall_offsets`` (N_WALLS,), whose meaning is the
+container's: for the box wall w is the plane n . p = o, n its inward unit normal. Every function
+takes both tables, the wall number w and scalars, and has one way out (docs/architecture.md,
+"One rule for speed"); none is called with a row of a table (a view costs reference counts).
 
 - ``N_WALLS``; ``wall_id(w)`` / ``wall_index(cid)``: wall w's contact id WALL_ID_BASE - w, so
   that walls sit beside sphere indices (>= 0) and NO_SUPPORT (-1) in one support list.
@@ -26,7 +28,14 @@ the wall number w and scalars, and has one way out (docs/architecture.md, "One r
   in the groove of the sphere centred at o and wall w. Only a plane has one (its normal): against
   a cylinder the centre moves on a sphere-cylinder intersection curve, not a circle, and the
   motion model needs a second path type there (docs/model.md, "Containers").
-- ``entry_point(rng, r, dims)``: a uniform random (x, y) where a sphere of radius r fits.
+- ``entry_point(rng, r, dims)``: a uniform random (x, y) where a sphere of radius r fits (the
+  same bounds as packbed.container's entry_bounds).
+
+Not yet behind it: kernels/inertial.py (the inertial settle step) reads the wall normals itself
+for its contacts, its groove axis and its flight to a wall (sliding's plane_touch_time), and
+calls wall_arc_coefficients; those should become wall_normal, groove_axis and wall_arc_root,
+and the flight a function of this interface that it does not have yet (a parabola's first
+contact with the wall).
 """
 
 import math

@@ -178,9 +178,10 @@ def sphere_checks(x, y, z, r, status, supports, dims, wall_normals, wall_offsets
         bad[:] = False
         xi, yi, zi, ri = x[i], y[i], z[i], r[i]
         slack = tol * ri
-        bad[0] = zi < ri - slack or zi > dims[2] - ri + slack
+        outside = zi < ri - slack or zi > dims[2] - ri + slack
         for w in range(N_WALLS):
-            bad[0] = bad[0] or wall_gap(wall_normals, wall_offsets, w, xi, yi, zi, ri) < -slack
+            outside = outside or wall_gap(wall_normals, wall_offsets, w, xi, yi, zi, ri) < -slack
+        bad[0] = outside
         held_by = 1 if status[i] == STUCK else 3 if status[i] == RESTED else 0
         for k in range(held_by):
             s = supports[i, k]
