@@ -28,6 +28,13 @@ import numpy as np
 from packbed import __version__
 from packbed.packing import STATUS_NAMES
 from packbed.profiles import SIDE_WALLS
+from packbed.quantities import (
+    LENGTH_UNIT,
+    SUMMARY_SUFFIXES,
+    checkpoint_signature,
+    quantity,
+    scaled_axis,
+)
 
 PACKING_SCHEMA = "packbed.packing"
 PACKING_SCHEMA_VERSION = 1
@@ -35,9 +42,6 @@ RESULTS_SCHEMA = "packbed.sweep"
 RESULTS_SCHEMA_VERSION = 1
 CHECKPOINT_SCHEMA = "packbed.sweep.checkpoint"
 CHECKPOINT_SCHEMA_VERSION = 2
-
-# Length unit of packbed geometry: the container's unit (the paper's container size, L = 1).
-LENGTH_UNIT = "L"
 
 # Datasets of a results file that differ between runs of the same config (timings, which rank,
 # when): everything else is bit-identical whatever the rank count, order or interruptions.
@@ -255,44 +259,6 @@ class CaseData:
     failures: dict[str, np.ndarray] | None = None  # the failed packings (FAILURE_INFO names)
 
 
-# Units and descriptions of the per-packing datasets the sweep writes.
-DATASET_INFO = {
-    "porosity": ("1", "porosity profile along x of each packing (replica, x)"),
-    "porosity_folded": ("1", "profile averaged over the walls x=0 and x=lx (replica, distance)"),
-    "porosity_z": ("1", "porosity profile along z over the window's x-y rectangle (replica, z)"),
-    "mean_coordination": ("1", "mean contacts per sphere (spheres, walls, floor) in the window"),
-    "wall_contact_density": (f"{LENGTH_UNIT}-2",
-                             "spheres touching each side wall per area of its window face"),
-    "stuck_fraction": ("1", "fraction of the spheres stuck by adhesion"),
-    "rested_fraction": ("1", "fraction of the spheres at rest on three supports"),
-    "bulk_porosity": ("1", "porosity of the window's core (3 diameters clear of side walls)"),
-    "bulk_porosity_bands": ("1", "porosity of the core in each height band (replica, band)"),
-    "porosity_drift": ("1", "change of core porosity across the window (slope x height)"),
-    "solid_fraction_z_by_class": ("1", "solid fraction of each class along z (replica, class, z)"),
-    "class_fraction": ("1", "volume fraction of each size class in the window core's solid"),
-    "composition_drift": ("1", "change of each class fraction across the window (slope x height)"),
-    "bed_top": (LENGTH_UNIT, "height of the highest sphere top max(z + r)"),
-    "adhesion_radii": (LENGTH_UNIT, "radii at which the hamaker adhesion is evaluated"),
-    "adhesion_force_ratio": ("1", "F/(m g) of a sphere (row radius) on a support (column)"),
-    "adhesion_K": ("1", "K = min(1, F/(m g)) of a sphere (row radius) on a support (column)"),
-    "adhesion_wall_force_ratio": ("1", "F/(m g) of a sphere on a wall (0 without wall adhesion)"),
-    "adhesion_K_wall": ("1", "K_wall = min(1, F/(m g)) of a sphere on a wall"),
-    "window": (LENGTH_UNIT, "measuring window [[x0, x1], [y0, y1], [z0, z1]], the case's own"),
-    "seed_entropy": ("1", "SeedSequence entropy [base_seed, case, replica] of each packing"),
-    "n_spheres": ("1", "spheres in the packing"),
-    "n_by_class": ("1", "spheres per size class (replica, class)"),
-    "n_bottom": ("1", "spheres resting on the bottom"),
-    "n_stuck": ("1", "spheres stuck by adhesion"),
-    "n_rested": ("1", "spheres at rest on three supports"),
-    "solid_volume": (f"{LENGTH_UNIT}3", "solid volume of the packing"),
-    "stop_reason": ("", "why filling stopped"),
-    "build_seconds": ("s", "engine time of the packing"),
-    "analysis_seconds": ("s", "time of check() and of the analysis of the packing"),
-    "rank": ("1", "MPI rank that computed the packing"),
-    "session": ("1", "which run (0 first, 1 after the first --resume, ...) computed it"),
-}
-
-
 # Units and descriptions of the datasets of a case's failures group (on_failure: record).
 FAILURE_INFO = {
     "replica": ("1", "replica of each failed packing"),
@@ -311,21 +277,22 @@ FAILURE_TIMING = ("build_seconds", "rank", "session")
 
 
 def _dataset(group: h5py.Group, name: str, data, *, info: str | None = None,
-             table: Mapping[str, tuple[str, str]] = DATASET_INFO) -> h5py.Dataset:
-    """A dataset with its units and description (from table[info or name])."""
+             table: Mapping[str, tuple[str, str]] | None = None) -> h5py.Dataset:
+    """A dataset with its units and description: from table[info or name], or by default from
+    the registered quantity (packbed.quantities) of that name."""
     data = np.asarray(data)
     if data.dtype.kind in "UO":
         data = data.astype(h5py.string_dtype())
     ds = group.create_dataset(name, data=data)
-    unit, description = table.get(info or name, ("1", ""))
+    if table is None:
+        registered = quantity(info or name)
+        unit, description = registered.unit, registered.description
+    else:
+        unit, description = table[info or name]
     ds.attrs["units"] = unit
     if description:
         ds.attrs["description"] = description
     return ds
-
-
-_SUMMARY_INFO = {"_mean": "mean over the packings", "_se": "standard error of the mean (ddof=1)",
-                 "_n": "number of packings with a finite value"}
 
 
 def _scale(group: h5py.Group, name: str, data, unit: str, description: str,
@@ -383,22 +350,19 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
     scales["wall"] = _scale(g, "wall", np.array(SIDE_WALLS, dtype=h5py.string_dtype()), "",
                             "side walls x = 0, x = lx, y = 0, y = ly", "wall")
     # The scale of each profile's last axis (after replica, and class where there is one).
-    axis_of = {"porosity": "x", "porosity_folded": "distance", "porosity_z": "z",
-               "wall_contact_density": "wall", "bulk_porosity_bands": "band",
-               "solid_fraction_z_by_class": "z"}
     for name, values in case.per_packing.items():
         ds = _dataset(g, name, values)
         ds.dims[0].attach_scale(replica)
-        if name in axis_of:
-            ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
+        if scaled_axis(name) is not None:
+            ds.dims[ds.ndim - 1].attach_scale(scales[scaled_axis(name)])
     for name, (mean, se, count) in case.summaries.items():
-        for suffix, values in (("_mean", mean), ("_se", se), ("_n", count)):
+        for suffix, values in zip(SUMMARY_SUFFIXES, (mean, se, count), strict=True):
             ds = _dataset(g, name + suffix, values, info=name)
-            ds.attrs["description"] = f"{_SUMMARY_INFO[suffix]} of {name}"
+            ds.attrs["description"] = f"{SUMMARY_SUFFIXES[suffix]} of {name}"
             if suffix == "_n":
                 ds.attrs["units"] = "1"
-            if name in axis_of:
-                ds.dims[ds.ndim - 1].attach_scale(scales[axis_of[name]])
+            if scaled_axis(name) is not None:
+                ds.dims[ds.ndim - 1].attach_scale(scales[scaled_axis(name)])
     timing = g.create_group("timing")
     for name, values in case.timing.items():
         ds = _dataset(timing, name, values)
@@ -462,28 +426,79 @@ def write_results(path, *, config_text: str, root_attrs: Mapping[str, Any],
     return path
 
 
+def _value(ds: h5py.Dataset) -> Any:
+    """A dataset's contents: None for an empty one, str (or an object array) for strings."""
+    if ds.shape is None:
+        return None
+    if h5py.check_string_dtype(ds.dtype):
+        value = ds.asstr()[()]
+        return value if isinstance(value, str) else np.asarray(value, dtype=object)
+    return ds[()]
+
+
+class Results(Mapping):
+    """A results (or packing) file open for reading, as a read-only mapping that reads what it
+    is asked for: each dataset by its path ('/case_000/porosity_mean') and each group's
+    attributes under '<group path>@attrs' ('/@attrs', '/case_000@attrs'), as read_results gives
+    them. Iterating lists the names without reading data; `in` reads nothing. Close it (or
+    use it in a with block) when done."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._file = h5py.File(self.path, "r")
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> Results:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _node(self, key: str):
+        """The h5py object a key names (a group for '...@attrs'), or None."""
+        if not isinstance(key, str) or not key.startswith("/"):
+            return None
+        if key.endswith("@attrs"):
+            obj = self._file.get(key[:-len("@attrs")] or "/")
+            return obj if isinstance(obj, h5py.Group) else None
+        obj = self._file.get(key)
+        return obj if isinstance(obj, h5py.Dataset) else None
+
+    def __getitem__(self, key: str) -> Any:
+        obj = self._node(key)
+        if obj is None:
+            raise KeyError(key)
+        return dict(obj.attrs) if key.endswith("@attrs") else _value(obj)
+
+    def __contains__(self, key) -> bool:
+        return self._node(key) is not None
+
+    def __iter__(self) -> Iterator[str]:
+        names = ["/@attrs"]
+
+        def visit(name: str, obj) -> None:
+            names.append("/" + name + ("" if isinstance(obj, h5py.Dataset) else "@attrs"))
+
+        self._file.visititems(visit)
+        return iter(names)
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+
+def open_results(path) -> Results:
+    """A results or packing file open for lazy reading (see Results)."""
+    return Results(path)
+
+
 def read_results(path) -> dict[str, Any]:
     """Every dataset of a results file by its path ('/case_000/porosity', ...), and every
-    group's attributes under '<group path>@attrs'; strings come back as str."""
-    out: dict[str, Any] = {}
-
-    def visit(name: str, obj) -> None:
-        key = "/" + name
-        if isinstance(obj, h5py.Dataset):
-            if obj.shape is None:
-                out[key] = None
-            elif h5py.check_string_dtype(obj.dtype):
-                value = obj.asstr()[()]
-                out[key] = value if isinstance(value, str) else np.asarray(value, dtype=object)
-            else:
-                out[key] = obj[()]
-        else:
-            out[key + "@attrs"] = dict(obj.attrs)
-
-    with h5py.File(path, "r") as f:
-        out["/@attrs"] = dict(f.attrs)
-        f.visititems(visit)
-    return out
+    group's attributes under '<group path>@attrs'; strings come back as str. Reads the whole
+    file, particles included: open_results reads only what is asked for."""
+    with open_results(path) as results:
+        return dict(results.items())
 
 
 def result_differences(a, b) -> list[str]:
@@ -599,11 +614,12 @@ class CheckpointStore:
         return (self.directory / self.MANIFEST).is_file()
 
     def create(self, manifest: Mapping[str, Any]) -> None:
-        """Make the directory (which must not hold a store yet) and write its manifest."""
+        """Make the directory (which must not hold a store yet) and write its manifest, with
+        the quantities its records hold (packbed.quantities.checkpoint_signature)."""
         self.directory.mkdir(parents=False, exist_ok=True)
         if self.exists():
             raise FileExistsError(f"{self.directory} already holds a checkpoint store")
-        self.write_manifest(manifest)
+        self.write_manifest({**manifest, "quantities": checkpoint_signature()})
 
     def read_manifest(self) -> dict[str, Any]:
         with open(self.directory / self.MANIFEST, encoding="utf-8") as fh:

@@ -12,14 +12,17 @@ has no side effects. Every problem the user can fix is a PlotError with a one-li
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from packbed.io import PACKING_SCHEMA, RESULTS_SCHEMA, read_results
+from packbed.io import PACKING_SCHEMA, RESULTS_SCHEMA, open_results
 from packbed.profiles import Window, fold, fraction_diameter, porosity_profile
+from packbed.quantities import summary_names
 from packbed.reference import mueller_porosity
 from packbed.stats import summarize
 
@@ -58,29 +61,46 @@ def _new_figure(size: tuple[float, float]) -> Figure:
 # Reading
 
 
-def _read(path) -> tuple[Path, dict[str, Any]]:
-    """(path, everything in it) of a packbed HDF5 file, with one-line errors for bad inputs."""
+@contextlib.contextmanager
+def _read(path) -> Iterator[tuple[Path, Mapping[str, Any]]]:
+    """(path, its contents read on demand) of a packbed HDF5 file, closed on leaving, with
+    one-line errors for bad inputs."""
     path = Path(path)
     if not path.is_file():
         raise PlotError(f"{path}: no such file")
     try:
-        data = read_results(path)
+        data = open_results(path)
     except OSError:
         raise PlotError(f"{path} is not an HDF5 file") from None
-    schema = data["/@attrs"].get("schema")
-    if schema not in (RESULTS_SCHEMA, PACKING_SCHEMA):
-        raise PlotError(f"{path} is not a packbed results or packing file (schema {schema!r})")
-    return path, data
+    with data:
+        schema = data["/@attrs"].get("schema")
+        if schema not in (RESULTS_SCHEMA, PACKING_SCHEMA):
+            raise PlotError(f"{path} is not a packbed results or packing file "
+                            f"(schema {schema!r})")
+        yield path, data
 
 
-def _read_results(path) -> tuple[Path, dict[str, Any]]:
-    path, data = _read(path)
-    if data["/@attrs"]["schema"] != RESULTS_SCHEMA:
-        raise PlotError(f"{path} is a packing file, not sweep results: draw it with --section")
-    return path, data
+@contextlib.contextmanager
+def _read_results(path) -> Iterator[tuple[Path, Mapping[str, Any]]]:
+    with _read(path) as (path, data):
+        if data["/@attrs"]["schema"] != RESULTS_SCHEMA:
+            raise PlotError(f"{path} is a packing file, not sweep results: draw it with "
+                            "--section")
+        yield path, data
 
 
-def _case_groups(data: dict[str, Any], cases) -> list[str]:
+def _mean_se(data: Mapping[str, Any], group: str, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(mean, standard error) of a summarised quantity of a case (packbed.quantities)."""
+    mean, se, _ = summary_names(name)
+    return data[f"{group}/{mean}"], data[f"{group}/{se}"]
+
+
+def _has_summary(data: Mapping[str, Any], group: str, name: str) -> bool:
+    """Whether a case holds the summary of that quantity (files of earlier versions may not)."""
+    return f"{group}/{summary_names(name)[0]}" in data
+
+
+def _case_groups(data: Mapping[str, Any], cases) -> list[str]:
     """HDF5 group names of the chosen case indices (default all), refusing unknown ones."""
     n_cases = int(data["/@attrs"]["n_cases"])
     chosen = range(n_cases) if cases is None else [int(i) for i in cases]
@@ -90,16 +110,16 @@ def _case_groups(data: dict[str, Any], cases) -> list[str]:
     return [f"/case_{index:03d}" for index in chosen]
 
 
-def _unit(data: dict[str, Any]) -> str:
+def _unit(data: Mapping[str, Any]) -> str:
     """The name of the file's length unit (the config's length_unit; L when not given)."""
     return str(data["/@attrs"].get("length_unit", "L"))
 
 
-def _label(data: dict[str, Any], group: str) -> str:
+def _label(data: Mapping[str, Any], group: str) -> str:
     return str(data[f"{group}@attrs"]["label"])
 
 
-def _legend_label(data: dict[str, Any], group: str) -> str:
+def _legend_label(data: Mapping[str, Any], group: str) -> str:
     """A case's legend entry: label, packings, and what the sweep found wrong with its window
     (files of earlier versions carry no verdicts)."""
     attrs = data[f"{group}@attrs"]
@@ -114,7 +134,7 @@ def _legend_label(data: dict[str, Any], group: str) -> str:
     return text + (f" [{'; '.join(found)}]" if found else "")
 
 
-def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
+def _diameter(data: Mapping[str, Any], group: str, fraction: int) -> float:
     """Diameter of size fraction ``fraction`` of a case (0 the largest)."""
     radii = data.get(f"{group}/parameters/sizes/radii")
     if radii is None:  # log-normal sizes: one continuous distribution, scaled by r_max
@@ -129,18 +149,18 @@ def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
     return fraction_diameter(radii, fraction)
 
 
-def _box(data: dict[str, Any], group: str) -> tuple[float, float, float]:
+def _box(data: Mapping[str, Any], group: str) -> tuple[float, float, float]:
     container = f"{group}/parameters/container"
     return tuple(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height"))
 
 
-def _require_particles(path: Path, data: dict[str, Any], group: str) -> None:
+def _require_particles(path: Path, data: Mapping[str, Any], group: str) -> None:
     if f"{group}/particles@attrs" not in data:
         raise PlotError(f"{path} holds no particles: rerun the sweep with "
                         "output: {save_particles: true}")
 
 
-def _particles(data: dict[str, Any], group: str, replica: int) -> dict[str, Any]:
+def _particles(data: Mapping[str, Any], group: str, replica: int) -> dict[str, Any]:
     """Saved spheres (centers, radii, size_class) of one packing of a case."""
     replicas = int(data[f"{group}@attrs"]["replicas"])
     if not 0 <= replica < replicas:
@@ -153,30 +173,30 @@ def _particles(data: dict[str, Any], group: str, replica: int) -> dict[str, Any]
     return {name: data[f"{prefix}/{name}"] for name in ("centers", "radii", "size_class")}
 
 
-def _wall_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _wall_profile(data: Mapping[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(distance from the nearer wall [L], mean, SE) of a case's folded porosity profile.
 
     The stored folded profile when the sweep had fold: true, else the stored profiles folded
     here with the same statistics.
     """
-    if f"{group}/porosity_folded_mean" in data:
-        return (data[f"{group}/distance"], data[f"{group}/porosity_folded_mean"],
-                data[f"{group}/porosity_folded_se"])
+    if _has_summary(data, group, "porosity_folded"):
+        return (data[f"{group}/distance"], *_mean_se(data, group, "porosity_folded"))
     lx = _box(data, group)[0]
     folded = fold(data[f"{group}/x"], data[f"{group}/porosity"], lx)
     summary = summarize(folded.values)
     return folded.distance, summary.mean, summary.sem
 
 
-def _height_profile(data: dict[str, Any], group: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _height_profile(data: Mapping[str, Any], group: str
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(z [L], mean, SE) of a case's porosity along z: stored by the sweep, or (files written
     before it stored one) from the saved particles.
 
     Each packing is cut over its measuring window's x-y rectangle, at the spacing of its x
     profile, from the floor to the container height.
     """
-    if f"{group}/porosity_z_mean" in data:
-        return data[f"{group}/z"], data[f"{group}/porosity_z_mean"], data[f"{group}/porosity_z_se"]
+    if _has_summary(data, group, "porosity_z"):
+        return (data[f"{group}/z"], *_mean_se(data, group, "porosity_z"))
     box = _box(data, group)
     x = data[f"{group}/x"]
     n_points = max(2, round(box[2] / (x[1] - x[0])) + 1)
@@ -245,40 +265,40 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
     """
     if not xmax > 0.0:
         raise PlotError(f"xmax must be a positive number of diameters, got {xmax}")
-    path, data = _read_results(results)
-    groups = _case_groups(data, cases)
-    fig = _new_figure((9.0, 4.5))
-    ax = fig.add_subplot()
-    handles, labels, diameters = [], [], []
-    for group in groups:
-        label = _label(data, group)
-        diameter = _diameter(data, group, fraction)
-        distance, mean, se = _wall_profile(data, group)
-        s = distance / diameter
-        # up to the first point past xmax, so the curve reaches the edge of the axes
-        end = min(int(np.searchsorted(s, xmax, side="right")) + 1, s.size)
-        bulk = float(data[f"{group}/bulk_porosity_mean"])
-        handles.append(_mean_with_band(ax, s[:end], mean[:end], se[:end], label, bulk))
-        labels.append(_legend_label(data, group))
-        diameters.append(diameter)
-        if reference_bulk:
+    with _read_results(results) as (path, data):
+        groups = _case_groups(data, cases)
+        fig = _new_figure((9.0, 4.5))
+        ax = fig.add_subplot()
+        handles, labels, diameters = [], [], []
+        for group in groups:
+            label = _label(data, group)
+            diameter = _diameter(data, group, fraction)
+            distance, mean, se = _wall_profile(data, group)
+            s = distance / diameter
+            # up to the first point past xmax, so the curve reaches the edge of the axes
+            end = min(int(np.searchsorted(s, xmax, side="right")) + 1, s.size)
+            bulk = float(_mean_se(data, group, "bulk_porosity")[0])
+            handles.append(_mean_with_band(ax, s[:end], mean[:end], se[:end], label, bulk))
+            labels.append(_legend_label(data, group))
+            diameters.append(diameter)
+            if reference_bulk:
+                s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
+                (line,) = ax.plot(s_ref, mueller_porosity(s_ref, bulk=bulk), ls=":", lw=1.0,
+                                  color=handles[-1][0].get_color(),
+                                  label=f"Mueller (1992) at the bulk of {label}")
+                handles.append(line)
+                labels.append(line.get_label())
+        if reference:
             s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
-            (line,) = ax.plot(s_ref, mueller_porosity(s_ref, bulk=bulk), ls=":", lw=1.0,
-                              color=handles[-1][0].get_color(),
-                              label=f"Mueller (1992) at the bulk of {label}")
+            (line,) = ax.plot(s_ref, mueller_porosity(s_ref), color="k", ls=":", lw=1.0,
+                              label="Mueller (1992), flat wall")
             handles.append(line)
             labels.append(line.get_label())
-    if reference:
-        s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
-        (line,) = ax.plot(s_ref, mueller_porosity(s_ref), color="k", ls=":", lw=1.0,
-                          label="Mueller (1992), flat wall")
-        handles.append(line)
-        labels.append(line.get_label())
-    _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
-                 f"{_diameter_label(diameters, fraction, _unit(data))}]",
-                 f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
-                 handles, labels)
-    return fig
+        _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
+                     f"{_diameter_label(diameters, fraction, _unit(data))}]",
+                     f"{path.name}: mean of the walls x = 0 and x = lx, band $\\pm$1 SE",
+                     handles, labels)
+        return fig
 
 
 def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels) -> None:
@@ -298,57 +318,57 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
     The sweep's stored height profile (or, for older files, one computed from the saved
     particles); shows the ordered floor layers and the rough top that the window leaves out.
     """
-    path, data = _read_results(results)
-    groups = _case_groups(data, cases)
-    for group in groups:  # fail before any computing when neither profile nor particles exist
-        if by_class and f"{group}/solid_fraction_z_by_class_mean" not in data:
-            raise PlotError(f"{path}: case {int(group[-3:])} holds no height "
-                            "profile per size class (one class, or written by an earlier packbed)")
-        if f"{group}/porosity_z_mean" not in data:
-            _require_particles(path, data, group)
-    fig = _new_figure((9.0, 4.5))
-    ax = fig.add_subplot()
-    handles, labels, diameters, tops = [], [], [], []
-    for group in groups:
-        label = _label(data, group)
-        diameter = _diameter(data, group, fraction)
+    with _read_results(results) as (path, data):
+        groups = _case_groups(data, cases)
+        for group in groups:  # fail before any computing when neither profile nor particles exist
+            if by_class and not _has_summary(data, group, "solid_fraction_z_by_class"):
+                raise PlotError(f"{path}: case {int(group[-3:])} holds no height profile per "
+                                "size class (one class, or written by an earlier packbed)")
+            if not _has_summary(data, group, "porosity_z"):
+                _require_particles(path, data, group)
+        fig = _new_figure((9.0, 4.5))
+        ax = fig.add_subplot()
+        handles, labels, diameters, tops = [], [], [], []
+        for group in groups:
+            label = _label(data, group)
+            diameter = _diameter(data, group, fraction)
+            if by_class:
+                z = data[f"{group}/z"]
+                mean, se = _mean_se(data, group, "solid_fraction_z_by_class")
+                radii = data.get(f"{group}/parameters/sizes/radii")
+                for j in range(mean.shape[0]):
+                    size = (f"r = {radii[j]:.4g} {_unit(data)}" if radii is not None
+                            else f"radius bin {j}")
+                    (line,) = ax.plot(z / diameter, mean[j], lw=1.3)
+                    band = ax.fill_between(z / diameter, mean[j] - se[j], mean[j] + se[j],
+                                           color=line.get_color(), alpha=_BAND_ALPHA, lw=0)
+                    handles.append((line, band))
+                    labels.append(f"{_legend_label(data, group)}: class {j}, {size}")
+            else:
+                z, mean, se = _height_profile(data, group)
+                bulk = float(_mean_se(data, group, "bulk_porosity")[0])
+                handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
+                labels.append(_legend_label(data, group))
+            colour = handles[-1][0].get_color()
+            for edge in data[f"{group}/window"][0, 2]:
+                ax.axvline(edge / diameter, color=colour, ls=":", lw=0.9)
+            tops.append(z[-1] / diameter)
+            diameters.append(diameter)
+        xlabel = (f"height above the floor $z/d$ [diameters; "
+                  f"{_diameter_label(diameters, fraction, _unit(data))}]; window dotted")
         if by_class:
-            z = data[f"{group}/z"]
-            mean = data[f"{group}/solid_fraction_z_by_class_mean"]
-            se = data[f"{group}/solid_fraction_z_by_class_se"]
-            radii = data.get(f"{group}/parameters/sizes/radii")
-            for j in range(mean.shape[0]):
-                size = (f"r = {radii[j]:.4g} {_unit(data)}" if radii is not None
-                        else f"radius bin {j}")
-                (line,) = ax.plot(z / diameter, mean[j], lw=1.3)
-                band = ax.fill_between(z / diameter, mean[j] - se[j], mean[j] + se[j],
-                                       color=line.get_color(), alpha=_BAND_ALPHA, lw=0)
-                handles.append((line, band))
-                labels.append(f"{_legend_label(data, group)}: class {j}, {size}")
-        else:
-            z, mean, se = _height_profile(data, group)
-            bulk = float(data[f"{group}/bulk_porosity_mean"])
-            handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
-            labels.append(_legend_label(data, group))
-        colour = handles[-1][0].get_color()
-        for edge in data[f"{group}/window"][0, 2]:
-            ax.axvline(edge / diameter, color=colour, ls=":", lw=0.9)
-        tops.append(z[-1] / diameter)
-        diameters.append(diameter)
-    xlabel = (f"height above the floor $z/d$ [diameters; "
-              f"{_diameter_label(diameters, fraction, _unit(data))}]; window dotted")
-    if by_class:
-        ax.set_xlim(0.0, max(tops))
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("solid fraction of the class [-]")
-        ax.set_title(f"{path.name}: solid fraction of each size class in the planes z = const, "
-                     "band $\\pm$1 SE", fontsize="medium")
-        _legend_below(fig, handles, labels)
+            ax.set_xlim(0.0, max(tops))
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("solid fraction of the class [-]")
+            ax.set_title(f"{path.name}: solid fraction of each size class in the planes z = const, "
+                         "band $\\pm$1 SE", fontsize="medium")
+            _legend_below(fig, handles, labels)
+            return fig
+        _finish_axes(ax, max(tops), xlabel,
+                     f"{path.name}: porosity of the planes z = const in the window, band "
+                     "$\\pm$1 SE",
+                     handles, labels)
         return fig
-    _finish_axes(ax, max(tops), xlabel,
-                 f"{path.name}: porosity of the planes z = const in the window, band $\\pm$1 SE",
-                 handles, labels)
-    return fig
 
 
 def section_circles(centers, radii, y) -> tuple[np.ndarray, np.ndarray]:
@@ -373,21 +393,23 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
     where ``case`` and ``replica`` (default 0 each) choose the packing. ``y`` defaults to the
     middle, ly / 2.
     """
-    path, data = _read(path)
-    if data["/@attrs"]["schema"] == PACKING_SCHEMA:
-        if case is not None or replica is not None:
-            raise PlotError(f"{path} is a packing file: case and replica apply to results files")
-        attrs = data["/@attrs"]
-        box = tuple(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height"))
-        spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
-        title = path.name
-    else:
-        case, replica = case or 0, replica or 0
-        (group,) = _case_groups(data, [case])
-        _require_particles(path, data, group)
-        box = _box(data, group)
-        spheres = _particles(data, group, replica)
-        title = f"{path.name}, {_label(data, group)}, replica {replica}"
+    with _read(path) as (path, data):
+        if data["/@attrs"]["schema"] == PACKING_SCHEMA:
+            if case is not None or replica is not None:
+                raise PlotError(f"{path} is a packing file: case and replica apply to results "
+                                "files")
+            attrs = data["/@attrs"]
+            box = tuple(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height"))
+            spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
+            title = path.name
+        else:
+            case, replica = case or 0, replica or 0
+            (group,) = _case_groups(data, [case])
+            _require_particles(path, data, group)
+            box = _box(data, group)
+            spheres = _particles(data, group, replica)
+            title = f"{path.name}, {_label(data, group)}, replica {replica}"
+        unit = _unit(data)
     lx, ly, height = box
     y = 0.5 * ly if y is None else float(y)
     if not 0.0 <= y <= ly:
@@ -412,7 +434,6 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
     ax.set_xlim(-pad, lx + pad)
     ax.set_ylim(-pad, height + pad)
     ax.set_aspect("equal")
-    unit = _unit(data)
     ax.set_xlabel(f"x [{unit}]")
     ax.set_ylabel(f"z [{unit}]")
     ax.set_title(f"{title}: plane y = {y:.4g} {unit} cuts {cut.size} of {size_class.size} spheres",

@@ -20,6 +20,7 @@ import shlex
 import signal
 import sys
 import time
+from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -27,12 +28,23 @@ import numpy as np
 
 from packbed import __version__, parallel
 from packbed import packing as engine
+from packbed.analysis import (
+    BAND_ARRAYS,
+    analyse,
+    band_edges_of,
+    derived_adhesion,
+    ensemble,
+    estimate_spheres,
+    margin,
+    result_names,
+    stack,
+    target_figure,
+)
 from packbed.check import check
 from packbed.config import (
     DEFAULT_CONFIG_YAML,
     Case,
     ConfigError,
-    LogNormalSizesConfig,
     SweepConfig,
     case_parameters,
     config_fingerprint,
@@ -45,7 +57,7 @@ from packbed.io import (
     PARTICLE_ARRAYS,
     CaseData,
     CheckpointStore,
-    read_results,
+    open_results,
     write_results,
 )
 from packbed.packing import (
@@ -55,31 +67,8 @@ from packbed.packing import (
     format_bytes,
     report_hint,
 )
-from packbed.profiles import (
-    AXES,
-    DEFAULT_MARGIN_DIAMETERS,
-    SIDE_WALLS,
-    Window,
-    axis_order,
-    bed_top,
-    coordination_numbers,
-    fold,
-    porosity_profile,
-    subset_order,
-)
-from packbed.stats import summarize
-from packbed.steady import (
-    band_edges,
-    band_figures,
-    core_porosity_bands,
-    drift,
-    fmt_z,
-    significant,
-    steady_range,
-    wall_zone_porosity_bands,
-    window_profile,
-    window_sum,
-)
+from packbed.quantities import signature_differences, summary_names
+from packbed.steady import fmt_z, significant
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -137,18 +126,6 @@ def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
     return [cfg.base_seed, case.index, replica]
 
 
-def n_classes(case: Case) -> int:
-    """Number of size classes the engine reports in size_class for this case."""
-    if isinstance(case.params.sizes, LogNormalSizesConfig):
-        return len(case.packing_spec().sizes.class_edges()) - 1
-    return len(case.params.sizes.radii)
-
-
-def estimate_spheres(case: Case) -> int:
-    """Rough number of spheres of one packing of the case (packbed.packing.estimate_spheres)."""
-    return engine.estimate_spheres(case.packing_spec())
-
-
 def memory_problem(cases: list[Case]) -> str | None:
     """The first case whose packings cannot fit in this rank's memory or under its max_memory
     (packbed.packing.memory_problem), as one line; None if all fit."""
@@ -161,197 +138,8 @@ def memory_problem(cases: list[Case]) -> str | None:
     return None
 
 
-def _margin(case: Case) -> float:
-    """The floor and side-wall margin: DEFAULT_MARGIN_DIAMETERS largest diameters."""
-    return DEFAULT_MARGIN_DIAMETERS * 2.0 * case.packing_spec().sizes.max_radius
-
-
-def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
-    """(rect, core): the window's x-y rectangle (the margin clear of the side walls, or the
-    config's y range) and the bulk core inside it (rect, at least the margin from the walls)."""
-    p, m = case.params, _margin(case)
-    x = (m, p.container.lx - m)
-    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.container.ly - m)
-    core = (x, (max(y[0], m), min(y[1], p.container.ly - m)))
-    return (x, tuple(map(float, y))), core
-
-
-def band_edges_of(case: Case) -> np.ndarray:
-    """The case's height bands, about one largest diameter each: from the floor margin to the
-    container height, or spanning the config's analysis.window.z exactly."""
-    p, m = case.params, _margin(case)
-    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.container.height)
-    return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
-
-
-# The arrays analyse() returns for each packing: saved in the checkpoint store, gathered, and
-# turned into the results file's figures by measure() once the case's window is known.
-RESULT_ARRAYS = ("porosity_bands", "solid_volume_bands", "coordination_bands",
-                 "wall_contacts_bands", "porosity_z", "bed_top", "stuck_fraction",
-                 "rested_fraction", "n_spheres", "n_by_class", "n_bottom", "n_stuck",
-                 "n_rested", "solid_volume")
-# ... and, for mixtures, the solid fraction of each size class along z.
-CLASS_ARRAYS = ("solid_fraction_z_by_class",)
-BAND_ARRAYS = RESULT_ARRAYS[:4]
-
-
-def result_names(case: Case) -> tuple[str, ...]:
-    """The names of the arrays analyse() returns for a packing of this case."""
-    return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
-
-
-# Per-packing figures whose mean, standard error and count the results file also holds.
-SUMMARIZED = ("porosity", "porosity_z", "bulk_porosity", "bulk_porosity_bands",
-              "porosity_drift", "mean_coordination", "wall_contact_density", "stuck_fraction",
-              "rested_fraction", "solid_fraction_z_by_class", "class_fraction",
-              "composition_drift")
-
-
-def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
-    """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
-    height band (x profile, core solid volume by class, coordination, wall contacts), the
-    height profile, bed top, stuck and rested fractions, counts. ``contacts``: check()'s
-    report.contacts, if at hand (else the contacts are searched for)."""
-    p = case.params
-    c, r = packing.centers, packing.radii
-    box = (p.container.lx, p.container.ly, p.container.height)
-    rect, core = _rectangles(case)
-    bin_width = p.analysis.bin_width
-    if p.analysis.kind == "slab" and bin_width is None:
-        bin_width = p.container.lx / (p.analysis.n_points - 1)
-    classes = n_classes(case)
-    z_order = axis_order(c, "z")  # one sort for every profile and band volume along z
-    bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
-                         kind=p.analysis.kind, bin_width=bin_width,
-                         size_class=packing.size_class, n_classes=classes,
-                         coordination=coordination_numbers(c, r, box,
-                                                           sphere_contacts=contacts),
-                         z_order=z_order)
-    # The height profile over the window's x-y rectangle, floor to top included.
-    column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
-    height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column,
-                                      order=z_order)
-    counts = packing.status_counts()
-    by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
-    out = {
-        **bands,
-        "porosity_z": height_profile,
-        "bed_top": np.float64(bed_top(c, r)),
-        "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
-        "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
-        "n_spheres": np.int64(packing.n_spheres),
-        "n_by_class": by_class,
-        **{f"n_{name}": np.int64(value) for name, value in counts.items()},
-        "solid_volume": np.float64(packing.solid_volume),
-    }
-    if classes > 1:
-        solid = np.zeros((classes, height_profile.size))
-        for j in range(classes):
-            mine = packing.size_class == j
-            if np.any(mine):
-                solid[j] = 1.0 - porosity_profile(c[mine], r[mine], box, case.heights(),
-                                                  axis="z", window=column,
-                                                  order=subset_order(z_order, mine))
-        out["solid_fraction_z_by_class"] = solid
-    return out
-
-
-@dataclasses.dataclass(frozen=True)
-class Measurement:
-    """A case's window and what it gives: per-packing figures (the results file's datasets)
-    and the verdicts (case attributes) the summary reports."""
-
-    per_packing: dict[str, np.ndarray]
-    attrs: dict[str, object]
-
-
-def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measurement:
-    """The case's measuring window from all its packings' band figures (stacked in replica
-    order), and the window's figures for every packing: x profile, bulk porosity and its drift
-    with height, coordination, wall contacts, class composition and its drift.
-
-    The z range is the config's analysis.window.z, or else the steady range of the ensemble
-    (steady_range on the core porosity and the porosity within one largest diameter of the x
-    walls, where the first minimum lies); see
-    docs/profiles.md. Depends only on the packings, not on how they were computed."""
-    p, m = case.params, _margin(case)
-    edges = band_edges_of(case)
-    rect, core = _rectangles(case)
-    porosity_bands = core_porosity_bands(bands["solid_volume_bands"], edges, core)
-    loose_top = False
-    if p.analysis.window.z is not None:
-        rule, k0, k1 = "given", 0, edges.size - 1
-        note = (f"window z = {fmt_z(edges[0])} to {fmt_z(edges[-1])} from the config "
-                "(analysis.window.z)")
-        # Above the candidates of the steady range (within the margin of the mean bed top) a
-        # given window takes in the loose top, or lies above the bed: not a bulk.
-        mean_top = float(np.mean(tops))
-        if edges[-1] > mean_top - m:
-            loose_top = True
-            where = ("lies above the bed" if edges[0] >= mean_top else
-                     f"reaches above z = {fmt_z(mean_top - m)}, into the loose top")
-            note += (f"; WARNING: it {where} (mean bed top {mean_top:.4g}; a bulk window ends "
-                     f"at least {m:.4g}, {DEFAULT_MARGIN_DIAMETERS:g} largest diameters, below "
-                     "it): not a bulk value")
-    else:
-        near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
-                                             p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
-        found = steady_range(edges, [porosity_bands, near_wall], tops, m,
-                             names=("core porosity", "near-wall porosity"))
-        rule = "steady" if found.steady else "no steady range"
-        k0, k1, note = found.k0, found.k1, found.reason
-    z0, z1 = float(edges[k0]), float(edges[k1])
-    height = z1 - z0
-    solid = window_sum(bands["solid_volume_bands"], k0, k1)
-    core_volume = (core[0][1] - core[0][0]) * (core[1][1] - core[1][0]) * height
-    coordination = window_sum(bands["coordination_bands"], k0, k1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_coord = coordination[:, 0] / coordination[:, 1]
-    faces = np.array([rect[1 - AXES.index(name[0])] for name in SIDE_WALLS])
-    face_area = (faces[:, 1] - faces[:, 0]) * height
-    n_rep = tops.size
-    bounds = np.array([[*rect[0]], [*rect[1]], [z0, z1]])
-    out = {
-        "porosity": window_profile(bands["porosity_bands"], edges, k0, k1),
-        "bulk_porosity": 1.0 - solid.sum(axis=1) / core_volume,
-        "bulk_porosity_bands": porosity_bands,
-        "porosity_drift": drift(porosity_bands, edges, k0, k1),
-        "mean_coordination": mean_coord,
-        "wall_contact_density": window_sum(bands["wall_contacts_bands"], k0, k1) / face_area,
-        "window": np.broadcast_to(bounds, (n_rep, 3, 2)).copy(),
-    }
-    bulk_se = summarize(out["bulk_porosity"]).sem
-    drifting = summarize(out["porosity_drift"])
-    attrs = {"window_rule": rule, "window_note": note, "loose_top_warning": loose_top,
-             "drift_warning": bool(significant(drifting.mean, drifting.sem, n_rep, bulk_se))}
-    classes = bands["solid_volume_bands"].shape[2]
-    if classes > 1:
-        band_solid = bands["solid_volume_bands"]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            composition = band_solid / band_solid.sum(axis=2, keepdims=True)
-            out["class_fraction"] = solid / solid.sum(axis=1, keepdims=True)
-        out["composition_drift"] = drift(composition, edges, k0, k1)
-        changing = summarize(out["composition_drift"])
-        attrs["segregation_warning"] = bool(np.any(significant(changing.mean, changing.sem, n_rep)))
-    return Measurement(per_packing=out, attrs=attrs)
-
-
 # ---------------------------------------------------------------------------------------------
 # replicas: auto, decided batch by batch from the packings done
-
-
-def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
-    """The standard error that the case's replicas: auto compares with its target_se, from the
-    band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
-    largest over the points of the x profile, or the larger of the two (quantity: both). It is
-    what the results file would report for those n packings (nan below two)."""
-    measured = measure(case, bands, tops).per_packing
-    figures = []
-    if case.auto.quantity in ("bulk", "both"):
-        figures.append(summarize(measured["bulk_porosity"]).sem)
-    if case.auto.quantity in ("profile", "both"):
-        figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
-    return float(np.max(figures))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -444,10 +232,6 @@ def failure_meta(case: Case, replica: int, exc: TaskError, seconds: float) -> di
 # Assembling the results file on rank 0
 
 
-def _stack(rows: list[dict], name: str) -> np.ndarray:
-    return np.stack([np.asarray(row[name]) for row in rows])
-
-
 def failures_of(cfg: SweepConfig, case: Case, metas: list[dict]) -> dict[str, np.ndarray]:
     """The failures group of a case: which packings failed, with their seeds, errors, failing
     sphere (-1: none, check() refused the bed) and its last position (NaN where unknown)."""
@@ -486,29 +270,12 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         raise SweepError(f"{case_name(case)}: all {len(failed)} packings failed, "
                          f"so there is nothing to average; the first: {failed[0]['error']}")
     metas = [m for m, _ in rows]
-    arrays = [a for _, a in rows]
     analysed = np.array([m["replica"] for m in metas], dtype=np.int64)
-    x = case.positions()
-    names = result_names(case)
-    stacked = {name: _stack(arrays, name) for name in names}
-    measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
-    per_packing = {**measured.per_packing, **stacked}
-    case_datasets = derived_adhesion(case) or {}
+    results = ensemble(case, [a for _, a in rows])
+    per_packing = dict(results.per_packing)
     per_packing["seed_entropy"] = np.array(
         [seed_entropy(cfg, case, int(r)) for r in analysed], dtype=np.int64)
     per_packing["stop_reason"] = np.array([m["stop_reason"] for m in metas])
-    summaries = {}
-    for name in SUMMARIZED:
-        if name in per_packing:
-            s = summarize(per_packing[name])
-            summaries[name] = (s.mean, s.sem, s.n)
-    distance = None
-    if case.params.analysis.fold:
-        folded = fold(x, per_packing["porosity"], case.params.container.lx)
-        distance = folded.distance
-        per_packing["porosity_folded"] = folded.values
-        s = summarize(folded.values)
-        summaries["porosity_folded"] = (s.mean, s.sem, s.n)
     timing = {
         "build_seconds": np.array([m["build_seconds"] for m in metas]),
         "analysis_seconds": np.array([m["analysis_seconds"] for m in metas]),
@@ -521,15 +288,15 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         def particles(replica: int, index: int = case.index):
             return store.load(index, replica, PARTICLE_ARRAYS)[1]
     return CaseData(
-        index=case.index, label=case.label, parameters=case_parameters(case), x=x,
-        z=case.heights(),
-        per_packing=per_packing, summaries=summaries, timing=timing, distance=distance,
-        particles=particles,
-        bands=band_edges_of(case), datasets=case_datasets,
+        index=case.index, label=case.label, parameters=case_parameters(case),
+        x=case.positions(), z=case.heights(),
+        per_packing=per_packing, summaries=results.summaries, timing=timing,
+        distance=results.distance, particles=particles,
+        bands=band_edges_of(case), datasets=derived_adhesion(case) or {},
         replica=analysed, failures=failures_of(cfg, case, failed) if failed else None,
         attrs={"replicas": n_packings, "n_analysed": analysed.size, "n_failed": len(failed),
                "diameter": 2.0 * spec.sizes.max_radius,
-               "swept": ", ".join(p for p, _ in case.swept), **measured.attrs,
+               "swept": ", ".join(p for p, _ in case.swept), **results.attrs,
                **auto_attrs(case, decision)},
     )
 
@@ -762,7 +529,7 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         # it: 5 times too fast for a thin layer of fines); what is still too many is capped.
         p = case.params
         shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate))
-        least = 2.2 * _margin(case)  # a little over the smallest measurable side
+        least = 2.2 * margin(case)  # a little over the smallest measurable side
         container = dataclasses.replace(
             p.container, lx=min(p.container.lx, max(least, p.container.lx * shrink)),
             ly=min(p.container.ly, max(least, p.container.ly * shrink)))
@@ -802,8 +569,8 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         seconds *= estimate / (spheres / len(rows))
     if case.auto is None:
         return Pilot(seconds=seconds, packings=len(rows), capped=capped)
-    figure = target_figure(case, {k: _stack(rows, k) for k in BAND_ARRAYS},
-                           _stack(rows, "bed_top"))
+    figure = target_figure(case, {k: stack(rows, k) for k in BAND_ARRAYS},
+                           stack(rows, "bed_top"))
     return Pilot(seconds=seconds, packings=len(rows), capped=False, figure=figure,
                  replicas=expected_replicas(case, len(rows), figure))
 
@@ -932,7 +699,8 @@ class _Prepared:
 def _results_fingerprint(out: Path) -> str | None:
     """The config fingerprint of a results file (None: not a results file)."""
     try:
-        return read_results(out).get("/@attrs", {}).get("config_fingerprint")
+        with open_results(out) as results:
+            return results["/@attrs"].get("config_fingerprint")
     except OSError:  # not an HDF5 file
         return None
 
@@ -990,6 +758,11 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
             raise SweepError(f"{store.directory} was written by packbed "
                              f"{manifest.get('packbed_version')}, this is {__version__}: "
                              "use --overwrite to discard it and start afresh")
+        changed = signature_differences(manifest.get("quantities"))
+        if changed is not None:
+            raise SweepError(f"{store.directory} holds packings analysed into other quantities "
+                             f"than this packbed computes ({changed}): use --overwrite to "
+                             "discard them and start afresh")
         notes += [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
         manifest["sessions"].append(session_info)
         manifest.update(config_fingerprint=fingerprint, packings=packing_fingerprints(cfg),
@@ -1283,24 +1056,6 @@ def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> Non
     )
 
 
-def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
-    """For a hamaker adhesion block: the radii it is evaluated at (each discrete size, or the
-    edges of the log-normal radius bins), the force ratio F/(m g) and the coefficient
-    K = min(1, F/(m g)) for each (moving, support) pair, and K_wall for each radius (0 without
-    wall adhesion). None for a constant K, which the parameters give already."""
-    adhesion = case.packing_spec().adhesion
-    if not hasattr(adhesion, "beta"):
-        return None
-    sizes = case.packing_spec().sizes
-    radii = np.asarray(sizes.radii if hasattr(sizes, "radii") else sizes.class_edges(),
-                       dtype=np.float64)
-    ratio = np.array([[adhesion.force_ratio(r, r2) for r2 in radii] for r in radii])
-    wall_ratio = np.array([adhesion.force_ratio(r, None) for r in radii])
-    return {"adhesion_radii": radii, "adhesion_force_ratio": ratio,
-            "adhesion_K": np.minimum(1.0, ratio), "adhesion_wall_force_ratio": wall_ratio,
-            "adhesion_K_wall": np.minimum(1.0, wall_ratio)}
-
-
 def adhesion_lines(case: Case) -> list[str]:
     """The derived adhesion of a hamaker case, for --dry-run and the summary, with a warning
     where F/(m g) > 1 caps K at 1 (such spheres stick at their first contact), and a note where
@@ -1329,7 +1084,14 @@ def adhesion_lines(case: Case) -> list[str]:
     return lines
 
 
-def summary_lines(data: dict, cases: list[Case]) -> list[str]:
+def mean_se(data: Mapping, group: str, name: str) -> tuple:
+    """(mean, standard error) of a summarised quantity (packbed.quantities) of a case group of
+    a results file (read_results' dictionary or open_results' reader)."""
+    mean, se, _ = summary_names(name)
+    return data[f"{group}/{mean}"], data[f"{group}/{se}"]
+
+
+def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
     """What the summary says of each case: its porosity with its error bar (not called bulk
     where there is no steady range), the window and the rule that chose it, and a warning for a
     drift with height or a segregating mixture."""
@@ -1338,7 +1100,7 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
     for case in cases:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
-        mean, se = data[f"{g}/bulk_porosity_mean"], data[f"{g}/bulk_porosity_se"]
+        mean, se = mean_se(data, g, "bulk_porosity")
         n_rep = int(attrs["n_analysed"])
         spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
                   else "from one packing (no standard error)")
@@ -1373,12 +1135,12 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
                          f"packings (standard error {attrs['target_figure']:.3g})")
         lines.extend(adhesion_lines(case))
         if attrs["drift_warning"]:
+            change, change_se = mean_se(data, g, "porosity_drift")
             lines.append(f"    WARNING: the porosity drifts with height by "
-                         f"{float(data[f'{g}/porosity_drift_mean']):+.4f} +/- "
-                         f"{float(data[f'{g}/porosity_drift_se']):.4f} across the window, more "
+                         f"{float(change):+.4f} +/- {float(change_se):.4f} across the window, more "
                          "than its standard error: see the height profile (plot --height)")
-        if f"{g}/class_fraction_mean" in data:
-            fractions, fse = data[f"{g}/class_fraction_mean"], data[f"{g}/class_fraction_se"]
+        if f"{g}/{summary_names('class_fraction')[0]}" in data:
+            fractions, fse = mean_se(data, g, "class_fraction")
             poured = getattr(case.params.sizes, "fractions", None)  # None: log-normal
             text = "    solids in the window by size class: " + ", ".join(
                 f"{f:.3f} +/- {e:.3f}" for f, e in zip(fractions, fse, strict=True))
@@ -1389,9 +1151,8 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
                 text += ")"
             lines.append(text)
         if attrs.get("segregation_warning"):
-            fractions = data[f"{g}/class_fraction_mean"]
-            change = data[f"{g}/composition_drift_mean"]
-            change_se = data[f"{g}/composition_drift_se"]
+            fractions = mean_se(data, g, "class_fraction")[0]
+            change, change_se = mean_se(data, g, "composition_drift")
             parts = ", ".join(f"class {j} {f:.3f} ({c:+.3f} +/- {e:.3f})"
                               for j, (f, c, e) in enumerate(zip(fractions, change, change_se,
                                                                 strict=True)))
@@ -1402,7 +1163,12 @@ def summary_lines(data: dict, cases: list[Case]) -> list[str]:
 
 
 def _print_summary(output: Path, cases: list[Case], rounds: _Rounds, wall: float) -> None:
-    data = read_results(output)
+    with open_results(output) as data:
+        _print_summary_of(data, output, cases, rounds, wall)
+
+
+def _print_summary_of(data: Mapping, output: Path, cases: list[Case], rounds: _Rounds,
+                      wall: float) -> None:
     print(f"wrote {output} in {_hms(wall)}")
     total = int(data["/@attrs"]["n_packings"])
     compute = sum(float(np.sum(data[f"/case_{c.index:03d}/timing/{name}"]))

@@ -8,7 +8,7 @@ import signal
 import numpy as np
 import pytest
 
-from packbed import sweep
+from packbed import analysis, sweep
 from packbed.config import (
     AutoReplicasConfig,
     ConfigError,
@@ -101,8 +101,8 @@ def test_packing_fingerprints_ignore_replicas_but_not_what_makes_a_packing():
 def _figure_after(cfg, case, n):
     """The decision figure over packings 0..n-1, each built on its own (not by the sweep)."""
     rows = [sweep.build_and_analyse(cfg, case, r)[1] for r in range(n)]
-    return sweep.target_figure(case, {k: np.stack([a[k] for a in rows])
-                                      for k in sweep.BAND_ARRAYS},
+    return analysis.target_figure(case, {k: np.stack([a[k] for a in rows])
+                                      for k in analysis.BAND_ARRAYS},
                                np.array([a["bed_top"] for a in rows]))
 
 

@@ -18,9 +18,10 @@ ONLY_IN = {"mpi4py": "parallel", "h5py": "io", "yaml": "config"}
 # Layers from the bottom: a module may import packbed modules of its own layer or below only.
 LAYERS = [
     {"kernels"},
-    {"packing", "profiles", "stats", "reference"},
+    {"packing", "profiles", "stats", "reference", "quantities"},
     {"check", "steady"},
     {"io", "parallel", "config"},
+    {"analysis"},
     {"sweep", "pack", "plot", "bench"},
 ]
 KERNEL_DEPENDENCIES = {"math", "numpy", "numba"}

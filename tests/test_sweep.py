@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pytest
 
-from packbed import parallel, sweep
+from packbed import analysis, parallel, sweep
 from packbed.check import CheckReport
 from packbed.config import DEFAULT_CONFIG_YAML, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
@@ -58,7 +58,7 @@ def test_each_packing_has_its_own_seed():
 
 def test_cost_estimates_rank_bigger_and_denser_beds_first():
     def estimate(text):
-        return sweep.estimate_spheres(expand_cases(load_config(text))[0])
+        return analysis.estimate_spheres(expand_cases(load_config(text))[0])
 
     mono = estimate("sizes: {radii: [0.05]}")
     assert 800 < mono < 1500  # about 0.58 / (4/3 pi 0.05^3) = 1108
@@ -436,7 +436,7 @@ analysis: {n_points: 21}
 def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys):
     # 1 L = 1 mm: 50 um glass beads (r = 0.025) on each other, F/mg = 1054: capped
     (case,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0e-3")))
-    derived = sweep.derived_adhesion(case)
+    derived = analysis.derived_adhesion(case)
     adhesion = case.packing_spec().adhesion
     for i, a in enumerate((0.05, 0.025)):
         assert derived["adhesion_K_wall"][i] == adhesion.coefficient(a, None)
@@ -447,7 +447,7 @@ def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys)
     # 1 L = 1 m: metre-sized spheres hardly adhere, no warning
     (big,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "1.0")))
     assert not any("WARNING" in line for line in sweep.adhesion_lines(big))
-    assert sweep.derived_adhesion(expand_cases(load_config(CONFIG))[0]) is None
+    assert analysis.derived_adhesion(expand_cases(load_config(CONFIG))[0]) is None
     path = tmp_path / "h.yaml"
     path.write_text(HAMAKER.replace("LENGTH", "1.0e-3"))
     assert run(path, "-o", tmp_path / "h.h5") == sweep.EXIT_OK
@@ -464,7 +464,7 @@ def test_derived_adhesion_is_the_engines_and_warns_when_capped(tmp_path, capsys)
 def test_a_derived_wall_coefficient_below_1_is_said_to_act_as_0(tmp_path, capsys):
     # 1 L = 0.05 m: K_wall = 0.21 and 0.84, which stick to no vertical wall (sin(theta) = 1)
     (case,) = expand_cases(load_config(HAMAKER.replace("LENGTH", "0.05")))
-    assert 0.0 < sweep.derived_adhesion(case)["adhesion_K_wall"].min() < 1.0
+    assert 0.0 < analysis.derived_adhesion(case)["adhesion_K_wall"].min() < 1.0
     notes = [line for line in sweep.adhesion_lines(case) if "K_wall < 1 has no effect" in line]
     assert len(notes) == 1
     assert "r = 0.05, 0.025" in notes[0]
@@ -493,7 +493,7 @@ def test_segregation_is_flagged_when_the_window_composition_changes_with_height(
     grows with height (or not), with noise: measure() flags the change."""
     (case,) = expand_cases(load_config("replicas: 30\nanalysis: {n_points: 11}\n"
                                        "sizes: {radii: [0.05, 0.025], fractions: [0.7, 0.3]}\n"))
-    edges = sweep.band_edges_of(case)
+    edges = analysis.band_edges_of(case)
     rng = np.random.default_rng(7)
     n_rep, n_bands = 30, edges.size - 1
     middle = 0.5 * (edges[:-1] + edges[1:])
@@ -505,7 +505,7 @@ def test_segregation_is_flagged_when_the_window_composition_changes_with_height(
         "coordination_bands": np.ones((n_rep, n_bands, 2)),
         "wall_contacts_bands": np.ones((n_rep, n_bands, 4)),
     }
-    measured = sweep.measure(case, bands, np.full(n_rep, 1.0))
+    measured = analysis.measure(case, bands, np.full(n_rep, 1.0))
     assert measured.attrs["segregation_warning"] == flagged
     change = measured.per_packing["composition_drift"][:, 1]
     height = np.diff(measured.per_packing["window"][0, 2])[0]
@@ -530,7 +530,7 @@ def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch
     box = timed[0].params.container
     assert box.height == 0.016
     assert 0.05 < box.lx == box.ly < 0.2  # sqrt(30,000 / 2.2 million) of the floor's side
-    assert sweep.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES
+    assert analysis.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES
     assert timed[0].params.analysis.n_points == round(1000 * box.lx) + 1
 
 

@@ -11,7 +11,7 @@ figures are computed directly with packbed.profiles, independently of the band a
 import numpy as np
 import pytest
 
-from packbed import sweep
+from packbed import analysis, sweep
 from packbed.config import expand_cases, load_config
 from packbed.profiles import Window, bulk_porosity, default_window, fold, porosity_profile
 from packbed.stats import summarize
@@ -33,8 +33,8 @@ def loose_top():
     case = expand_cases(cfg)[0]
     built = [sweep.build_and_analyse(cfg, case, r) for r in range(REPLICAS)]
     rows = [a for _, a, _ in built]
-    measured = sweep.measure(case, {n: np.stack([a[n] for a in rows])
-                                    for n in sweep.BAND_ARRAYS},
+    measured = analysis.measure(case, {n: np.stack([a[n] for a in rows])
+                                    for n in analysis.BAND_ARRAYS},
                              np.array([a["bed_top"] for a in rows]))
     return case, [p for p, _, _ in built], measured
 

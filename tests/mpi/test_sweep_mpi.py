@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from packbed import sweep
+from packbed import analysis, sweep
 from packbed.config import expand_cases, load_config
 from packbed.io import read_results, result_differences
 
@@ -39,8 +39,8 @@ def test_sweep_equals_packings_built_one_by_one(ctx, shared_dir):
             assert data[f"{g}/n_spheres"][replica] == arrays["n_spheres"]
             assert data[f"{g}/seed_entropy"][replica].tolist() == [2016, case.index, replica]
         # The window and its figures follow from the packings alone.
-        measured = sweep.measure(case, {n: np.stack([a[n] for a in rows])
-                                        for n in sweep.BAND_ARRAYS},
+        measured = analysis.measure(case, {n: np.stack([a[n] for a in rows])
+                                        for n in analysis.BAND_ARRAYS},
                                  np.array([a["bed_top"] for a in rows]))
         for name in ("porosity", "bulk_porosity", "window", "wall_contact_density"):
             assert data[f"{g}/{name}"].tobytes() == measured.per_packing[name].tobytes(), name
@@ -63,8 +63,8 @@ def _expected_count(cfg, case):
     rows = []
     for n in case.auto.counts():
         rows += [sweep.build_and_analyse(cfg, case, r)[1] for r in range(len(rows), n)]
-        figure = sweep.target_figure(case, {k: np.stack([a[k] for a in rows])
-                                            for k in sweep.BAND_ARRAYS},
+        figure = analysis.target_figure(case, {k: np.stack([a[k] for a in rows])
+                                            for k in analysis.BAND_ARRAYS},
                                      np.array([a["bed_top"] for a in rows]))
         if figure <= case.auto.target_se:
             return n, rows

@@ -1,0 +1,288 @@
+"""The analysis of packings: what a sweep computes of each packing and of a case's ensemble.
+
+analyse() reduces one packing to the arrays a checkpoint saves (the "packing" quantities of
+packbed.quantities); measure() chooses the case's window from all its packings and gives the
+window's figures ("window"); ensemble() adds the folded profiles and the summaries, and
+derived_adhesion() the case-wide adhesion arrays ("case"). What each quantity is, its unit and
+axes are registered in packbed.quantities; none of this knows about MPI, files or the command
+line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from packbed import packing as engine
+from packbed.config import Case, LogNormalSizesConfig
+from packbed.profiles import (
+    AXES,
+    DEFAULT_MARGIN_DIAMETERS,
+    SIDE_WALLS,
+    Window,
+    axis_order,
+    bed_top,
+    coordination_numbers,
+    fold,
+    porosity_profile,
+    subset_order,
+)
+from packbed.quantities import of_stage, summarized
+from packbed.stats import summarize
+from packbed.steady import (
+    band_edges,
+    band_figures,
+    core_porosity_bands,
+    drift,
+    fmt_z,
+    significant,
+    steady_range,
+    wall_zone_porosity_bands,
+    window_profile,
+    window_sum,
+)
+
+# The arrays analyse() returns for each packing (saved in the checkpoint store), and of them
+# the band figures measure() makes the case's window and its figures from: the checkpoints
+# hold them, the results file does not.
+RESULT_ARRAYS = tuple(q.name for q in of_stage("packing", mixture=False))
+CLASS_ARRAYS = tuple(q.name for q in of_stage("packing") if q.mixtures_only)
+BAND_ARRAYS = tuple(q.name for q in of_stage("packing") if not q.in_results)
+
+def n_classes(case: Case) -> int:
+    """Number of size classes the engine reports in size_class for this case."""
+    if isinstance(case.params.sizes, LogNormalSizesConfig):
+        return len(case.packing_spec().sizes.class_edges()) - 1
+    return len(case.params.sizes.radii)
+
+
+def estimate_spheres(case: Case) -> int:
+    """Rough number of spheres of one packing of the case (packbed.packing.estimate_spheres)."""
+    return engine.estimate_spheres(case.packing_spec())
+
+def margin(case: Case) -> float:
+    """The floor and side-wall margin: DEFAULT_MARGIN_DIAMETERS largest diameters."""
+    return DEFAULT_MARGIN_DIAMETERS * 2.0 * case.packing_spec().sizes.max_radius
+
+
+def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """(rect, core): the window's x-y rectangle (the margin clear of the side walls, or the
+    config's y range) and the bulk core inside it (rect, at least the margin from the walls)."""
+    p, m = case.params, margin(case)
+    x = (m, p.container.lx - m)
+    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.container.ly - m)
+    core = (x, (max(y[0], m), min(y[1], p.container.ly - m)))
+    return (x, tuple(map(float, y))), core
+
+
+def band_edges_of(case: Case) -> np.ndarray:
+    """The case's height bands, about one largest diameter each: from the floor margin to the
+    container height, or spanning the config's analysis.window.z exactly."""
+    p, m = case.params, margin(case)
+    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.container.height)
+    return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
+
+
+# The arrays analyse() returns for each packing: saved in the checkpoint store, gathered, and
+# turned into the results file's figures by measure() once the case's window is known.
+
+def result_names(case: Case) -> tuple[str, ...]:
+    """The names of the arrays analyse() returns for a packing of this case."""
+    return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
+
+def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
+    """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
+    height band (x profile, core solid volume by class, coordination, wall contacts), the
+    height profile, bed top, stuck and rested fractions, counts. ``contacts``: check()'s
+    report.contacts, if at hand (else the contacts are searched for)."""
+    p = case.params
+    c, r = packing.centers, packing.radii
+    box = (p.container.lx, p.container.ly, p.container.height)
+    rect, core = _rectangles(case)
+    bin_width = p.analysis.bin_width
+    if p.analysis.kind == "slab" and bin_width is None:
+        bin_width = p.container.lx / (p.analysis.n_points - 1)
+    classes = n_classes(case)
+    z_order = axis_order(c, "z")  # one sort for every profile and band volume along z
+    bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
+                         kind=p.analysis.kind, bin_width=bin_width,
+                         size_class=packing.size_class, n_classes=classes,
+                         coordination=coordination_numbers(c, r, box,
+                                                           sphere_contacts=contacts),
+                         z_order=z_order)
+    # The height profile over the window's x-y rectangle, floor to top included.
+    column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
+    height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column,
+                                      order=z_order)
+    counts = packing.status_counts()
+    by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
+    out = {
+        **bands,
+        "porosity_z": height_profile,
+        "bed_top": np.float64(bed_top(c, r)),
+        "stuck_fraction": np.float64(counts["stuck"] / packing.n_spheres),
+        "rested_fraction": np.float64(counts["rested"] / packing.n_spheres),
+        "n_spheres": np.int64(packing.n_spheres),
+        "n_by_class": by_class,
+        **{f"n_{name}": np.int64(value) for name, value in counts.items()},
+        "solid_volume": np.float64(packing.solid_volume),
+    }
+    if classes > 1:
+        solid = np.zeros((classes, height_profile.size))
+        for j in range(classes):
+            mine = packing.size_class == j
+            if np.any(mine):
+                solid[j] = 1.0 - porosity_profile(c[mine], r[mine], box, case.heights(),
+                                                  axis="z", window=column,
+                                                  order=subset_order(z_order, mine))
+        out["solid_fraction_z_by_class"] = solid
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """A case's window and what it gives: per-packing figures (the results file's datasets)
+    and the verdicts (case attributes) the summary reports."""
+
+    per_packing: dict[str, np.ndarray]
+    attrs: dict[str, object]
+
+
+def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measurement:
+    """The case's measuring window from all its packings' band figures (stacked in replica
+    order), and the window's figures for every packing: x profile, bulk porosity and its drift
+    with height, coordination, wall contacts, class composition and its drift.
+
+    The z range is the config's analysis.window.z, or else the steady range of the ensemble
+    (steady_range on the core porosity and the porosity within one largest diameter of the x
+    walls, where the first minimum lies); see
+    docs/profiles.md. Depends only on the packings, not on how they were computed."""
+    p, m = case.params, margin(case)
+    edges = band_edges_of(case)
+    rect, core = _rectangles(case)
+    porosity_bands = core_porosity_bands(bands["solid_volume_bands"], edges, core)
+    loose_top = False
+    if p.analysis.window.z is not None:
+        rule, k0, k1 = "given", 0, edges.size - 1
+        note = (f"window z = {fmt_z(edges[0])} to {fmt_z(edges[-1])} from the config "
+                "(analysis.window.z)")
+        # Above the candidates of the steady range (within the margin of the mean bed top) a
+        # given window takes in the loose top, or lies above the bed: not a bulk.
+        mean_top = float(np.mean(tops))
+        if edges[-1] > mean_top - m:
+            loose_top = True
+            where = ("lies above the bed" if edges[0] >= mean_top else
+                     f"reaches above z = {fmt_z(mean_top - m)}, into the loose top")
+            note += (f"; WARNING: it {where} (mean bed top {mean_top:.4g}; a bulk window ends "
+                     f"at least {m:.4g}, {DEFAULT_MARGIN_DIAMETERS:g} largest diameters, below "
+                     "it): not a bulk value")
+    else:
+        near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
+                                             p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
+        found = steady_range(edges, [porosity_bands, near_wall], tops, m,
+                             names=("core porosity", "near-wall porosity"))
+        rule = "steady" if found.steady else "no steady range"
+        k0, k1, note = found.k0, found.k1, found.reason
+    z0, z1 = float(edges[k0]), float(edges[k1])
+    height = z1 - z0
+    solid = window_sum(bands["solid_volume_bands"], k0, k1)
+    core_volume = (core[0][1] - core[0][0]) * (core[1][1] - core[1][0]) * height
+    coordination = window_sum(bands["coordination_bands"], k0, k1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_coord = coordination[:, 0] / coordination[:, 1]
+    faces = np.array([rect[1 - AXES.index(name[0])] for name in SIDE_WALLS])
+    face_area = (faces[:, 1] - faces[:, 0]) * height
+    n_rep = tops.size
+    bounds = np.array([[*rect[0]], [*rect[1]], [z0, z1]])
+    out = {
+        "porosity": window_profile(bands["porosity_bands"], edges, k0, k1),
+        "bulk_porosity": 1.0 - solid.sum(axis=1) / core_volume,
+        "bulk_porosity_bands": porosity_bands,
+        "porosity_drift": drift(porosity_bands, edges, k0, k1),
+        "mean_coordination": mean_coord,
+        "wall_contact_density": window_sum(bands["wall_contacts_bands"], k0, k1) / face_area,
+        "window": np.broadcast_to(bounds, (n_rep, 3, 2)).copy(),
+    }
+    bulk_se = summarize(out["bulk_porosity"]).sem
+    drifting = summarize(out["porosity_drift"])
+    attrs = {"window_rule": rule, "window_note": note, "loose_top_warning": loose_top,
+             "drift_warning": bool(significant(drifting.mean, drifting.sem, n_rep, bulk_se))}
+    classes = bands["solid_volume_bands"].shape[2]
+    if classes > 1:
+        band_solid = bands["solid_volume_bands"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            composition = band_solid / band_solid.sum(axis=2, keepdims=True)
+            out["class_fraction"] = solid / solid.sum(axis=1, keepdims=True)
+        out["composition_drift"] = drift(composition, edges, k0, k1)
+        changing = summarize(out["composition_drift"])
+        attrs["segregation_warning"] = bool(np.any(significant(changing.mean, changing.sem, n_rep)))
+    return Measurement(per_packing=out, attrs=attrs)
+
+def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
+    """The standard error that the case's replicas: auto compares with its target_se, from the
+    band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
+    largest over the points of the x profile, or the larger of the two (quantity: both). It is
+    what the results file would report for those n packings (nan below two)."""
+    measured = measure(case, bands, tops).per_packing
+    figures = []
+    if case.auto.quantity in ("bulk", "both"):
+        figures.append(summarize(measured["bulk_porosity"]).sem)
+    if case.auto.quantity in ("profile", "both"):
+        figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
+    return float(np.max(figures))
+
+def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
+    """For a hamaker adhesion block: the radii it is evaluated at (each discrete size, or the
+    edges of the log-normal radius bins), the force ratio F/(m g) and the coefficient
+    K = min(1, F/(m g)) for each (moving, support) pair, and K_wall for each radius (0 without
+    wall adhesion). None for a constant K, which the parameters give already."""
+    adhesion = case.packing_spec().adhesion
+    if not hasattr(adhesion, "beta"):
+        return None
+    sizes = case.packing_spec().sizes
+    radii = np.asarray(sizes.radii if hasattr(sizes, "radii") else sizes.class_edges(),
+                       dtype=np.float64)
+    ratio = np.array([[adhesion.force_ratio(r, r2) for r2 in radii] for r in radii])
+    wall_ratio = np.array([adhesion.force_ratio(r, None) for r in radii])
+    return {"adhesion_radii": radii, "adhesion_force_ratio": ratio,
+            "adhesion_K": np.minimum(1.0, ratio), "adhesion_wall_force_ratio": wall_ratio,
+            "adhesion_K_wall": np.minimum(1.0, wall_ratio)}
+
+
+def stack(rows: list[dict], name: str) -> np.ndarray:
+    """One array of every packing's rows, stacked in their order (replica order)."""
+    return np.stack([np.asarray(row[name]) for row in rows])
+
+
+@dataclasses.dataclass(frozen=True)
+class Ensemble:
+    """A case's results from its packings: the per-packing datasets of the "packing",
+    "window" and "fold" stages, the summaries (name -> mean, standard error, count), the
+    distance scale of the folded profiles (None without fold) and the window's verdicts."""
+
+    per_packing: dict[str, np.ndarray]
+    summaries: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    distance: np.ndarray | None
+    attrs: dict[str, object]
+
+
+def ensemble(case: Case, rows: list[dict[str, np.ndarray]]) -> Ensemble:
+    """Everything the results file holds of a case that its packings' analyse() arrays give
+    (rows in replica order, failed packings left out): the window's figures, the other arrays
+    stacked, the profiles folded over the x walls, and the summary of each summarised one."""
+    stacked = {name: stack(rows, name) for name in result_names(case)}
+    measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
+    per_packing = {**measured.per_packing, **stacked}
+    distance = None
+    if case.params.analysis.fold:
+        folded = fold(case.positions(), per_packing["porosity"], case.params.container.lx)
+        distance = folded.distance
+        per_packing["porosity_folded"] = folded.values
+    summaries = {}
+    for name in summarized():
+        if name in per_packing:
+            s = summarize(per_packing[name])
+            summaries[name] = (s.mean, s.sem, s.n)
+    return Ensemble(per_packing=per_packing, summaries=summaries, distance=distance,
+                    attrs=measured.attrs)
