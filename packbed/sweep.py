@@ -81,8 +81,6 @@ EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable (the SLURM 
 # packing is timed per sphere); a replicas: auto case builds its first `min` packings whole.
 PILOT_SECONDS = 0.5
 PILOT_MAX_SPHERES = 30_000
-# Packing fraction of sequential deposition at K = 0 and K = 1 (docs: anchors), for estimates.
-_PHI_K0, _PHI_K1 = 0.58, 0.15
 _BYTES_PER_SPHERE = 8 * 3 + 8 + 2 + 1 + 4 * 3  # centers, radii, size_class, status, supports
 DEFAULT_OUTPUT_NAME = "packbed-default.h5"
 
