@@ -50,6 +50,7 @@ RESULT_ARRAYS = tuple(q.name for q in of_stage("packing", mixture=False))
 CLASS_ARRAYS = tuple(q.name for q in of_stage("packing") if q.mixtures_only)
 BAND_ARRAYS = tuple(q.name for q in of_stage("packing") if not q.in_results)
 
+
 def n_classes(case: Case) -> int:
     """Number of size classes the engine reports in size_class for this case."""
     if isinstance(case.params.sizes, LogNormalSizesConfig):
@@ -60,6 +61,7 @@ def n_classes(case: Case) -> int:
 def estimate_spheres(case: Case) -> int:
     """Rough number of spheres of one packing of the case (packbed.packing.estimate_spheres)."""
     return engine.estimate_spheres(case.packing_spec())
+
 
 def margin(case: Case) -> float:
     """The floor and side-wall margin: DEFAULT_MARGIN_DIAMETERS largest diameters."""
@@ -84,12 +86,10 @@ def band_edges_of(case: Case) -> np.ndarray:
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
 
 
-# The arrays analyse() returns for each packing: saved in the checkpoint store, gathered, and
-# turned into the results file's figures by measure() once the case's window is known.
-
 def result_names(case: Case) -> tuple[str, ...]:
     """The names of the arrays analyse() returns for a packing of this case."""
     return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
+
 
 def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
@@ -219,6 +219,7 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
         attrs["segregation_warning"] = bool(np.any(significant(changing.mean, changing.sem, n_rep)))
     return Measurement(per_packing=out, attrs=attrs)
 
+
 def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
     """The standard error that the case's replicas: auto compares with its target_se, from the
     band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
@@ -231,6 +232,7 @@ def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) ->
     if case.auto.quantity in ("profile", "both"):
         figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
     return float(np.max(figures))
+
 
 def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
     """For a hamaker adhesion block: the radii it is evaluated at (each discrete size, or the
