@@ -1,10 +1,14 @@
 """Sweep configuration: strict YAML mapped onto frozen dataclasses, and its expansion into cases.
 
-The dataclasses below are the only place defaults live: the built-in config text
-(DEFAULT_CONFIG_YAML, printed by ``--print-config``) is rendered from them with the comments in
-their field metadata. Any sweepable parameter may be given as a list; the cases are the Cartesian
-product of all lists (or an explicit ``cases:`` list of overrides). Every error is a ConfigError
-whose one-line message names the key path, the value and what is allowed.
+The parameters of a packing are the engine's own tree (packbed.packing, fields declared with
+packbed.params): the case blocks box, sizes, adhesion, stopping and motion are templates made
+from those dataclasses (same names, defaults, docs, units and checks), and Case.packing_spec
+builds the engine's PackingSpec from them field by field. The config-only blocks below (replicas,
+analysis, output, ...) declare their fields the same way. The built-in config text
+(DEFAULT_CONFIG_YAML, printed by ``--print-config``) is rendered from the tree. Any sweepable
+parameter may be given as a list; the cases are the Cartesian product of all lists (or an
+explicit ``cases:`` list of overrides). Every error is a ConfigError whose one-line message names
+the key path, the value and what is allowed.
 """
 
 from __future__ import annotations
@@ -14,7 +18,6 @@ import difflib
 import hashlib
 import itertools
 import json
-import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -24,7 +27,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from packbed.packing import MOTION_MODELS, WALL_K_REASON, PackingSpec, parse_memory
+from packbed import packing as eng
+from packbed import params as tree
+from packbed.params import REQUIRED, ParameterError, block, param, show
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 
 
@@ -39,123 +44,12 @@ class Sweep:
     values: tuple
 
 
-# ---------------------------------------------------------------------------------------------
-# Value checks: each takes (value, key path) and returns the normalised value or raises.
-
-
-def _show(value: Any) -> str:
-    """A value as the user wrote it in YAML, shortened to fit a one-line message."""
-    if value is None:
-        text = "null"
-    elif isinstance(value, bool):
-        text = "true" if value else "false"
-    elif isinstance(value, (list, tuple)):
-        text = "[" + ", ".join(_show(v) for v in value) + "]"
-    elif isinstance(value, dict):
-        text = "{" + ", ".join(f"{k}: {_show(v)}" for k, v in value.items()) + "}"
-    else:
-        text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
 def _bad(path: str, value: Any, allowed: str) -> ConfigError:
-    return ConfigError(f"{path}: {_show(value)} is not allowed: {allowed}")
+    return ConfigError(f"{path}: {show(value)} is not allowed: {allowed}")
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False):
-    """Check for a finite number in [lo, hi] (or (lo, hi] with lo_open)."""
-    if lo is None:
-        allowed = "a number"
-    elif hi is None:
-        allowed = f"a number {'>' if lo_open else '>='} {lo:g}"
-    else:
-        allowed = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
-
-    def check(value, path):
-        if not _is_number(value) or not math.isfinite(value):
-            raise _bad(path, value, allowed)
-        if lo is not None and (value < lo or (lo_open and value == lo)):
-            raise _bad(path, value, allowed)
-        if hi is not None and value > hi:
-            raise _bad(path, value, allowed)
-        return float(value)
-
-    check.allowed = allowed
-    return check
-
-
-def _integer(lo: int):
-    """Check for an integer >= lo (an integral float such as 1e6 is accepted)."""
-    allowed = f"an integer >= {lo}"
-
-    def check(value, path):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if not isinstance(value, int) or isinstance(value, bool) or value < lo:
-            raise _bad(path, value, allowed)
-        return value
-
-    check.allowed = allowed
-    return check
-
-
-def _optional(inner):
-    """Allow null (None) besides what inner allows."""
-
-    def check(value, path):
-        if value is None:
-            return None
-        try:
-            return inner(value, path)
-        except ConfigError:
-            raise _bad(path, value, f"{inner.allowed} or null") from None
-
-    check.allowed = f"{inner.allowed} or null"
-    return check
-
-
-def _choice(*options: str):
-    allowed = "one of " + ", ".join(options)
-
-    def check(value, path):
-        if value not in options or not isinstance(value, str):
-            raise _bad(path, value, allowed)
-        return value
-
-    check.allowed = allowed
-    return check
-
-
-def _wall_coefficient(value, path):
-    """K_wall: 0 or 1 (see packbed.packing.WALL_K_REASON)."""
-    if not _is_number(value) or float(value) not in (0.0, 1.0):
-        raise _bad(path, value, _wall_coefficient.allowed)
-    return float(value)
-
-
-_wall_coefficient.allowed = "0 or 1 (" + WALL_K_REASON + ")"
-
-
-def _boolean(value, path):
-    if not isinstance(value, bool):
-        raise _bad(path, value, _boolean.allowed)
-    return value
-
-
-_boolean.allowed = "true or false"
-
-
-def _text(value, path):
-    if not isinstance(value, str):
-        raise _bad(path, value, _text.allowed)
-    return value
-
-
-_text.allowed = "a string"
+# ---------------------------------------------------------------------------------------------
+# Checks of config-only leaves (the general ones are in packbed.params).
 
 # The length unit's name when the config gives none: L, the container's unit.
 DEFAULT_LENGTH_UNIT = "L"
@@ -164,162 +58,75 @@ DEFAULT_LENGTH_UNIT = "L"
 def _unit_name(value, path):
     """A unit name for labels: 1 to 16 characters, no spaces (mm, um, m, L)."""
     if not isinstance(value, str) or not 0 < len(value) <= 16 or any(c.isspace() for c in value):
-        raise _bad(path, value, _unit_name.allowed)
+        raise tree.bad(path, value, _unit_name.allowed)
     return value
 
 
 _unit_name.allowed = "a unit name of 1 to 16 characters without spaces, e.g. mm"
 
 
-def _memory_size(value, path):
-    """A size in bytes: a number, or a string with a unit ("8GB", "512 MiB")."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise _bad(path, value, _memory_size.allowed)
-    try:
-        return parse_memory(value)
-    except ValueError:
-        raise _bad(path, value, _memory_size.allowed) from None
-
-
-_memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB, GB, TB "
-                        "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
-
-
-def _vector(element, *, length: int | None = None, what: str = "values"):
-    """Check for a list of values each accepted by element (exactly `length` of them if given)."""
-    allowed = f"a list of {length} {what}" if length else f"a non-empty list of {what}"
-
-    def check(value, path):
-        if not isinstance(value, list) or not value or (length and len(value) != length):
-            raise _bad(path, value, allowed)
-        return tuple(element(v, f"{path}[{i}]") for i, v in enumerate(value))
-
-    check.allowed = allowed
-    return check
-
-
 def _range_pair(value, path):
     """A [lo, hi] pair of non-negative numbers with lo < hi."""
-    lo, hi = _vector(_number(0.0), length=2, what="numbers")(value, path)
+    lo, hi = tree.vector(tree.number(0.0), length=2, what="numbers")(value, path)
     if not lo < hi:
-        raise _bad(path, value, "[lo, hi] with lo < hi")
+        raise tree.bad(path, value, "[lo, hi] with lo < hi")
     return (lo, hi)
 
 
 _range_pair.allowed = "a list [lo, hi] of numbers >= 0 with lo < hi"
 
 
-def _param(default, doc: str, check, *, unit: str = "1", sweep: bool = True, vector: bool = False,
-           example=None, default_factory=None):
-    """A config leaf: its default, a one-line doc, its check, its unit and whether it may vary."""
-    meta = {"doc": doc, "check": check, "unit": unit, "sweep": sweep, "vector": vector,
-            "example": example}
-    if default_factory is not None:
-        return field(default_factory=default_factory, metadata=meta)
-    if default is dataclasses.MISSING:
-        return field(metadata=meta)
-    return field(default=default, metadata=meta)
-
-
-def _block(cls, doc: str, *, variants: dict | None = None) -> dict:
-    """Field metadata of a nested mapping; variants name alternative dataclasses (a one-of)."""
-    return {"doc": doc, "block": cls, "variants": variants or {}}
-
-
 # ---------------------------------------------------------------------------------------------
-# The schema. Lengths are in the container's unit L (the paper: the container size, so L = 1).
-
-_REQUIRED = dataclasses.MISSING
-
-
-@dataclass(frozen=True)
-class ContainerConfig:
-    """Box [0, lx] x [0, ly] with its floor at z = 0, filled up to height."""
-
-    lx: float = _param(1.0, "length along x, the profile axis", _number(0.0, lo_open=True),
-                       unit="L")
-    ly: float = _param(1.0, "width along y", _number(0.0, lo_open=True), unit="L")
-    height: float = _param(1.0, "bed height: filling stops when a sphere would stick out above it",
-                           _number(0.0, lo_open=True), unit="L")
+# The case blocks of the engine's tree, as templates whose leaves may hold a Sweep. Lengths are
+# in the container's unit L (the paper: the container size, so L = 1).
 
 
-@dataclass(frozen=True)
-class DiscreteSizesConfig:
-    """Discrete size fractions: radii and the solid volume fraction of each."""
-
-    radii: tuple[float, ...] = _param(
-        (0.05,), "sphere radii, one per fraction",
-        _vector(_number(0.0, lo_open=True), what="numbers > 0"), unit="L", vector=True)
-    fractions: tuple[float, ...] = _param(
-        (1.0,), "solid volume fraction of each radius (they sum to 1)",
-        _vector(_number(0.0, 1.0), what="numbers in [0, 1]"), vector=True)
-
-
-@dataclass(frozen=True)
-class LogNormalSizesConfig:
-    """Truncated log-normal radii by volume: mass median and standard deviation of ln r."""
-
-    median_radius: float = _param(_REQUIRED, "volume-weighted median radius",
-                                  _number(0.0, lo_open=True), unit="L", example=0.02)
-    sigma: float = _param(_REQUIRED, "standard deviation of ln r", _number(0.0, lo_open=True),
-                          example=0.3)
-    r_min: float = _param(_REQUIRED, "smallest radius", _number(0.0, lo_open=True), unit="L",
-                          example=0.01)
-    r_max: float = _param(_REQUIRED, "largest radius", _number(0.0, lo_open=True), unit="L",
-                          example=0.05)
+def _template(cls, name: str, fields: list[dataclasses.Field], doc: str):
+    """A frozen dataclass with the given engine leaves (name, default, metadata) that checks
+    nothing itself: its leaves are checked as parsed, and may hold a Sweep of values. engine:
+    the dataclass it stands for (None for a group of PackingSpec leaves)."""
+    specs = []
+    for f in fields:
+        if f.default is dataclasses.MISSING:
+            specs.append((f.name, Any, dataclasses.field(metadata=f.metadata)))
+        else:
+            specs.append((f.name, Any, dataclasses.field(default=f.default, metadata=f.metadata)))
+    made = dataclasses.make_dataclass(name, specs, frozen=True, kw_only=True,
+                                      namespace={"engine": cls, "__module__": __name__})
+    made.__doc__ = doc
+    return made
 
 
-@dataclass(frozen=True)
-class ConstantAdhesionConfig:
-    """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
+# The template of each block dataclass of PackingSpec and of its variants.
+_TEMPLATES: dict[type, type] = {
+    cls: _template(cls, f"{cls.__name__}Config", list(dataclasses.fields(cls)),
+                   cls.__doc__.splitlines()[0])
+    for f in dataclasses.fields(eng.PackingSpec) if tree.is_block(f)
+    for cls in (f.metadata["block"], *f.metadata["variants"].values())
+}
+BoxConfig = _TEMPLATES[eng.Box]
+DiscreteSizesConfig = _TEMPLATES[eng.DiscreteSizes]
+LogNormalSizesConfig = _TEMPLATES[eng.LogNormalSizes]
+ConstantAdhesionConfig = _TEMPLATES[eng.ConstantAdhesion]
+HamakerAdhesionConfig = _TEMPLATES[eng.HamakerAdhesion]
 
-    K: float = _param(0.0, "sphere-sphere adhesion coefficient", _number(0.0, 1.0))
-    K_wall: float = _param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
-
-
-@dataclass(frozen=True)
-class HamakerAdhesionConfig:
-    """K from eq. (2): van der Waals force A r* / (6 H0^2) against the sphere's weight."""
-
-    hamaker_constant: float = _param(_REQUIRED, "Hamaker constant A", _number(0.0, lo_open=True),
-                                     unit="J", example=1.0e-19)
-    separation: float = _param(_REQUIRED, "intermolecular distance H0", _number(0.0, lo_open=True),
-                               unit="m", example=4.0e-10)
-    density: float = _param(_REQUIRED, "particle density", _number(0.0, lo_open=True),
-                            unit="kg/m3", example=2650.0)
-    length_scale: float = _param(_REQUIRED, "metres per length unit L",
-                                 _number(0.0, lo_open=True), unit="m", example=1.0e-3)
-    gravity: float = _param(9.81, "gravitational acceleration", _number(0.0, lo_open=True),
-                            unit="m/s2")
-    wall: bool = _param(False, "whether the walls attract too (with r* = 2 r)", _boolean)
-
-
-@dataclass(frozen=True)
-class StoppingConfig:
-    """Extra stop conditions besides a full bed (null: not used)."""
-
-    max_spheres: int | None = _param(None, "stop after this many spheres",
-                                     _optional(_integer(1)))
-    max_solid_volume: float | None = _param(None, "stop once this solid volume is deposited",
-                                            _optional(_number(0.0, lo_open=True)), unit="L3")
-    max_overflows: int = _param(0, "spheres in a row that would stick out above the bed, dropped, "
-                                "before the bed is full (0: at the first; a monolayer needs "
-                                "a few hundred)", _integer(0))
-    max_events_per_sphere: int = _param(PackingSpec.max_events_per_sphere,
-                                        "events a sphere may take to come to rest; one that "
-                                        "takes more is a failure (see on_failure)", _integer(1))
-    max_memory: int | None = _param(None, "refuse a packing whose estimated memory is above "
-                                    "this (the memory available is always a limit)",
-                                    _optional(_memory_size), unit="bytes", sweep=False)
+# Blocks of PackingSpec leaves listed together in YAML (a leaf's metadata "group"), with the
+# doc --print-config shows.
+_GROUP_DOCS = {"stopping": "Extra stop conditions besides a full bed (null: not used)."}
+_GROUPS = {group: _template(None, f"{group.capitalize()}Config",
+                            [f for f in dataclasses.fields(eng.PackingSpec)
+                             if f.metadata.get("group") == group], doc)
+           for group, doc in _GROUP_DOCS.items()}
+StoppingConfig = _GROUPS["stopping"]
 
 
 @dataclass(frozen=True)
 class WindowConfig:
     """Measuring window (null: y 3 diameters clear of the y walls, z the steady range)."""
 
-    y: tuple[float, float] | None = _param(None, "[lo, hi] range of y", _optional(_range_pair),
+    y: tuple[float, float] | None = param(None, "[lo, hi] range of y", tree.optional(_range_pair),
                                            unit="L", vector=True)
-    z: tuple[float, float] | None = _param(None, "[lo, hi] range of z", _optional(_range_pair),
+    z: tuple[float, float] | None = param(None, "[lo, hi] range of z", tree.optional(_range_pair),
                                            unit="L", vector=True)
 
 
@@ -327,25 +134,24 @@ class WindowConfig:
 class AnalysisConfig:
     """Porosity profile along x: resolution, plane or slab average, window, folding."""
 
-    n_points: int = _param(1001, "profile points from x = 0 to lx (or give dx instead)",
-                           _integer(2))
-    dx: float | None = _param(None, "profile spacing (must divide lx; replaces n_points)",
-                              _optional(_number(0.0, lo_open=True)), unit="L")
-    kind: str = _param("plane", "plane: porosity of the plane x = const; slab: of a slab of "
-                       "width bin_width", _choice("plane", "slab"))
-    bin_width: float | None = _param(None, "slab width for kind: slab (null: the spacing)",
-                                     _optional(_number(0.0, lo_open=True)), unit="L")
-    window: WindowConfig = field(default_factory=WindowConfig,
-                                 metadata=_block(WindowConfig, "measuring window"))
-    fold: bool = _param(True, "also store the average of both walls vs distance from the nearer",
-                        _boolean)
+    n_points: int = param(1001, "profile points from x = 0 to lx (or give dx instead)",
+                           tree.integer(2))
+    dx: float | None = param(None, "profile spacing (must divide lx; replaces n_points)",
+                              tree.optional(tree.number(0.0, lo_open=True)), unit="L")
+    kind: str = param("plane", "plane: porosity of the plane x = const; slab: of a slab of "
+                       "width bin_width", tree.choice("plane", "slab"))
+    bin_width: float | None = param(None, "slab width for kind: slab (null: the spacing)",
+                                     tree.optional(tree.number(0.0, lo_open=True)), unit="L")
+    window: WindowConfig = block(WindowConfig, "measuring window")
+    fold: bool = param(True, "also store the average of both walls vs distance from the nearer",
+                        tree.boolean)
 
 
 @dataclass(frozen=True)
 class OutputConfig:
     """What goes into the results file besides the profiles."""
 
-    save_particles: bool = _param(False, "store every packing's spheres (large!)", _boolean,
+    save_particles: bool = param(False, "store every packing's spheres (large!)", tree.boolean,
                                   sweep=False)
 
 
@@ -353,16 +159,16 @@ class OutputConfig:
 class AutoReplicasConfig:
     """replicas: {auto: ...}: packings in batches until the standard error reaches a target."""
 
-    target_se: float = _param(_REQUIRED, "standard error to reach (of the bulk porosity, or of "
-                              "every point of the x profile)", _number(0.0, lo_open=True),
+    target_se: float = param(REQUIRED, "standard error to reach (of the bulk porosity, or of "
+                              "every point of the x profile)", tree.number(0.0, lo_open=True),
                               sweep=False, example=0.001)
-    quantity: str = _param("bulk", "bulk: the bulk porosity; profile: every point of the x "
-                           "profile; both", _choice("bulk", "profile", "both"), sweep=False)
-    min: int = _param(8, "packings before the first decision", _integer(2), sweep=False)
-    max: int = _param(2000, "packings at most (the target may not be reached)", _integer(2),
+    quantity: str = param("bulk", "bulk: the bulk porosity; profile: every point of the x "
+                           "profile; both", tree.choice("bulk", "profile", "both"), sweep=False)
+    min: int = param(8, "packings before the first decision", tree.integer(2), sweep=False)
+    max: int = param(2000, "packings at most (the target may not be reached)", tree.integer(2),
                       sweep=False)
-    batch: int = _param(8, "packings added per decision (a multiple of the ranks keeps "
-                        "them busy)", _integer(1), sweep=False)
+    batch: int = param(8, "packings added per decision (a multiple of the ranks keeps "
+                        "them busy)", tree.integer(1), sweep=False)
 
     def counts(self) -> list[int]:
         """The replica counts at which the standard error is evaluated: min, min + batch, ...,
@@ -380,7 +186,7 @@ def _replicas(value, path):
             extra = [k for k in value if k != "auto"]
             if extra:
                 raise _unknown_key(path, extra[0], ["auto"])
-            raise _bad(path, value, _replicas.allowed)
+            raise tree.bad(path, value, _replicas.allowed)
         inner = _join(path, "auto")
         auto = _build(AutoReplicasConfig, _parse_block(AutoReplicasConfig, value["auto"], inner),
                       inner)
@@ -388,57 +194,71 @@ def _replicas(value, path):
             raise _bad(_join(inner, "min"), auto.min, f"at most max = {auto.max}")
         return auto
     try:
-        return _integer(1)(value, path)
-    except ConfigError:
-        raise _bad(path, value, _replicas.allowed) from None
+        return tree.integer(1)(value, path)
+    except ParameterError:
+        raise tree.bad(path, value, _replicas.allowed) from None
 
 
-_replicas.allowed = ("an integer >= 1, or {auto: {target_se: SE, quantity: bulk|profile|both, "
-                     "min: 8, max: 2000, batch: 8}}")
+_replicas.allowed = (
+    "an integer >= 1, or {auto: {target_se: SE, quantity: bulk|profile|both, "
+    + ", ".join(f"{name}: {getattr(AutoReplicasConfig, name)}" for name in ("min", "max", "batch"))
+    + "}}")
 
 
-@dataclass(frozen=True)
-class CaseTemplate:
-    """One case, or with Sweep leaves a family of cases: everything that defines its packings."""
 
-    name: str = _param("", "label of the case(s) in the output", _text, sweep=False)
-    replicas: int | AutoReplicasConfig = _param(  # noqa: RUF009 (the default, 2000, is an int)
-        2000, "independent packings per case, or {auto: {target_se: 0.001}} (README)",
-        _replicas, sweep=False)
-    motion: str = _param(PackingSpec.motion, "the motion model that settles each sphere: "
-                         "quasistatic (steepest-descent rolling, docs/model.md)",
-                         _choice(*MOTION_MODELS))
-    container: ContainerConfig = field(default_factory=ContainerConfig,
-                                       metadata=_block(ContainerConfig, "container"))
-    sizes: DiscreteSizesConfig | LogNormalSizesConfig = field(
-        default_factory=DiscreteSizesConfig,
-        metadata=_block(DiscreteSizesConfig, "sphere sizes",
-                        variants={"lognormal": LogNormalSizesConfig}))
-    adhesion: ConstantAdhesionConfig | HamakerAdhesionConfig = field(
-        default_factory=ConstantAdhesionConfig,
-        metadata=_block(ConstantAdhesionConfig, "adhesion",
-                        variants={"hamaker": HamakerAdhesionConfig}))
-    stopping: StoppingConfig = field(default_factory=StoppingConfig,
-                                     metadata=_block(StoppingConfig, "stop conditions"))
-    analysis: AnalysisConfig = field(default_factory=AnalysisConfig,
-                                     metadata=_block(AnalysisConfig, "profiles"))
+
+# The order of the case blocks, which is the order in which their lists are expanded (the first
+# varying slowest) and so fixes the case indices and seeds of a config; a PackingSpec field or
+# group not listed comes after these, in declaration order.
+_CASE_ORDER = ("motion", "box", "sizes", "adhesion", "stopping")
+
+
+def _case_template():
+    """CaseTemplate: name and replicas, the entries of PackingSpec (a block's template, a
+    group's block or a leaf) in _CASE_ORDER, then analysis."""
+    entries: dict[str, tuple] = {}
+    for f in dataclasses.fields(eng.PackingSpec):
+        group = f.metadata.get("group")
+        if group:
+            entries[group] = block(_GROUPS[group], group)
+        elif tree.is_block(f):
+            entries[f.name] = block(_TEMPLATES[f.metadata["block"]], f.metadata["doc"],
+                                    variants={k: _TEMPLATES[v]
+                                              for k, v in f.metadata["variants"].items()})
+        else:
+            entries[f.name] = dataclasses.field(default=f.default, metadata=f.metadata)
+    keys = [k for k in _CASE_ORDER if k in entries] + [k for k in entries if k not in _CASE_ORDER]
+    specs = [
+        ("name", str, param("", "label of the case(s) in the output", tree.text, sweep=False)),
+        ("replicas", Any, param(2000, "independent packings per case, or {auto: {target_se: "
+                                "0.001}} (README)", _replicas, sweep=False)),
+        *[(k, Any, entries[k]) for k in keys],
+        ("analysis", AnalysisConfig, block(AnalysisConfig, "profiles")),
+    ]
+    made = dataclasses.make_dataclass("CaseTemplate", specs, frozen=True,
+                                      namespace={"__module__": __name__})
+    made.__doc__ = ("One case, or with Sweep leaves a family of cases: everything that defines "
+                    "its packings.")
+    return made
+
+
+CaseTemplate = _case_template()
 
 
 @dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep: the seed, the output options and the case templates to expand."""
 
-    base_seed: int = _param(2016, "packing (case c, replica r) is seeded by "
-                            "SeedSequence([base_seed, c, r])", _integer(0), sweep=False)
-    length_unit: str = _param(DEFAULT_LENGTH_UNIT, "name of the length unit L, e.g. mm: "
+    base_seed: int = param(2016, "packing (case c, replica r) is seeded by "
+                            "SeedSequence([base_seed, c, r])", tree.integer(0), sweep=False)
+    length_unit: str = param(DEFAULT_LENGTH_UNIT, "name of the length unit L, e.g. mm: "
                               "labels, summary and units in the results file", _unit_name,
                               sweep=False)
-    on_failure: str = _param("abort", "a packing the engine cannot build or that fails check(): "
+    on_failure: str = param("abort", "a packing the engine cannot build or that fails check(): "
                              "abort ends the sweep; record stores its seed, error and last "
                              "position in the results file and leaves it out of the statistics",
-                             _choice("abort", "record"), sweep=False)
-    output: OutputConfig = field(default_factory=OutputConfig,
-                                 metadata=_block(OutputConfig, "output"))
+                             tree.choice("abort", "record"), sweep=False)
+    output: OutputConfig = block(OutputConfig, "output")
     cases: tuple[CaseTemplate, ...] = field(default=(CaseTemplate(),))
     text: str = field(default="", compare=False, repr=False)
     source: str = field(default="<built-in default>", compare=False)
@@ -467,37 +287,26 @@ class Case:
 
     def positions(self):
         """Profile positions along x: n_points evenly spaced from 0 to lx inclusive."""
-        return np.linspace(0.0, self.params.container.lx, self.params.analysis.n_points)
+        return np.linspace(0.0, self.params.box.lx, self.params.analysis.n_points)
 
     def heights(self):
         """Height-profile positions: from the floor to the container height, at about the x
         spacing (the nearest whole number of steps)."""
-        box, n_points = self.params.container, self.params.analysis.n_points
+        box, n_points = self.params.box, self.params.analysis.n_points
         steps = max(1, round(box.height / (box.lx / (n_points - 1))))
         return np.linspace(0.0, box.height, steps + 1)
 
-    def packing_spec(self):
-        """The engine's PackingSpec for this case (the engine validates it again)."""
-        from packbed import packing as eng
-
-        p = self.params
-        if isinstance(p.sizes, LogNormalSizesConfig):
-            sizes = eng.LogNormalSizes(p.sizes.median_radius, p.sizes.sigma, p.sizes.r_min,
-                                       p.sizes.r_max)
-        else:
-            sizes = eng.DiscreteSizes(radii=p.sizes.radii, volume_fractions=p.sizes.fractions)
-        if isinstance(p.adhesion, HamakerAdhesionConfig):
-            adhesion = eng.HamakerAdhesion(
-                **{f.name: getattr(p.adhesion, f.name) for f in dataclasses.fields(p.adhesion)})
-        else:
-            adhesion = eng.ConstantAdhesion(k=p.adhesion.K, k_wall=p.adhesion.K_wall)
-        box = eng.Box(lx=p.container.lx, ly=p.container.ly, height=p.container.height)
-        return eng.PackingSpec(sizes=sizes, box=box, adhesion=adhesion, motion=p.motion,
-                               max_spheres=p.stopping.max_spheres,
-                               max_solid_volume=p.stopping.max_solid_volume,
-                               max_overflows=p.stopping.max_overflows,
-                               max_events_per_sphere=p.stopping.max_events_per_sphere,
-                               max_memory=p.stopping.max_memory)
+    def packing_spec(self) -> eng.PackingSpec:
+        """The engine's PackingSpec for this case, field by field (the engine checks it again)."""
+        kwargs = {}
+        for f in dataclasses.fields(eng.PackingSpec):
+            group = f.metadata.get("group")
+            value = getattr(getattr(self.params, group) if group else self.params, f.name)
+            if tree.is_block(f):
+                value = value.engine(**{g.name: getattr(value, g.name)
+                                        for g in dataclasses.fields(value)})
+            kwargs[f.name] = value
+        return eng.PackingSpec(**kwargs)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -513,7 +322,7 @@ class _Loader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 mark = key_node.start_mark
-                raise ConfigError(f"duplicate key {_show(key)} at line {mark.line + 1}")
+                raise ConfigError(f"duplicate key {show(key)} at line {mark.line + 1}")
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
@@ -539,6 +348,8 @@ def _read_yaml(text: str) -> Any:
 # Parsing: raw YAML -> validated partial trees (dicts) -> merged -> dataclasses.
 
 _VARIANT = "__variant__"
+# Case keys of earlier versions, refused with their new name.
+_RENAMED = {"container": "box"}
 # Keys that replace each other (both are only in AnalysisConfig): giving one drops the other.
 _EXCLUSIVE = {"n_points": "dx", "dx": "n_points"}
 
@@ -555,7 +366,21 @@ def _unknown_key(path: str, key: Any, allowed: list[str]) -> ConfigError:
                        + ", ".join(allowed))
 
 
+def _refuse_renamed(path: str, key: Any) -> None:
+    """Refuse a case key of an earlier version, naming its new name."""
+    if key in _RENAMED:
+        raise ConfigError(f"{_join(path, key)}: renamed to {_RENAMED[key]} in packbed 0.3.0 "
+                          f"(the same keys inside): write {_RENAMED[key]}: instead")
+
+
 def _parse_leaf(f: dataclasses.Field, value: Any, path: str) -> Any:
+    try:
+        return _check_leaf(f, value, path)
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _check_leaf(f: dataclasses.Field, value: Any, path: str) -> Any:
     meta = f.metadata
     check = meta["check"]
     if isinstance(value, list) and (not meta["vector"] or any(isinstance(v, list)
@@ -575,10 +400,12 @@ def _parse_block(cls, raw: Any, path: str, variants: tuple[str, ...] = ()) -> di
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if not isinstance(raw, dict):
         what = path or "the config"
-        raise ConfigError(f"{what}: {_show(raw)} is not allowed: a mapping with the keys "
+        raise ConfigError(f"{what}: {show(raw)} is not allowed: a mapping with the keys "
                           + ", ".join(fields))
     out: dict = {}
     for key, value in raw.items():
+        if cls is CaseTemplate:
+            _refuse_renamed(path, key)
         if key not in fields:
             raise _unknown_key(path, key, [*fields, *variants])
         f = fields[key]
@@ -621,15 +448,15 @@ def _merge(base: dict, override: dict) -> dict:
     return out
 
 
-def _build(cls, tree: dict, path: str):
+def _build(cls, given: dict, path: str):
     """Make the dataclass cls from a merged partial tree; missing keys take their defaults."""
     kwargs = {}
     for f in dataclasses.fields(cls):
-        if f.name not in tree:
+        if f.name not in given:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise ConfigError(f"{_join(path, f.name)}: missing (required in {path})")
             continue
-        value = tree[f.name]
+        value = given[f.name]
         if "block" in f.metadata:
             variant = value.get(_VARIANT)
             sub = f.metadata["variants"][variant] if variant else f.metadata["block"]
@@ -650,9 +477,10 @@ def _parse_top(raw: Any) -> SweepConfig:
                *[f.name for f in dataclasses.fields(CaseTemplate)],
                "output", "cases"]
     if not isinstance(raw, dict):
-        raise ConfigError(f"{_show(raw)} is not allowed: the config must be a mapping with the "
+        raise ConfigError(f"{show(raw)} is not allowed: the config must be a mapping with the "
                           "keys " + ", ".join(allowed))
     for key in raw:
+        _refuse_renamed("", key)
         if key not in template_fields and key not in _TOP_ONLY:
             raise _unknown_key("", key, allowed)
     top = {k: v for k, v in raw.items() if k in ("base_seed", "on_failure", "length_unit",
@@ -709,25 +537,12 @@ def _substitute(obj, values: dict[str, Any], path: str = ""):
 
 def _resolve(params: CaseTemplate) -> CaseTemplate:
     """Check what involves several parameters; turn dx into n_points."""
-    box, sizes, analysis = params.container, params.sizes, params.analysis
-    if isinstance(sizes, DiscreteSizesConfig):
-        if len(sizes.fractions) != len(sizes.radii):
-            raise _bad("sizes.fractions", list(sizes.fractions),
-                       f"one fraction per radius (radii has {len(sizes.radii)})")
-        repeated = sorted({r for r in sizes.radii if sizes.radii.count(r) > 1})
-        if repeated:
-            raise _bad("sizes.radii", list(sizes.radii),
-                       f"distinct radii ({_show(repeated[0])} is given more than once: one size "
-                       "fraction per radius, with the sum of its volume fractions)")
-        total = math.fsum(sizes.fractions)
-        if abs(total - 1.0) > 1e-9:
-            raise _bad("sizes.fractions", list(sizes.fractions),
-                       f"fractions that sum to 1 (they sum to {total:.12g})")
+    box, analysis = params.box, params.analysis
     if analysis.dx is not None:
         steps = box.lx / analysis.dx
         if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
             raise _bad("analysis.dx", analysis.dx,
-                       f"a spacing that divides container.lx = {box.lx:g} into whole steps")
+                       f"a spacing that divides box.lx = {box.lx:g} into whole steps")
         analysis = dataclasses.replace(analysis, n_points=round(steps) + 1)
     if analysis.bin_width is not None:
         if analysis.kind != "slab":
@@ -735,8 +550,8 @@ def _resolve(params: CaseTemplate) -> CaseTemplate:
                        "null unless analysis.kind is slab")
         if analysis.bin_width > box.lx:
             raise _bad("analysis.bin_width", analysis.bin_width,
-                       f"a width up to container.lx = {box.lx:g}")
-    for axis, limit, name in (("y", box.ly, "container.ly"), ("z", box.height, "container.height")):
+                       f"a width up to box.lx = {box.lx:g}")
+    for axis, limit, name in (("y", box.ly, "box.ly"), ("z", box.height, "box.height")):
         window = getattr(analysis.window, axis)
         if window is not None and window[1] > limit:
             raise _bad(f"analysis.window.{axis}", list(window),
@@ -744,20 +559,19 @@ def _resolve(params: CaseTemplate) -> CaseTemplate:
     return dataclasses.replace(params, analysis=analysis)
 
 
-def _check_measurable(params: CaseTemplate) -> None:
+def _check_measurable(spec: eng.PackingSpec) -> None:
     """The default window must leave a core: every side longer than twice its margin."""
-    box, sizes = params.container, params.sizes
-    r_max = max(sizes.radii) if isinstance(sizes, DiscreteSizesConfig) else sizes.r_max
-    margin = DEFAULT_MARGIN_DIAMETERS * 2.0 * r_max
+    box = spec.box
+    margin = DEFAULT_MARGIN_DIAMETERS * 2.0 * spec.sizes.max_radius
     if min(box.lx, box.ly, box.height) <= 2.0 * margin:
-        raise _bad("container", {"lx": box.lx, "ly": box.ly, "height": box.height},
+        raise _bad("box", {"lx": box.lx, "ly": box.ly, "height": box.height},
                    f"every side longer than {2.0 * margin:g}: the bulk porosity is measured "
                    f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of every "
                    "side wall and above the floor (or use smaller spheres)")
 
 
 def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:
-    parts = [f"{path.rsplit('.', 1)[-1]}={_show(list(v) if isinstance(v, tuple) else v)}"
+    parts = [f"{path.rsplit('.', 1)[-1]}={show(list(v) if isinstance(v, tuple) else v)}"
              for path, v in swept]
     if name and parts:
         return f"{name}: " + ", ".join(parts)
@@ -782,14 +596,13 @@ def expand_cases(cfg: SweepConfig) -> list[Case]:
             if label in labelled:
                 # The label is how the output, the summary and plots tell the cases apart.
                 where = f"cases[{entry}]" if len(cfg.cases) > 1 else "name"
-                raise ConfigError(f"{where}: case {index} would be labelled {_show(label)}, as "
+                raise ConfigError(f"{where}: case {index} would be labelled {show(label)}, as "
                                   f"case {labelled[label]} is: give the cases different names")
             labelled[label] = index
             try:
                 params = _resolve(_substitute(template, dict(swept)))
                 case = Case(index=index, label=label, params=params, swept=swept)
-                case.packing_spec()
-                _check_measurable(params)
+                _check_measurable(case.packing_spec())
             except (ConfigError, ValueError) as exc:
                 where = f"case {index}" if label == f"case {index}" else f"case {index} ({label})"
                 raise ConfigError(f"{where}: {exc}") from None
@@ -911,16 +724,16 @@ def load_config(source: str | os.PathLike | None = None) -> SweepConfig:
 
 
 def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
-    """(key path, value, unit) of every parameter of a case, mirroring the YAML structure."""
+    """(key path, value, unit) of every parameter of a case, mirroring the YAML structure: the
+    packing's are the names of params.parameters(case.packing_spec()), as both files store them."""
     out = []
 
     def walk(obj, path: str) -> None:
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
             p = _join(path, f.name)
-            if "block" in f.metadata:
-                variant = next((name for name, cls in f.metadata["variants"].items()
-                                if isinstance(value, cls)), None)
+            if tree.is_block(f):
+                variant = tree.variant_of(f, value)
                 walk(value, _join(p, variant) if variant else p)
             elif isinstance(value, AutoReplicasConfig):
                 walk(value, _join(p, "auto"))

@@ -10,10 +10,11 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from packbed import params as tree
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
@@ -21,6 +22,7 @@ from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamake
 from packbed.kernels.container import box_walls
 from packbed.kernels.filling import MOTION_MODELS
 from packbed.kernels.grid import grid_insert, make_grids
+from packbed.params import REQUIRED, block, param
 
 ON_BOTTOM = _dep.ON_BOTTOM
 STUCK = _dep.STUCK
@@ -45,7 +47,7 @@ _STOP_NAMES = {
 
 def _require(condition: bool, name: str, value, allowed: str) -> None:
     if not condition:
-        raise ValueError(f"{name} = {value!r} is not allowed: {allowed}")
+        raise tree.bad(name, value, allowed)
 
 
 def _finite_positive(name: str, value) -> float:
@@ -64,13 +66,14 @@ def _finite_positive(name: str, value) -> float:
 class Box:
     """Rectangular container [0, lx] x [0, ly] with its floor at z = 0; filled up to height."""
 
-    lx: float = 1.0
-    ly: float = 1.0
-    height: float = 1.0
+    lx: float = param(1.0, "length along x, the profile axis", tree.number(0.0, lo_open=True),
+                      unit="L")
+    ly: float = param(1.0, "width along y", tree.number(0.0, lo_open=True), unit="L")
+    height: float = param(1.0, "bed height: filling stops when a sphere would stick out above it",
+                          tree.number(0.0, lo_open=True), unit="L")
 
     def __post_init__(self):
-        for name in ("lx", "ly", "height"):
-            object.__setattr__(self, name, _finite_positive(f"box.{name}", getattr(self, name)))
+        tree.check_leaves(self, "box")
 
     def as_array(self) -> np.ndarray:
         """(lx, ly, height) as the float64 array the kernels take."""
@@ -79,43 +82,30 @@ class Box:
 
 @dataclass(frozen=True)
 class DiscreteSizes:
-    """Size fractions: radii and the solid volume fraction of each (summing to 1)."""
+    """Discrete size fractions: radii and the solid volume fraction of each."""
 
-    radii: tuple[float, ...] = (0.05,)
-    volume_fractions: tuple[float, ...] = (1.0,)
+    radii: tuple[float, ...] = param(
+        (0.05,), "sphere radii, one per fraction",
+        tree.vector(tree.number(0.0, lo_open=True), what="numbers > 0"), unit="L", vector=True)
+    fractions: tuple[float, ...] = param(
+        (1.0,), "solid volume fraction of each radius (they sum to 1)",
+        tree.vector(tree.number(0.0, 1.0), what="numbers in [0, 1]"), vector=True)
 
     def __post_init__(self):
-        radii = tuple(_finite_positive(f"sizes.radii[{i}]", r) for i, r in enumerate(self.radii))
-        _require(len(radii) > 0, "sizes.radii", self.radii, "needs at least one radius")
-        _require(
-            len(set(radii)) == len(radii),
-            "sizes.radii",
-            self.radii,
-            "needs distinct radii (one fraction per radius, with the sum of its volume fractions)",
-        )
-        fractions = tuple(float(f) for f in self.volume_fractions)
-        _require(
-            len(fractions) == len(radii),
-            "sizes.volume_fractions",
-            self.volume_fractions,
-            f"needs one fraction per radius ({len(radii)})",
-        )
-        for i, f in enumerate(fractions):
-            _require(
-                math.isfinite(f) and 0.0 <= f <= 1.0,
-                f"sizes.volume_fractions[{i}]",
-                f,
-                "must be in [0, 1]",
-            )
-        total = sum(fractions)
-        _require(
-            abs(total - 1.0) <= 1e-9,
-            "sizes.volume_fractions",
-            fractions,
-            f"must sum to 1 (they sum to {total:.12g})",
-        )
-        object.__setattr__(self, "radii", radii)
-        object.__setattr__(self, "volume_fractions", fractions)
+        tree.check_leaves(self, "sizes")
+        radii, fractions = self.radii, self.fractions
+        repeated = sorted({r for r in radii if radii.count(r) > 1})
+        if repeated:
+            raise tree.bad("sizes.radii", radii,
+                           f"distinct radii ({tree.show(repeated[0])} is given more than once: "
+                           "one size fraction per radius, with the sum of its volume fractions)")
+        if len(fractions) != len(radii):
+            raise tree.bad("sizes.fractions", fractions,
+                           f"one fraction per radius (radii has {len(radii)})")
+        total = math.fsum(fractions)
+        if abs(total - 1.0) > 1e-9:
+            raise tree.bad("sizes.fractions", fractions,
+                           f"fractions that sum to 1 (they sum to {total:.12g})")
 
     @property
     def max_radius(self) -> float:
@@ -123,7 +113,7 @@ class DiscreteSizes:
 
     def number_probabilities(self) -> np.ndarray:
         """Probability of drawing each fraction, so deposited volume fractions match on average."""
-        weights = np.asarray(self.volume_fractions) / np.asarray(self.radii) ** 3
+        weights = np.asarray(self.fractions) / np.asarray(self.radii) ** 3
         return weights / weights.sum()
 
     def mean_sphere_volume(self) -> float:
@@ -145,19 +135,22 @@ class LogNormalSizes:
     median_radius * exp(-3 sigma^2), which is what is sampled.
     """
 
-    median_radius: float
-    sigma: float
-    r_min: float
-    r_max: float
+    median_radius: float = param(REQUIRED, "volume-weighted median radius",
+                                 tree.number(0.0, lo_open=True), unit="L", example=0.02)
+    sigma: float = param(REQUIRED, "standard deviation of ln r", tree.number(0.0, lo_open=True),
+                         example=0.3)
+    r_min: float = param(REQUIRED, "smallest radius", tree.number(0.0, lo_open=True), unit="L",
+                         example=0.01)
+    r_max: float = param(REQUIRED, "largest radius", tree.number(0.0, lo_open=True), unit="L",
+                         example=0.05)
 
     def __post_init__(self):
-        for name in ("median_radius", "sigma", "r_min", "r_max"):
-            object.__setattr__(self, name, _finite_positive(f"sizes.{name}", getattr(self, name)))
+        tree.check_leaves(self, "sizes.lognormal")
         _require(
             self.r_min < self.r_max,
-            "sizes.r_min",
+            "sizes.lognormal.r_min",
             self.r_min,
-            f"must be below sizes.r_max = {self.r_max}",
+            f"must be below sizes.lognormal.r_max = {self.r_max}",
         )
         self.inverse_cdf_table(65)  # refuses a range the sampler cannot represent, here and now
 
@@ -208,57 +201,53 @@ WALL_K_REASON = (
 )
 
 
+def _wall_coefficient(value, path):
+    """K_wall: 0 or 1 (see WALL_K_REASON)."""
+    if not tree.is_number(value) or float(value) not in (0.0, 1.0):
+        raise tree.bad(path, value, _wall_coefficient.allowed)
+    return float(value)
+
+
+_wall_coefficient.allowed = "0 or 1 (" + WALL_K_REASON + ")"
+
+
 @dataclass(frozen=True)
 class ConstantAdhesion:
-    """Adhesion coefficients K (sphere-sphere) in [0, 1] and K_wall (sphere-wall), 0 or 1."""
+    """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
-    k: float = 0.0
-    k_wall: float = 0.0
+    K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
+    K_wall: float = param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
 
     def __post_init__(self):
-        for name, label in (("k", "adhesion.K"), ("k_wall", "adhesion.K_wall")):
-            value = getattr(self, name)
-            _require(
-                isinstance(value, (int, float)) and not isinstance(value, bool),
-                label,
-                value,
-                "must be a number",
-            )
-            _require(
-                math.isfinite(value) and 0.0 <= value <= 1.0, label, value, "must be in [0, 1]"
-            )
-            object.__setattr__(self, name, float(value))
-        _require(self.k_wall in (0.0, 1.0), "adhesion.K_wall", self.k_wall,
-                 "must be 0 or 1: " + WALL_K_REASON)
+        tree.check_leaves(self, "adhesion")
 
     def as_array(self, max_radius: float) -> np.ndarray:
-        return np.array([ADHESION_CONSTANT, self.k, self.k_wall, 0.0, 0.0])
+        return np.array([ADHESION_CONSTANT, self.K, self.K_wall, 0.0, 0.0])
 
 
 @dataclass(frozen=True)
 class HamakerAdhesion:
-    """K from eq. (2): van der Waals adhesion F = A r* / (6 H0^2) against the weight m g.
+    """K from eq. (2): van der Waals force A r* / (6 H0^2) against the sphere's weight m g.
 
     Radii in the packing are multiplied by length_scale [m] to give physical radii; then for a pair
     K = min(1, F(r*) / (m g)), so fine particles are more adhesive than coarse ones. wall: whether
     the walls attract too (with r* = 2 r).
     """
 
-    hamaker_constant: float  # J
-    separation: float  # m, intermolecular distance H0
-    density: float  # kg/m^3
-    length_scale: float  # m per unit of packing length
-    gravity: float = 9.81  # m/s^2
-    wall: bool = False
+    hamaker_constant: float = param(REQUIRED, "Hamaker constant A", tree.number(0.0, lo_open=True),
+                                    unit="J", example=1.0e-19)
+    separation: float = param(REQUIRED, "intermolecular distance H0",
+                              tree.number(0.0, lo_open=True), unit="m", example=4.0e-10)
+    density: float = param(REQUIRED, "particle density", tree.number(0.0, lo_open=True),
+                           unit="kg/m3", example=2650.0)
+    length_scale: float = param(REQUIRED, "metres per length unit L",
+                                tree.number(0.0, lo_open=True), unit="m", example=1.0e-3)
+    gravity: float = param(9.81, "gravitational acceleration", tree.number(0.0, lo_open=True),
+                           unit="m/s2")
+    wall: bool = param(False, "whether the walls attract too (with r* = 2 r)", tree.boolean)
 
     def __post_init__(self):
-        for name in ("hamaker_constant", "separation", "density", "length_scale", "gravity"):
-            object.__setattr__(
-                self, name, _finite_positive(f"adhesion.hamaker.{name}", getattr(self, name))
-            )
-        _require(
-            isinstance(self.wall, bool), "adhesion.hamaker.wall", self.wall, "must be true or false"
-        )
+        tree.check_leaves(self, "adhesion.hamaker")
 
     @property
     def beta(self) -> float:
@@ -290,6 +279,20 @@ class HamakerAdhesion:
         return np.array([ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0])
 
 
+def _memory_size(value, path):
+    """A size in bytes: a number, or a string with a unit ("8GB", "512 MiB"); see parse_memory."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, str)):
+        raise tree.bad(path, value, _memory_size.allowed)
+    try:
+        return parse_memory(value)
+    except ValueError:
+        raise tree.bad(path, value, _memory_size.allowed) from None
+
+
+_memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB, GB, TB "
+                        "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
+
+
 Sizes = DiscreteSizes | LogNormalSizes
 Adhesion = ConstantAdhesion | HamakerAdhesion
 
@@ -298,36 +301,34 @@ Adhesion = ConstantAdhesion | HamakerAdhesion
 class PackingSpec:
     """Everything that defines a packing except the random stream."""
 
-    sizes: Sizes = field(default_factory=DiscreteSizes)
-    box: Box = field(default_factory=Box)
-    adhesion: Adhesion = field(default_factory=ConstantAdhesion)
-    max_spheres: int | None = None
-    max_solid_volume: float | None = None
-    # Spheres in a row that would stick out above the bed height, dropped, before the bed counts
-    # as full (0: full at the first one). A flat box (a monolayer) needs a few hundred.
-    max_overflows: int = 0
-    # Events a sphere may take to come to rest before the engine gives up on it (a failure).
-    max_events_per_sphere: int = _dep.MAX_EVENTS_PER_SPHERE
-    # The motion model that settles each sphere (kernels.filling.MOTION_MODELS).
-    motion: str = "quasistatic"
-    # Refuse to build when the estimated memory (memory_estimate) exceeds this many bytes; the
-    # memory available on the machine is always a limit.
-    max_memory: int | None = None
+    sizes: Sizes = block(DiscreteSizes, "sphere sizes", variants={"lognormal": LogNormalSizes})
+    box: Box = block(Box, "container")
+    adhesion: Adhesion = block(ConstantAdhesion, "adhesion",
+                               variants={"hamaker": HamakerAdhesion})
+    max_spheres: int | None = param(None, "stop after this many spheres",
+                                    tree.optional(tree.integer(1)), group="stopping")
+    max_solid_volume: float | None = param(None, "stop once this solid volume is deposited",
+                                           tree.optional(tree.number(0.0, lo_open=True)), unit="L3",
+                                           group="stopping")
+    max_overflows: int = param(0, "spheres in a row that would stick out above the bed, dropped, "
+                               "before the bed is full (0: at the first; a monolayer needs "
+                               "a few hundred)", tree.integer(0), group="stopping")
+    max_events_per_sphere: int = param(_dep.MAX_EVENTS_PER_SPHERE,
+                                       "events a sphere may take to come to rest; one that "
+                                       "takes more is a failure", tree.integer(1),
+                                       group="stopping")
+    motion: str = param("quasistatic", "the motion model that settles each sphere: "
+                        "quasistatic (steepest-descent rolling, docs/model.md)",
+                        tree.choice(*MOTION_MODELS))
+    max_memory: int | None = param(None, "refuse a packing whose estimated memory is above "
+                                   "this (the memory available is always a limit)",
+                                   tree.optional(_memory_size), unit="bytes", sweep=False,
+                                   group="stopping")
 
     def __post_init__(self):
-        _require(
-            isinstance(self.sizes, (DiscreteSizes, LogNormalSizes)),
-            "sizes",
-            self.sizes,
-            "must be DiscreteSizes or LogNormalSizes",
-        )
-        _require(isinstance(self.box, Box), "box", self.box, "must be a Box")
-        _require(
-            isinstance(self.adhesion, (ConstantAdhesion, HamakerAdhesion)),
-            "adhesion",
-            self.adhesion,
-            "must be ConstantAdhesion or HamakerAdhesion",
-        )
+        for name in ("sizes", "box", "adhesion"):
+            tree.check_block(self, name, getattr(self, name))
+        tree.check_leaves(self, "")
         d = 2.0 * self.sizes.max_radius
         limit = min(self.box.lx, self.box.ly, self.box.height)
         _require(
@@ -336,52 +337,6 @@ class PackingSpec:
             self.sizes.max_radius,
             f"the largest sphere (diameter {d:g}) must fit in the box (smallest side {limit:g})",
         )
-        if self.max_spheres is not None:
-            _require(
-                isinstance(self.max_spheres, (int, np.integer))
-                and not isinstance(self.max_spheres, bool)
-                and self.max_spheres > 0,
-                "max_spheres",
-                self.max_spheres,
-                "must be a positive integer or None",
-            )
-        _require(
-            isinstance(self.max_overflows, (int, np.integer))
-            and not isinstance(self.max_overflows, bool)
-            and self.max_overflows >= 0,
-            "max_overflows",
-            self.max_overflows,
-            "must be an integer >= 0",
-        )
-        _require(
-            self.motion in MOTION_MODELS,
-            "motion",
-            self.motion,
-            "one of " + ", ".join(MOTION_MODELS),
-        )
-        _require(
-            isinstance(self.max_events_per_sphere, (int, np.integer))
-            and not isinstance(self.max_events_per_sphere, bool)
-            and self.max_events_per_sphere >= 1,
-            "max_events_per_sphere",
-            self.max_events_per_sphere,
-            "must be an integer >= 1",
-        )
-        if self.max_solid_volume is not None:
-            object.__setattr__(
-                self,
-                "max_solid_volume",
-                _finite_positive("max_solid_volume", self.max_solid_volume),
-            )
-        if self.max_memory is not None:
-            _require(
-                isinstance(self.max_memory, (int, np.integer))
-                and not isinstance(self.max_memory, bool)
-                and self.max_memory > 0,
-                "max_memory",
-                self.max_memory,
-                "must be a positive number of bytes (an integer) or None",
-            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -472,7 +427,7 @@ def _estimated_fraction(spec: PackingSpec) -> float:
     """Solid fraction expected for the adhesion of spec (between the K = 0 and K = 1 figures)."""
     adhesion = spec.adhesion
     if isinstance(adhesion, ConstantAdhesion):
-        k = adhesion.k
+        k = adhesion.K
     else:
         k = adhesion.coefficient(spec.sizes.max_radius, spec.sizes.max_radius)
     return _PHI_K0 + (_PHI_K1 - _PHI_K0) * k

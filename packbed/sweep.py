@@ -170,9 +170,9 @@ def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
     """(rect, core): the window's x-y rectangle (the margin clear of the side walls, or the
     config's y range) and the bulk core inside it (rect, at least the margin from the walls)."""
     p, m = case.params, _margin(case)
-    x = (m, p.container.lx - m)
-    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.container.ly - m)
-    core = (x, (max(y[0], m), min(y[1], p.container.ly - m)))
+    x = (m, p.box.lx - m)
+    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.box.ly - m)
+    core = (x, (max(y[0], m), min(y[1], p.box.ly - m)))
     return (x, tuple(map(float, y))), core
 
 
@@ -180,7 +180,7 @@ def band_edges_of(case: Case) -> np.ndarray:
     """The case's height bands, about one largest diameter each: from the floor margin to the
     container height, or spanning the config's analysis.window.z exactly."""
     p, m = case.params, _margin(case)
-    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.container.height)
+    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.box.height)
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
 
 
@@ -214,11 +214,11 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     report.contacts, if at hand (else the contacts are searched for)."""
     p = case.params
     c, r = packing.centers, packing.radii
-    box = (p.container.lx, p.container.ly, p.container.height)
+    box = (p.box.lx, p.box.ly, p.box.height)
     rect, core = _rectangles(case)
     bin_width = p.analysis.bin_width
     if p.analysis.kind == "slab" and bin_width is None:
-        bin_width = p.container.lx / (p.analysis.n_points - 1)
+        bin_width = p.box.lx / (p.analysis.n_points - 1)
     classes = n_classes(case)
     z_order = axis_order(c, "z")  # one sort for every profile and band volume along z
     bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
@@ -295,7 +295,7 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
                      "it): not a bulk value")
     else:
         near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
-                                             p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
+                                             p.box.lx, m / DEFAULT_MARGIN_DIAMETERS)
         found = steady_range(edges, [porosity_bands, near_wall], tops, m,
                              names=("core porosity", "near-wall porosity"))
         rule = "steady" if found.steady else "no steady range"
@@ -504,7 +504,7 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
             summaries[name] = (s.mean, s.sem, s.n)
     distance = None
     if case.params.analysis.fold:
-        folded = fold(x, per_packing["porosity"], case.params.container.lx)
+        folded = fold(x, per_packing["porosity"], case.params.box.lx)
         distance = folded.distance
         per_packing["porosity_folded"] = folded.values
         s = summarize(folded.values)
@@ -763,14 +763,14 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         p = case.params
         shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate))
         least = 2.2 * _margin(case)  # a little over the smallest measurable side
-        container = dataclasses.replace(
-            p.container, lx=min(p.container.lx, max(least, p.container.lx * shrink)),
-            ly=min(p.container.ly, max(least, p.container.ly * shrink)))
-        points = max(2, round((p.analysis.n_points - 1) * container.lx / p.container.lx) + 1)
+        box = dataclasses.replace(
+            p.box, lx=min(p.box.lx, max(least, p.box.lx * shrink)),
+            ly=min(p.box.ly, max(least, p.box.ly * shrink)))
+        points = max(2, round((p.analysis.n_points - 1) * box.lx / p.box.lx) + 1)
         stopping = dataclasses.replace(p.stopping, max_spheres=min(
             PILOT_MAX_SPHERES, spec_cap or PILOT_MAX_SPHERES))
         timed = dataclasses.replace(case, params=dataclasses.replace(
-            p, container=container, stopping=stopping,
+            p, box=box, stopping=stopping,
             analysis=dataclasses.replace(p.analysis, n_points=points, dx=None)))
     wanted = case.auto.min if case.auto is not None else None
     rows, times, spheres, replica, failed = [], [], 0, 0, 0
@@ -783,9 +783,9 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
             # not without end (a case whose every packing fails is an error of the run too).
             failed += 1
             if cfg.on_failure != "record" or not exc.recordable or failed > 2 + 2 * len(rows):
-                reduced = timed.params.container != case.params.container
-                floor = (f", built on a floor reduced to {timed.params.container.lx:g} x "
-                         f"{timed.params.container.ly:g} for timing (not the run's packing)"
+                reduced = timed.params.box != case.params.box
+                floor = (f", built on a floor reduced to {timed.params.box.lx:g} x "
+                         f"{timed.params.box.ly:g} for timing (not the run's packing)"
                          if reduced else "")
                 raise TaskError(f"a pilot packing of --dry-run failed ({failed} of "
                                 f"{failed + len(rows)}{floor}): {exc}",

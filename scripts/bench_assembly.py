@@ -29,7 +29,7 @@ from packbed.io import CheckpointStore, read_results
 CONFIG = """\
 name: assembly
 replicas: {n}
-container: {{lx: 1.5, ly: 1.5, height: 1.5}}
+box: {{lx: 1.5, ly: 1.5, height: 1.5}}
 sizes: {{radii: [0.1]}}
 analysis: {{n_points: 51}}
 """

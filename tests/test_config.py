@@ -26,7 +26,7 @@ def test_default_config_is_the_dataclass_defaults_and_the_papers_fig2_case():
     assert load_config(DEFAULT_CONFIG_YAML) == cfg
     (case,) = expand_cases(cfg)
     p = case.params
-    assert (p.container.lx, p.container.ly, p.container.height) == (1.0, 1.0, 1.0)
+    assert (p.box.lx, p.box.ly, p.box.height) == (1.0, 1.0, 1.0)
     assert p.sizes.radii == (0.05,)
     assert p.sizes.fractions == (1.0,)
     assert (p.adhesion.K, p.adhesion.K_wall) == (0.0, 0.0)
@@ -68,14 +68,14 @@ sizes:
 """)
     cfg = load_config("""
 adhesion: {K: [0, 0.2, 0.6]}
-container: {ly: [1.0, 0.7]}
+box: {ly: [1.0, 0.7]}
 """)
     cases = expand_cases(cfg)
     assert [c.index for c in cases] == list(range(6))
-    assert [(c.params.container.ly, c.params.adhesion.K) for c in cases] == [
+    assert [(c.params.box.ly, c.params.adhesion.K) for c in cases] == [
         (1.0, 0.0), (1.0, 0.2), (1.0, 0.6), (0.7, 0.0), (0.7, 0.2), (0.7, 0.6)]
     assert cases[1].label == "ly=1.0, K=0.2"
-    assert cases[1].swept == (("container.ly", 1.0), ("adhesion.K", 0.2))
+    assert cases[1].swept == (("box.ly", 1.0), ("adhesion.K", 0.2))
 
 
 def test_explicit_cases_override_the_top_level_and_may_switch_variant():
@@ -107,7 +107,7 @@ cases:
 
 def test_cases_map_onto_the_engine_dataclasses():
     cfg = load_config("""
-container: {lx: 2.0, ly: 1.5, height: 0.8}
+box: {lx: 2.0, ly: 1.5, height: 0.8}
 sizes: {lognormal: {median_radius: 0.02, sigma: 0.3, r_min: 0.01, r_max: 0.05}}
 adhesion:
   hamaker: {hamaker_constant: 1.0e-19, separation: 4.0e-10, density: 2650,
@@ -124,7 +124,7 @@ stopping: {max_spheres: 1e4, max_solid_volume: 0.5}
     assert isinstance(spec.max_spheres, int)
     assert spec.max_solid_volume == 0.5
     mono = expand_cases(load_config("adhesion: {K: 0.3, K_wall: 1}"))[0].packing_spec()
-    assert mono.adhesion == eng.ConstantAdhesion(k=0.3, k_wall=1.0)
+    assert mono.adhesion == eng.ConstantAdhesion(K=0.3, K_wall=1.0)
 
 
 def test_parameters_carry_units_and_mirror_the_yaml():
@@ -134,7 +134,7 @@ def test_parameters_carry_units_and_mirror_the_yaml():
     params = {path: (value, unit) for path, value, unit in case_parameters(case)}
     assert params["adhesion.hamaker.hamaker_constant"] == (1e-19, "J")
     assert params["adhesion.hamaker.density"] == (2650.0, "kg/m3")
-    assert params["container.lx"] == (1.0, "L")
+    assert params["box.lx"] == (1.0, "L")
     assert params["sizes.radii"] == ((0.05,), "L")
     assert params["stopping.max_solid_volume"] == (None, "L3")
 
@@ -173,17 +173,17 @@ BAD_CONFIGS = [
     ("sizes: {radii: [[0.02, 0.01], [0.01, 0.01]], fractions: [0.5, 0.5]}",
      ["case 1", "sizes.radii", "[0.01, 0.01]", "distinct radii"]),
     ("sizes: {radii: [0.6]}", ["case 0", "sizes.radii", "0.6", "fit in the box"]),
-    ("sizes: {radii: [0.1]}", ["case 0", "container", "lx: 1.0", "longer than 1.2"]),
+    ("sizes: {radii: [0.1]}", ["case 0", "box", "lx: 1.0", "longer than 1.2"]),
     ("sizes: {radii: [0.05], lognormal: {}}", ["sizes", "either lognormal or radii"]),
     ("adhesion: {hamaker: {hamaker_constant: 1e-19}}",
      ["adhesion.hamaker.separation", "missing"]),
     ("adhesion: {K: 0.2, hamaker: {}}", ["adhesion", "either hamaker or K"]),
-    ("analysis: {dx: 0.003}", ["analysis.dx", "0.003", "divides container.lx"]),
+    ("analysis: {dx: 0.003}", ["analysis.dx", "0.003", "divides box.lx"]),
     ("analysis: {dx: 0.002, n_points: 11}", ["analysis", "either dx or n_points"]),
     ("analysis: {kind: voxel}", ["analysis.kind", "'voxel'", "one of plane, slab"]),
     ("analysis: {bin_width: 0.01}", ["analysis.bin_width", "kind is slab"]),
     ("analysis: {window: {y: [0.8, 0.2]}}", ["analysis.window.y", "[0.8, 0.2]", "lo < hi"]),
-    ("analysis: {window: {z: [0.2, 1.2]}}", ["analysis.window.z", "container.height"]),
+    ("analysis: {window: {z: [0.2, 1.2]}}", ["analysis.window.z", "box.height"]),
     ("base_seed: -1", ["base_seed", "-1", "an integer >= 0"]),
     ("replicas: [2, 3]", ["replicas", "cannot be a list"]),
     ("output: {save_particles: yes please}", ["output.save_particles", "true or false"]),
@@ -195,8 +195,10 @@ BAD_CONFIGS = [
     ("name: m\ncases: [{adhesion: {K: 0.1}}, {adhesion: {K: 0.2}}]",
      ["cases[1]", "case 1 would be labelled 'm', as case 0 is"]),
     ("name: m\nadhesion: {K: [0.1, 0.1]}", ["name", "case 1 would be labelled 'm: K=0.1'"]),
-    ("container: 1.0", ["container", "1.0", "a mapping with the keys lx, ly, height"]),
+    ("box: 1.0", ["box", "1.0", "a mapping with the keys lx, ly, height"]),
     ("- 1\n- 2", ["the config must be a mapping"]),
+    ("container: {lx: 2}", ["container", "renamed to box", "write box: instead"]),
+    ("cases: [{container: {lx: 2}}]", ["cases[0].container", "renamed to box"]),
     ("adhesion: {K: [0.1", ["invalid YAML", "line 1"]),
 ]
 

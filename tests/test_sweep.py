@@ -396,7 +396,7 @@ def test_a_bed_too_shallow_for_its_adhesion_is_not_called_bulk(tmp_path, capsys)
     """Unit column 0.8 high at K = 0.8: the loose top leaves no steady range; the file and the
     summary say so."""
     path = tmp_path / "shallow.yaml"
-    path.write_text("replicas: 3\ncontainer: {height: 0.8}\nadhesion: {K: 0.8}\n"
+    path.write_text("replicas: 3\nbox: {height: 0.8}\nadhesion: {K: 0.8}\n"
                     "analysis: {n_points: 21}\n")
     out = tmp_path / "shallow.h5"
     assert run(path, "-o", out) == sweep.EXIT_OK
@@ -515,7 +515,7 @@ def test_segregation_is_flagged_when_the_window_composition_changes_with_height(
 def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch):
     """The first spheres of a wide floor only land on it: --dry-run times a thin layer of fines
     on a floor cut down to about PILOT_MAX_SPHERES spheres, at the bed's own height."""
-    cfg = load_config("container: {lx: 1, ly: 1, height: 0.016}\nsizes: {radii: [0.001]}\n"
+    cfg = load_config("box: {lx: 1, ly: 1, height: 0.016}\nsizes: {radii: [0.001]}\n"
                       "replicas: 2\n")
     (case,) = expand_cases(cfg)
     timed = []
@@ -527,7 +527,7 @@ def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch
     monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
     with pytest.raises(KeyboardInterrupt):
         sweep.pilot(cfg, case)
-    box = timed[0].params.container
+    box = timed[0].params.box
     assert box.height == 0.016
     assert 0.05 < box.lx == box.ly < 0.2  # sqrt(30,000 / 2.2 million) of the floor's side
     assert sweep.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES

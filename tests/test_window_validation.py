@@ -19,7 +19,7 @@ from packbed.stats import summarize
 REPLICAS = 24
 CONFIG = f"""\
 replicas: {REPLICAS}
-container: {{lx: 12, ly: 12, height: 16}}
+box: {{lx: 12, ly: 12, height: 16}}
 sizes: {{radii: [0.4]}}
 adhesion: {{K: 0.3}}
 analysis: {{n_points: 241}}
