@@ -1,12 +1,13 @@
 """Build one packing from the command line and write it for a look in ParaView or other tools.
 
-    python -m packbed.pack --radius 0.05 --K 0 --seed 1 -o bed.h5
-    python -m packbed.pack --radius 0.05 0.005 --fraction 0.76 0.24 --K 0.3 -o binary.h5
+    python -m packbed.pack --radii 0.05 --K 0 --seed 1 -o bed.h5
+    python -m packbed.pack --radii 0.05 0.005 --fractions 0.76 0.24 --K 0.3 -o binary.h5
     python -m packbed.pack --config my.yaml [--case I] [--replica R] -o bed.h5
 
 With --config, the packing is exactly the one a sweep of that config builds and analyses as case
 I, replica R (its parameters, Hamaker adhesion included, and its seed
-SeedSequence([base_seed, I, R])).
+SeedSequence([base_seed, I, R])). The options that set parameters are made from the engine's
+parameter tree (packbed.params): one per leaf, named by it, with its doc, unit and default.
 
 Writes FILE.h5 (datasets centers (N, 3) and radii (N,) at the root, in deposition order, inputs
 and counts as attributes) and FILE.xdmf beside it, which ParaView opens directly.
@@ -23,74 +24,80 @@ from pathlib import Path
 
 import numpy as np
 
+from packbed import params as tree
 from packbed.check import check
 from packbed.packing import (
-    MOTION_MODELS,
-    Box,
-    ConstantAdhesion,
     DepositionError,
-    DiscreteSizes,
-    LogNormalSizes,
     PackingSpec,
     build_packing,
     memory_problem,
-    parse_memory,
     report_hint,
 )
+
+
+def _scalar(text: str):
+    """A command-line value as YAML would read it: an integer, a number or a string (the
+    parameter's own check then accepts or refuses it, naming its key path)."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _help(f: dataclasses.Field) -> str:
+    """An option's help from its leaf: doc, unit, what is allowed and the default."""
+    unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] != "1" else ""
+    default = tree.default_of(f)
+    shown = "required" if default is tree.REQUIRED else f"default {tree.show(default)}"
+    return f"{f.metadata['doc']}{unit}; {f.metadata['check'].allowed} ({shown})"
+
+
+def spec_options() -> list[tuple[str, str, dataclasses.Field | type]]:
+    """(option, key path, leaf field or variant dataclass) of every option that sets a
+    PackingSpec parameter: one per leaf (--radii, --K, --lx, --max-spheres), named by it, and
+    one per variant block taking its required leaves in order (--lognormal, --hamaker)."""
+    out = []
+    for f in dataclasses.fields(PackingSpec):
+        if tree.is_block(f):
+            for g in dataclasses.fields(f.metadata["block"]):
+                out.append((_flag(g.name), tree.leaf_path(f.name, g), g))
+            for name, variant in f.metadata["variants"].items():
+                out.append((_flag(name), f"{f.name}.{name}", variant))
+        else:
+            out.append((_flag(f.name), tree.leaf_path("", f), f))
+    return out
+
+
+# Options of earlier versions, refused with their new names.
+_RENAMED = {"--radius": "--radii", "--box": "--lx, --ly and --height"}
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m packbed.pack", description=__doc__.splitlines()[0]
     )
-    sizes = parser.add_mutually_exclusive_group()
-    sizes.add_argument(
-        "--radius",
-        type=float,
-        nargs="+",
-        metavar="R",
-        help="radii of the size fractions (default: 0.05)",
-    )
-    sizes.add_argument(
-        "--lognormal",
-        type=float,
-        nargs=4,
-        metavar=("MEDIAN", "SIGMA", "RMIN", "RMAX"),
-        help="log-normal radii by volume, truncated to [RMIN, RMAX]",
-    )
-    parser.add_argument(
-        "--fraction",
-        type=float,
-        nargs="+",
-        metavar="F",
-        help="solid volume fraction of each radius (default: equal)",
-    )
-    parser.add_argument("--K", type=float, help="sphere-sphere adhesion (0..1, default 0)")
-    parser.add_argument("--K-wall", type=float, help="sphere-wall adhesion: 0 or 1 (default 0)")
+    for option, path, leaf in spec_options():
+        if isinstance(leaf, type):
+            required = [g for g in dataclasses.fields(leaf) if g.default is tree.REQUIRED]
+            parser.add_argument(
+                option, type=_scalar, nargs=len(required),
+                metavar=tuple(g.name.upper() for g in required),
+                help=f"{path}: {leaf.__doc__.splitlines()[0]} (the other keys take their "
+                     "defaults)")
+        else:
+            parser.add_argument(option, type=_scalar,
+                                nargs="+" if leaf.metadata["vector"] else None,
+                                metavar=leaf.name.upper(), help=f"{path}: {_help(leaf)}")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
-    parser.add_argument(
-        "--box",
-        type=float,
-        nargs=3,
-        metavar=("LX", "LY", "H"),
-        help="container and bed height (default: the unit cube)",
-    )
-    parser.add_argument("--max-spheres", type=int, help="stop after this many spheres")
-    parser.add_argument("--max-memory", metavar="SIZE",
-                        help="refuse a bed whose estimated memory is above SIZE (bytes, or e.g. "
-                        "500MB, 2GiB; the memory available is always a limit)")
-    parser.add_argument("--max-overflows", type=int, metavar="N",
-                        help="drop up to N spheres in a row that would stick out above the bed "
-                        "before it counts as full (default 0: full at the first; a monolayer in "
-                        "a flat box needs a few hundred)")
-    parser.add_argument("--max-events", type=int, metavar="N",
-                        help="events a sphere may take to come to rest before the engine gives "
-                        f"up with an error (default {PackingSpec.max_events_per_sphere})")
-    parser.add_argument("--motion", choices=tuple(MOTION_MODELS),
-                        help=f"the motion model (default {PackingSpec.motion})")
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="build a packing of this sweep config instead (replaces the "
-                             "options above)")
+                             "options above but --max-memory)")
     parser.add_argument("--case", type=int, help="--config: the case index (default 0)")
     parser.add_argument("--replica", type=int, help="--config: the replica (default 0)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.h5")
@@ -100,11 +107,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-# The options that define a packing by hand, which --config replaces.
-_HAND_OPTIONS = (
-    "radius", "lognormal", "fraction", "K", "K_wall", "seed", "box", "max_spheres", "max_overflows",
-    "max_events", "motion",
-)
+def _dest(option: str) -> str:
+    return option[2:].replace("-", "_")
+
+
+# The options that define a packing by hand, which --config replaces (a memory limit changes
+# no packing).
+_HAND_OPTIONS = (*(_dest(option) for option, _, _ in spec_options() if option != "--max-memory"),
+                 "seed")
 
 
 def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
@@ -136,35 +146,51 @@ def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
              "case_label": case.label, "replica": replica}
     spec = case.packing_spec()
     if args.max_memory is not None:
-        spec = dataclasses.replace(spec, max_memory=parse_memory(args.max_memory))
+        spec = dataclasses.replace(spec, max_memory=args.max_memory)
     return spec, rng, attrs
 
 
+def _block(f: dataclasses.Field, args):
+    """The value of block field f of PackingSpec from the options: its variant's, if that
+    option is given, else the block of the leaf options given (the rest take their defaults)."""
+    cls = f.metadata["block"]
+    leaves = {g.name: getattr(args, g.name) for g in dataclasses.fields(cls)
+              if getattr(args, g.name) is not None}
+    for name, variant in f.metadata["variants"].items():
+        values = getattr(args, name)
+        if values is not None:
+            if leaves:
+                raise ValueError(f"{_flag(name)} replaces "
+                                 + ", ".join(_flag(k) for k in leaves))
+            required = [g.name for g in dataclasses.fields(variant)
+                        if g.default is tree.REQUIRED]
+            return variant(**dict(zip(required, values, strict=True)))
+    if f.name == "sizes" and "radii" in leaves and "fractions" not in leaves:
+        leaves["fractions"] = [1.0 / len(leaves["radii"])] * len(leaves["radii"])
+    return cls(**leaves)
+
+
 def _spec(args) -> PackingSpec:
+    """The PackingSpec of the hand options: each leaf given, the others at their defaults
+    (--radii without --fractions: equal fractions)."""
     if args.case is not None or args.replica is not None:
         raise ValueError("--case and --replica go with --config")
-    if args.lognormal is not None:
-        if args.fraction is not None:
-            raise ValueError("--fraction goes with --radius, not with --lognormal")
-        sizes = LogNormalSizes(*args.lognormal)
-    else:
-        radii = tuple(args.radius or (0.05,))
-        fractions = tuple(args.fraction or [1.0 / len(radii)] * len(radii))
-        sizes = DiscreteSizes(radii, fractions)
-    return PackingSpec(
-        sizes=sizes,
-        box=Box(*(args.box or (1.0, 1.0, 1.0))),
-        adhesion=ConstantAdhesion(args.K or 0.0, args.K_wall or 0.0),
-        max_spheres=args.max_spheres,
-        max_overflows=args.max_overflows or 0,
-        **({} if args.max_events is None else {"max_events_per_sphere": args.max_events}),
-        **({} if args.motion is None else {"motion": args.motion}),
-        max_memory=None if args.max_memory is None else parse_memory(args.max_memory),
-    )
+    kwargs = {}
+    for f in dataclasses.fields(PackingSpec):
+        if tree.is_block(f):
+            kwargs[f.name] = _block(f, args)
+        elif getattr(args, f.name) is not None:
+            kwargs[f.name] = getattr(args, f.name)
+    return PackingSpec(**kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, build, check and write the packing; returns the exit status."""
+    given = sys.argv[1:] if argv is None else argv
+    for old, new in _RENAMED.items():
+        if any(a == old or a.startswith(old + "=") for a in given):
+            print(f"packbed.pack: {old} is now {new}", file=sys.stderr)
+            return 2
     args = _parser().parse_args(argv)
     try:
         if args.config is not None:

@@ -107,7 +107,7 @@ def test_pack_refuses_with_one_line(tmp_path, capsys, monkeypatch):
     _deposit_must_not_run(monkeypatch)
     out = tmp_path / "bed.h5"
     for extra, limit in ((["--max-memory", "2MiB"], "max_memory = 2.1 MB"), ([], "available")):
-        code = pack_main(["--radius", "0.0001", "--max-spheres", "10000000000", *extra,
+        code = pack_main(["--radii", "0.0001", "--max-spheres", "10000000000", *extra,
                           "-o", str(out), "--quiet"])
         err = capsys.readouterr().err
         assert code == 2

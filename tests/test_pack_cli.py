@@ -14,19 +14,21 @@ def test_pack_writes_hdf5_and_xdmf(tmp_path, capsys):
     out = tmp_path / "bed.h5"
     code = main(
         [
-            "--radius",
+            "--radii",
             "0.05",
             "0.025",
-            "--fraction",
+            "--fractions",
             "0.5",
             "0.5",
             "--K",
             "0.2",
             "--seed",
             "3",
-            "--box",
+            "--lx",
             "0.5",
+            "--ly",
             "0.5",
+            "--height",
             "0.4",
             "-o",
             str(out),
@@ -62,7 +64,7 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
             sys.executable,
             "-m",
             "packbed.pack",
-            "--radius",
+            "--radii",
             "0.05",
             "--K",
             "1.5",
@@ -74,7 +76,7 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
         check=False,
     )
     assert done.returncode == 2
-    assert "adhesion.K = 1.5" in done.stderr
+    assert "adhesion.K: 1.5 is not allowed: a number in [0, 1]" in done.stderr
     assert "Traceback" not in done.stderr
 
 
@@ -85,7 +87,7 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
     config = tmp_path / "c.yaml"
     config.write_text("replicas: 3\nadhesion: {hamaker: {hamaker_constant: 1.0e-19, "
                       "separation: 4.0e-10, density: 2500, length_scale: 0.01}}\n"
-                      "container: {height: [0.8, 1.0]}\n")
+                      "box: {height: [0.8, 1.0]}\n")
     out = tmp_path / "bed.h5"
     assert main(["--config", str(config), "--case", "1", "--replica", "2", "--quiet",
                  "-o", str(out)]) == 0
@@ -94,7 +96,8 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
     with h5py.File(out, "r") as f:
         np.testing.assert_array_equal(f["centers"][()], packing.centers)
         assert f.attrs["seed_entropy"].tolist() == [2016, 1, 2]
-        assert f.attrs["spec.adhesion.type"] == "HamakerAdhesion"
+        assert f["parameters/adhesion/hamaker/density"][()] == 2500.0
+        assert f["parameters/box/height"][()] == 1.0
     for argv, message in ((["--case", "2"], "cases 0..1"), (["--replica", "3"], "replicas 0..2"),
                           (["--K", "0.3"], "--config replaces --K")):
         assert main(["--config", str(config), *argv, "-o", str(tmp_path / "x.h5")]) == 2
@@ -110,7 +113,7 @@ def test_pack_refuses_an_output_in_a_missing_directory_before_building(tmp_path,
 
 def test_pack_from_a_config_keeps_its_length_unit(tmp_path):
     config = tmp_path / "mm.yaml"
-    config.write_text("length_unit: mm\ncontainer: {lx: 2, ly: 2, height: 2}\n"
+    config.write_text("length_unit: mm\nbox: {lx: 2, ly: 2, height: 2}\n"
                       "sizes: {radii: [0.1]}\nreplicas: 2\nstopping: {max_spheres: 50}\n")
     out = tmp_path / "bed.h5"
     assert main(["--config", str(config), "-o", str(out), "--quiet"]) == 0

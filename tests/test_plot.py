@@ -57,7 +57,7 @@ def files(tmp_path_factory):
                 for suffix in ("", "_mean", "_se", "_n"):
                     del f[f"{case}/porosity_z{suffix}"]
     paths["packing"] = root / "bed.h5"
-    assert pack.main(["--radius", "0.05", "0.02", "--fraction", "0.7", "0.3", "--max-spheres",
+    assert pack.main(["--radii", "0.05", "0.02", "--fractions", "0.7", "0.3", "--max-spheres",
                       "600", "--quiet", "-o", str(paths["packing"])]) == 0
     paths["text"] = root / "notes.h5"
     paths["text"].write_text("not HDF5\n")
