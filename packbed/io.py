@@ -18,7 +18,7 @@ import socket
 import struct
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,13 +26,17 @@ import h5py
 import numpy as np
 
 from packbed import __version__
+from packbed import params as tree
 from packbed.packing import STATUS_NAMES
 from packbed.profiles import SIDE_WALLS
 
 PACKING_SCHEMA = "packbed.packing"
-PACKING_SCHEMA_VERSION = 1
+# 2: the packing's parameters in a parameters/ group, named as in the config (box, not container;
+# adhesion.K, sizes.fractions), instead of spec.* root attributes.
+PACKING_SCHEMA_VERSION = 2
 RESULTS_SCHEMA = "packbed.sweep"
-RESULTS_SCHEMA_VERSION = 1
+# 2: parameters/box (was parameters/container).
+RESULTS_SCHEMA_VERSION = 2
 CHECKPOINT_SCHEMA = "packbed.sweep.checkpoint"
 CHECKPOINT_SCHEMA_VERSION = 2
 
@@ -123,16 +127,15 @@ def _attr_value(value: Any) -> Any:
     return value
 
 
-def _flatten(obj: Any, prefix: str) -> dict[str, Any]:
-    """Dotted names and leaf values of a (nested) dataclass, with each block's type name."""
-    out = {f"{prefix}type": type(obj).__name__}
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        if is_dataclass(value):
-            out.update(_flatten(value, f"{prefix}{f.name}."))
-        else:
-            out[f"{prefix}{f.name}"] = value
-    return out
+def _write_parameters(group: h5py.Group, parameters: Iterable[tuple[str, Any, str]]) -> None:
+    """One dataset per (key path, value, unit), at the path with dots as slashes (an empty
+    dataset for None: not set), its unit as attribute: the same in both files."""
+    for key_path, value, unit in parameters:
+        data = h5py.Empty("f8") if value is None else np.asarray(value)
+        if isinstance(value, str):
+            data = np.asarray(value, dtype=h5py.string_dtype())
+        ds = group.create_dataset(key_path.replace(".", "/"), data=data)
+        ds.attrs["units"] = unit
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,7 +181,8 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
     """Write one packing to path (HDF5) and a ParaView-ready companion path.with_suffix('.xdmf').
 
     The root holds centers (N, 3) and radii (N,) in deposition order, plus status, supports and
-    size_class; the inputs (packing.spec), counts and timing are root attributes. attrs: extra
+    size_class; the inputs (packing.spec) in parameters/ as the results file stores a case's
+    (params.parameters: box/lx, adhesion/K, ...), counts and timing as root attributes. attrs: extra
     root attributes (e.g. the seed). length_unit: the name of L (a sweep config's length_unit),
     which the root attribute and the units of centers and radii carry. Returns the HDF5 path.
     """
@@ -201,8 +205,7 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
         f.attrs["solid_volume"] = float(packing.solid_volume)
         for name, count in packing.status_counts().items():
             f.attrs[f"n_{name}"] = count
-        for key, value in _flatten(packing.spec, "spec.").items():
-            f.attrs[key] = _attr_value(value)
+        _write_parameters(f.create_group("parameters"), tree.parameters(packing.spec))
         for key, value in (attrs or {}).items():
             f.attrs[key] = _attr_value(value)
         for name, unit in _PARTICLE_UNITS.items():
@@ -223,10 +226,21 @@ def write_packing(path, packing, *, command: str | None = None, overwrite: bool 
 
 
 def read_packing(path) -> dict[str, Any]:
-    """The arrays of a packing file (centers, radii, size_class, status, supports) and 'attrs'."""
+    """The arrays of a packing file (centers, radii, size_class, status, supports), 'attrs', and
+    'parameters': {key path: value} (box.lx, adhesion.K, ...; None where not set)."""
     with h5py.File(path, "r") as f:
         out: dict[str, Any] = {name: f[name][()] for name in PARTICLE_ARRAYS}
         out["attrs"] = dict(f.attrs)
+        parameters: dict[str, Any] = {}
+
+        def visit(name: str, obj) -> None:
+            if isinstance(obj, h5py.Dataset):
+                text = h5py.check_string_dtype(obj.dtype) is not None
+                value = None if obj.shape is None else (obj.asstr() if text else obj)[()]
+                parameters[name.replace("/", ".")] = value
+
+        f["parameters"].visititems(visit)
+        out["parameters"] = parameters
     return out
 
 
@@ -345,13 +359,7 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
     g.attrs["label"] = case.label
     for key, value in case.attrs.items():
         g.attrs[key] = _attr_value(value)
-    params = g.create_group("parameters")
-    for key_path, value, unit in case.parameters:
-        data = h5py.Empty("f8") if value is None else np.asarray(value)
-        if isinstance(value, str):
-            data = np.asarray(value, dtype=h5py.string_dtype())
-        ds = params.create_dataset(key_path.replace(".", "/"), data=data)
-        ds.attrs["units"] = unit
+    _write_parameters(g.create_group("parameters"), case.parameters)
     for name, values in case.datasets.items():
         _dataset(g, name, values)
     rows = (np.arange(int(case.attrs["replicas"]), dtype=np.int64) if case.replica is None

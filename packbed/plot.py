@@ -130,8 +130,8 @@ def _diameter(data: dict[str, Any], group: str, fraction: int) -> float:
 
 
 def _box(data: dict[str, Any], group: str) -> tuple[float, float, float]:
-    container = f"{group}/parameters/container"
-    return tuple(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height"))
+    box = f"{group}/parameters/box"
+    return tuple(float(data[f"{box}/{k}"]) for k in ("lx", "ly", "height"))
 
 
 def _require_particles(path: Path, data: dict[str, Any], group: str) -> None:
@@ -377,8 +377,7 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
     if data["/@attrs"]["schema"] == PACKING_SCHEMA:
         if case is not None or replica is not None:
             raise PlotError(f"{path} is a packing file: case and replica apply to results files")
-        attrs = data["/@attrs"]
-        box = tuple(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height"))
+        box = _box(data, "")
         spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
         title = path.name
     else:

@@ -38,18 +38,26 @@ def test_write_packing_round_trip_and_attributes(tmp_path, packing):
         assert data[name].dtype == getattr(packing, name).dtype
     attrs = data["attrs"]
     assert attrs["schema"] == "packbed.packing"
-    assert attrs["schema_version"] == 1
+    assert attrs["schema_version"] == 2
     assert attrs["packbed_version"] == __version__
     assert attrs["command"] == "pack --seed 3"
     assert attrs["n_spheres"] == packing.n_spheres == 40
     assert attrs["n_bottom"] + attrs["n_stuck"] + attrs["n_rested"] == 40
     np.testing.assert_array_equal(attrs["seed"], [1, 2, 3])
-    np.testing.assert_array_equal(attrs["spec.sizes.radii"], [0.1, 0.05])
-    assert attrs["spec.box.ly"] == 0.8
-    assert attrs["spec.adhesion.type"] == "ConstantAdhesion"
-    assert attrs["spec.max_solid_volume"] == ""  # None: not set
+    assert not any(name.startswith("spec.") for name in attrs)
+    assert data["parameters"]["box.ly"] == 0.8
+    assert data["parameters"]["stopping.max_spheres"] == 40
+    assert data["parameters"]["stopping.max_memory"] is None
+    assert data["parameters"]["motion"] == "quasistatic"
     with h5py.File(path) as f:
         assert f["centers"].attrs["units"] == "L"
+        params = f["parameters"]
+        np.testing.assert_array_equal(params["sizes/radii"][()], [0.1, 0.05])
+        assert params["sizes/radii"].attrs["units"] == "L"
+        assert params["box/ly"][()] == 0.8
+        assert params["adhesion/K"][()] == 0.0  # the constant model: no variant in the path
+        assert params["stopping/max_solid_volume"].shape is None  # None: not set
+        assert params["stopping/max_solid_volume"].attrs["units"] == "L3"
 
 
 def test_xdmf_companion_points_at_the_hdf5_datasets(tmp_path, packing):
@@ -119,7 +127,7 @@ def test_results_layout_units_and_dimension_scales(tmp_path):
         "centers": centers + r, "radii": np.array([0.05, 0.05])})])
     with h5py.File(path) as f:
         assert f.attrs["schema"] == "packbed.sweep"
-        assert f.attrs["schema_version"] == 1
+        assert f.attrs["schema_version"] == 2
         assert f.attrs["base_seed"] == 7
         assert f["config_yaml"].asstr()[()] == "replicas: 3\n"
         assert f["run"].attrs["slurm_job_id"] == ""

@@ -9,7 +9,7 @@ from packbed.io import read_results, result_differences
 CONFIG = """\
 LENGTH
 replicas: 3
-container: {lx: 20, ly: 20, height: 10}
+box: {lx: 20, ly: 20, height: 10}
 sizes: {radii: [0.8, 0.4], fractions: [0.5, 0.5]}
 analysis: {n_points: 41}
 output: {save_particles: true}
@@ -38,7 +38,7 @@ def test_the_results_file_names_the_unit_and_holds_the_same_numbers(files, capsy
     with h5py.File(files["mm"]) as f, h5py.File(files["L"]) as g:
         for name, unit in (("case_000/x", "mm"), ("case_000/solid_volume", "mm3"),
                            ("case_000/wall_contact_density", "mm-2"),
-                           ("case_000/parameters/container/lx", "mm"),
+                           ("case_000/parameters/box/lx", "mm"),
                            ("case_000/parameters/stopping/max_solid_volume", "mm3"),
                            ("case_000/particles/r000000/centers", "mm"),
                            ("case_000/porosity", "1")):
