@@ -5,7 +5,7 @@
 name: fig2
 base_seed: 2016
 replicas: 2000
-container: {lx: 1.0, ly: 1.0, height: 1.0}
+box: {lx: 1.0, ly: 1.0, height: 1.0}
 sizes: {radii: [0.05], fractions: [1.0]}
 adhesion: {K: 0.0, K_wall: 0.0}
 analysis: {dx: 0.001, kind: plane, fold: true}

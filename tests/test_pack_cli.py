@@ -121,3 +121,27 @@ def test_pack_from_a_config_keeps_its_length_unit(tmp_path):
         assert f.attrs["length_unit"] == "mm"
         assert f["centers"].attrs["units"] == "mm"
         assert f["radii"].attrs["units"] == "mm"
+
+
+def test_pack_refuses_renamed_options_and_mixed_variants(tmp_path, capsys):
+    out = str(tmp_path / "x.h5")
+    assert main(["--radius", "0.05", "-o", out]) == 2
+    assert "--radius is now --radii" in capsys.readouterr().err
+    assert main(["--box", "1", "1", "0.5", "-o", out]) == 2
+    assert "--box is now --lx, --ly and --height" in capsys.readouterr().err
+    assert main(["--lognormal", "0.02", "0.3", "0.01", "0.05", "--fractions", "1", "-o", out]) == 2
+    assert "--lognormal replaces --fractions" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_pack_variant_options_build_that_model(tmp_path):
+    out = tmp_path / "h.h5"
+    assert main(["--hamaker", "1e-19", "4e-10", "2650", "2e-5", "--radii", "0.05", "0.025",
+                 "--max-spheres", "30", "--height", "0.5", "-o", str(out), "--quiet"]) == 0
+    with h5py.File(out) as f:
+        params = f["parameters"]
+        assert params["adhesion/hamaker/length_scale"][()] == 2e-5
+        assert params["adhesion/hamaker/gravity"][()] == 9.81  # its default, from the tree
+        np.testing.assert_array_equal(params["sizes/fractions"][()], [0.5, 0.5])  # equal
+        assert params["box/height"][()] == 0.5
+        assert params["stopping/max_spheres"][()] == 30
