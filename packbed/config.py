@@ -125,9 +125,9 @@ class WindowConfig:
     """Measuring window (null: y 3 diameters clear of the y walls, z the steady range)."""
 
     y: tuple[float, float] | None = param(None, "[lo, hi] range of y", tree.optional(_range_pair),
-                                           unit="L", vector=True)
+                                          unit="L", vector=True)
     z: tuple[float, float] | None = param(None, "[lo, hi] range of z", tree.optional(_range_pair),
-                                           unit="L", vector=True)
+                                          unit="L", vector=True)
 
 
 @dataclass(frozen=True)
@@ -135,16 +135,16 @@ class AnalysisConfig:
     """Porosity profile along x: resolution, plane or slab average, window, folding."""
 
     n_points: int = param(1001, "profile points from x = 0 to lx (or give dx instead)",
-                           tree.integer(2))
+                          tree.integer(2))
     dx: float | None = param(None, "profile spacing (must divide lx; replaces n_points)",
-                              tree.optional(tree.number(0.0, lo_open=True)), unit="L")
+                             tree.optional(tree.number(0.0, lo_open=True)), unit="L")
     kind: str = param("plane", "plane: porosity of the plane x = const; slab: of a slab of "
-                       "width bin_width", tree.choice("plane", "slab"))
+                      "width bin_width", tree.choice("plane", "slab"))
     bin_width: float | None = param(None, "slab width for kind: slab (null: the spacing)",
-                                     tree.optional(tree.number(0.0, lo_open=True)), unit="L")
+                                    tree.optional(tree.number(0.0, lo_open=True)), unit="L")
     window: WindowConfig = block(WindowConfig, "measuring window")
     fold: bool = param(True, "also store the average of both walls vs distance from the nearer",
-                        tree.boolean)
+                       tree.boolean)
 
 
 @dataclass(frozen=True)
@@ -152,7 +152,7 @@ class OutputConfig:
     """What goes into the results file besides the profiles."""
 
     save_particles: bool = param(False, "store every packing's spheres (large!)", tree.boolean,
-                                  sweep=False)
+                                 sweep=False)
 
 
 @dataclass(frozen=True)
@@ -160,15 +160,15 @@ class AutoReplicasConfig:
     """replicas: {auto: ...}: packings in batches until the standard error reaches a target."""
 
     target_se: float = param(REQUIRED, "standard error to reach (of the bulk porosity, or of "
-                              "every point of the x profile)", tree.number(0.0, lo_open=True),
-                              sweep=False, example=0.001)
+                             "every point of the x profile)", tree.number(0.0, lo_open=True),
+                             sweep=False, example=0.001)
     quantity: str = param("bulk", "bulk: the bulk porosity; profile: every point of the x "
-                           "profile; both", tree.choice("bulk", "profile", "both"), sweep=False)
+                          "profile; both", tree.choice("bulk", "profile", "both"), sweep=False)
     min: int = param(8, "packings before the first decision", tree.integer(2), sweep=False)
     max: int = param(2000, "packings at most (the target may not be reached)", tree.integer(2),
-                      sweep=False)
+                     sweep=False)
     batch: int = param(8, "packings added per decision (a multiple of the ranks keeps "
-                        "them busy)", tree.integer(1), sweep=False)
+                       "them busy)", tree.integer(1), sweep=False)
 
     def counts(self) -> list[int]:
         """The replica counts at which the standard error is evaluated: min, min + batch, ...,
@@ -250,14 +250,14 @@ class SweepConfig:
     """A validated sweep: the seed, the output options and the case templates to expand."""
 
     base_seed: int = param(2016, "packing (case c, replica r) is seeded by "
-                            "SeedSequence([base_seed, c, r])", tree.integer(0), sweep=False)
+                           "SeedSequence([base_seed, c, r])", tree.integer(0), sweep=False)
     length_unit: str = param(DEFAULT_LENGTH_UNIT, "name of the length unit L, e.g. mm: "
-                              "labels, summary and units in the results file", _unit_name,
-                              sweep=False)
+                             "labels, summary and units in the results file", _unit_name,
+                             sweep=False)
     on_failure: str = param("abort", "a packing the engine cannot build or that fails check(): "
-                             "abort ends the sweep; record stores its seed, error and last "
-                             "position in the results file and leaves it out of the statistics",
-                             tree.choice("abort", "record"), sweep=False)
+                            "abort ends the sweep; record stores its seed, error and last "
+                            "position in the results file and leaves it out of the statistics",
+                            tree.choice("abort", "record"), sweep=False)
     output: OutputConfig = block(OutputConfig, "output")
     cases: tuple[CaseTemplate, ...] = field(default=(CaseTemplate(),))
     text: str = field(default="", compare=False, repr=False)
