@@ -73,9 +73,9 @@ def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
     """(rect, core): the window's x-y rectangle (the margin clear of the side walls, or the
     config's y range) and the bulk core inside it (rect, at least the margin from the walls)."""
     p, m = case.params, margin(case)
-    x = (m, p.container.lx - m)
-    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.container.ly - m)
-    core = (x, (max(y[0], m), min(y[1], p.container.ly - m)))
+    x = (m, p.box.lx - m)
+    y = p.analysis.window.y if p.analysis.window.y is not None else (m, p.box.ly - m)
+    core = (x, (max(y[0], m), min(y[1], p.box.ly - m)))
     return (x, tuple(map(float, y))), core
 
 
@@ -83,7 +83,7 @@ def band_edges_of(case: Case) -> np.ndarray:
     """The case's height bands, about one largest diameter each: from the floor margin to the
     container height, or spanning the config's analysis.window.z exactly."""
     p, m = case.params, margin(case)
-    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.container.height)
+    z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.box.height)
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
 
 
@@ -99,11 +99,11 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     report.contacts, if at hand (else the contacts are searched for)."""
     p = case.params
     c, r = packing.centers, packing.radii
-    box = (p.container.lx, p.container.ly, p.container.height)
+    box = (p.box.lx, p.box.ly, p.box.height)
     rect, core = _rectangles(case)
     bin_width = p.analysis.bin_width
     if p.analysis.kind == "slab" and bin_width is None:
-        bin_width = p.container.lx / (p.analysis.n_points - 1)
+        bin_width = p.box.lx / (p.analysis.n_points - 1)
     classes = n_classes(case)
     z_order = axis_order(c, "z")  # one sort for every profile and band volume along z
     bands = band_figures(c, r, box, band_edges_of(case), rect, core, case.positions(),
@@ -180,7 +180,7 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
                      "it): not a bulk value")
     else:
         near_wall = wall_zone_porosity_bands(bands["porosity_bands"], case.positions(),
-                                             p.container.lx, m / DEFAULT_MARGIN_DIAMETERS)
+                                             p.box.lx, m / DEFAULT_MARGIN_DIAMETERS)
         found = steady_range(edges, [porosity_bands, near_wall], tops, m,
                              names=("core porosity", "near-wall porosity"))
         rule = "steady" if found.steady else "no steady range"
@@ -279,7 +279,7 @@ def ensemble(case: Case, rows: list[dict[str, np.ndarray]]) -> Ensemble:
     per_packing = {**measured.per_packing, **stacked}
     distance = None
     if case.params.analysis.fold:
-        folded = fold(case.positions(), per_packing["porosity"], case.params.container.lx)
+        folded = fold(case.positions(), per_packing["porosity"], case.params.box.lx)
         distance = folded.distance
         per_packing["porosity_folded"] = folded.values
     summaries = {}

@@ -151,8 +151,9 @@ def _diameter(data: Mapping[str, Any], group: str, fraction: int) -> float:
 
 
 def _box(data: Mapping[str, Any], group: str) -> Box:
-    container = f"{group}/parameters/container"
-    return Box(*(float(data[f"{container}/{k}"]) for k in ("lx", "ly", "height")))
+    """The container of a case of a results file, or of a packing file (group "")."""
+    box = f"{group}/parameters/box"
+    return Box(*(float(data[f"{box}/{k}"]) for k in ("lx", "ly", "height")))
 
 
 def _folded_walls(box: Box) -> str:
@@ -405,8 +406,7 @@ def section_figure(path, *, y: float | None = None, case: int | None = None,
             if case is not None or replica is not None:
                 raise PlotError(f"{path} is a packing file: case and replica apply to results "
                                 "files")
-            attrs = data["/@attrs"]
-            box = Box(*(float(attrs[f"spec.box.{k}"]) for k in ("lx", "ly", "height")))
+            box = _box(data, "")
             spheres = {name: data[f"/{name}"] for name in ("centers", "radii", "size_class")}
             title = path.name
         else:

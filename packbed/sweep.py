@@ -533,14 +533,14 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         p = case.params
         shrink = min(1.0, math.sqrt(PILOT_MAX_SPHERES / estimate))
         least = 2.2 * margin(case)  # a little over the smallest measurable side
-        container = dataclasses.replace(
-            p.container, lx=min(p.container.lx, max(least, p.container.lx * shrink)),
-            ly=min(p.container.ly, max(least, p.container.ly * shrink)))
-        points = max(2, round((p.analysis.n_points - 1) * container.lx / p.container.lx) + 1)
+        box = dataclasses.replace(
+            p.box, lx=min(p.box.lx, max(least, p.box.lx * shrink)),
+            ly=min(p.box.ly, max(least, p.box.ly * shrink)))
+        points = max(2, round((p.analysis.n_points - 1) * box.lx / p.box.lx) + 1)
         stopping = dataclasses.replace(p.stopping, max_spheres=min(
             PILOT_MAX_SPHERES, spec_cap or PILOT_MAX_SPHERES))
         timed = dataclasses.replace(case, params=dataclasses.replace(
-            p, container=container, stopping=stopping,
+            p, box=box, stopping=stopping,
             analysis=dataclasses.replace(p.analysis, n_points=points, dx=None)))
     # A pilot is timed, not judged: the case's max_memory is for its own packings (the dry run
     # reports their estimate), not for a pilot that may be larger than a capped one.
@@ -557,9 +557,9 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
             # not without end (a case whose every packing fails is an error of the run too).
             failed += 1
             if cfg.on_failure != "record" or not exc.recordable or failed > 2 + 2 * len(rows):
-                reduced = timed.params.container != case.params.container
-                floor = (f", built on a floor reduced to {timed.params.container.lx:g} x "
-                         f"{timed.params.container.ly:g} for timing (not the run's packing)"
+                reduced = timed.params.box != case.params.box
+                floor = (f", built on a floor reduced to {timed.params.box.lx:g} x "
+                         f"{timed.params.box.ly:g} for timing (not the run's packing)"
                          if reduced else "")
                 raise TaskError(f"a pilot packing of --dry-run failed ({failed} of "
                                 f"{failed + len(rows)}{floor}): {exc}",

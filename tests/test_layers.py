@@ -18,7 +18,7 @@ ONLY_IN = {"mpi4py": "parallel", "h5py": "io", "yaml": "config"}
 # Layers from the bottom: a module may import packbed modules of its own layer or below only.
 LAYERS = [
     {"kernels"},
-    {"container", "packing", "profiles", "stats", "reference", "quantities"},
+    {"params", "container", "packing", "profiles", "stats", "reference", "quantities"},
     {"check", "steady"},
     {"io", "parallel", "config"},
     {"analysis"},

@@ -14,19 +14,21 @@ def test_pack_writes_hdf5_and_xdmf(tmp_path, capsys):
     out = tmp_path / "bed.h5"
     code = main(
         [
-            "--radius",
+            "--radii",
             "0.05",
             "0.025",
-            "--fraction",
+            "--fractions",
             "0.5",
             "0.5",
             "--K",
             "0.2",
             "--seed",
             "3",
-            "--box",
+            "--lx",
             "0.5",
+            "--ly",
             "0.5",
+            "--height",
             "0.4",
             "-o",
             str(out),
@@ -62,7 +64,7 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
             sys.executable,
             "-m",
             "packbed.pack",
-            "--radius",
+            "--radii",
             "0.05",
             "--K",
             "1.5",
@@ -74,7 +76,7 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
         check=False,
     )
     assert done.returncode == 2
-    assert "adhesion.K = 1.5" in done.stderr
+    assert "adhesion.K: 1.5 is not allowed: a number in [0, 1]" in done.stderr
     assert "Traceback" not in done.stderr
 
 
@@ -85,7 +87,7 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
     config = tmp_path / "c.yaml"
     config.write_text("replicas: 3\nadhesion: {hamaker: {hamaker_constant: 1.0e-19, "
                       "separation: 4.0e-10, density: 2500, length_scale: 0.01}}\n"
-                      "container: {height: [0.8, 1.0]}\n")
+                      "box: {height: [0.8, 1.0]}\n")
     out = tmp_path / "bed.h5"
     assert main(["--config", str(config), "--case", "1", "--replica", "2", "--quiet",
                  "-o", str(out)]) == 0
@@ -94,7 +96,8 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
     with h5py.File(out, "r") as f:
         np.testing.assert_array_equal(f["centers"][()], packing.centers)
         assert f.attrs["seed_entropy"].tolist() == [2016, 1, 2]
-        assert f.attrs["spec.adhesion.type"] == "HamakerAdhesion"
+        assert f["parameters/adhesion/hamaker/density"][()] == 2500.0
+        assert f["parameters/box/height"][()] == 1.0
     for argv, message in ((["--case", "2"], "cases 0..1"), (["--replica", "3"], "replicas 0..2"),
                           (["--K", "0.3"], "--config replaces --K")):
         assert main(["--config", str(config), *argv, "-o", str(tmp_path / "x.h5")]) == 2
@@ -110,7 +113,7 @@ def test_pack_refuses_an_output_in_a_missing_directory_before_building(tmp_path,
 
 def test_pack_from_a_config_keeps_its_length_unit(tmp_path):
     config = tmp_path / "mm.yaml"
-    config.write_text("length_unit: mm\ncontainer: {lx: 2, ly: 2, height: 2}\n"
+    config.write_text("length_unit: mm\nbox: {lx: 2, ly: 2, height: 2}\n"
                       "sizes: {radii: [0.1]}\nreplicas: 2\nstopping: {max_spheres: 50}\n")
     out = tmp_path / "bed.h5"
     assert main(["--config", str(config), "-o", str(out), "--quiet"]) == 0
@@ -118,3 +121,27 @@ def test_pack_from_a_config_keeps_its_length_unit(tmp_path):
         assert f.attrs["length_unit"] == "mm"
         assert f["centers"].attrs["units"] == "mm"
         assert f["radii"].attrs["units"] == "mm"
+
+
+def test_pack_refuses_renamed_options_and_mixed_variants(tmp_path, capsys):
+    out = str(tmp_path / "x.h5")
+    assert main(["--radius", "0.05", "-o", out]) == 2
+    assert "--radius is now --radii" in capsys.readouterr().err
+    assert main(["--box", "1", "1", "0.5", "-o", out]) == 2
+    assert "--box is now --lx, --ly and --height" in capsys.readouterr().err
+    assert main(["--lognormal", "0.02", "0.3", "0.01", "0.05", "--fractions", "1", "-o", out]) == 2
+    assert "--lognormal replaces --fractions" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_pack_variant_options_build_that_model(tmp_path):
+    out = tmp_path / "h.h5"
+    assert main(["--hamaker", "1e-19", "4e-10", "2650", "2e-5", "--radii", "0.05", "0.025",
+                 "--max-spheres", "30", "--height", "0.5", "-o", str(out), "--quiet"]) == 0
+    with h5py.File(out) as f:
+        params = f["parameters"]
+        assert params["adhesion/hamaker/length_scale"][()] == 2e-5
+        assert params["adhesion/hamaker/gravity"][()] == 9.81  # its default, from the tree
+        np.testing.assert_array_equal(params["sizes/fractions"][()], [0.5, 0.5])  # equal
+        assert params["box/height"][()] == 0.5
+        assert params["stopping/max_spheres"][()] == 30
