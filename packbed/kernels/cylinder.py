@@ -1,0 +1,388 @@
+"""Contact geometry of a vertical cylindrical tube (issue 14): the wall as a support and an event.
+
+The tube has axis (ax, ay), radius rt and a flat floor z = 0. The centre of a sphere of radius r
+inside it keeps to the circle of radius rw = rt - r about the axis: its gap to the wall is
+g = rw - |p_xy - axis|, the wall's contact normal at the contact (from the wall to the centre)
+points to the axis and depends on where the sphere touches. Not wired into the engine yet.
+
+Along an arc p(s) = Q + rho (cos s u + sin s v) the squared axis distance is a trigonometric
+polynomial of degree 2 in s, so the wall's first contact is the first root of a quartic in
+tan(s / 2), solved on monotone pieces by packbed.kernels.flight's root finder (exact to the last
+float, grazes and contacts at the start decided by their lowest non-zero term).
+
+In the groove of a support sphere (centre c, contact distance rs = R + r) and the wall the centre
+lies on the intersection of |p - c| = rs and the circle cylinder rw: parametrised by the azimuth
+phi about the tube axis, z(phi) = c_z + branch sqrt(rs^2 - d(phi)^2), d the horizontal distance
+to c. The quasi-static forces of the groove (the two-contact case of
+packbed.kernels.geometry.solve_supports, with the wall's n_z = 0) are f_s = n_s,z / (1 - k^2) and
+f_w = -k n_s,z / (1 - k^2), k = n_s . n_w: only the upper branch (n_s,z > 0) carries the sphere.
+Its first contact with another sphere along the path is found by conservative advancement (a
+step never longer than the distance in which a proven lower bound of the gap can reach zero).
+"""
+
+import math
+
+import numpy as np
+
+from packbed.kernels.flight import ZERO_TOL, first_entering_root
+from packbed.kernels.geometry import FORCE_TOL
+from packbed.kernels.jit import kernel
+
+# How a groove path of the wall and one support sphere ends (groove_end).
+GROOVE_LOWEST = 0  # the lowest point of the groove curve (a rest on two supports, groove_rest)
+GROOVE_SUPPORT_RELEASE = 1  # the support's normal force falls to zero (the support's equator)
+GROOVE_WALL_RELEASE = 2  # the wall's normal force falls to zero
+
+# An azimuth within ANGLE_TOL (radians) of the top or the bottom of the groove curve is there.
+ANGLE_TOL = 1e-12
+# Sub-arcs of at most this angle keep tan(s / 2) of each within [0, 1] (a well-scaled quartic).
+_SUB_ARC = 0.5 * math.pi
+# Conservative-advancement steps of one groove path against one sphere before it gives up
+# (groove_sphere_root then reports its last safe point as exhausted).
+MAX_ADVANCE = 10_000
+
+
+@kernel
+def tube_gap(ax, ay, rt, px, py, r):
+    """Distance between the surface of a sphere (radius r, centre p) and the tube wall."""
+    return (rt - r) - math.sqrt((px - ax) ** 2 + (py - ay) ** 2)
+
+
+@kernel
+def tube_normal(ax, ay, px, py):
+    """Unit contact normal of the wall at a sphere centred at p (from the wall to the centre:
+    towards the axis, horizontal); (0, 0, 0) on the axis itself, where no sphere smaller than
+    the tube touches the wall."""
+    dx, dy = ax - px, ay - py
+    d = math.sqrt(dx * dx + dy * dy)
+    if d == 0.0:
+        return 0.0, 0.0, 0.0
+    return dx / d, dy / d, 0.0
+
+
+@kernel
+def inside_tube(ax, ay, rt, px, py, r, tol):
+    """Whether a sphere lies inside the wall to within tol (a gap of at least -tol)."""
+    return tube_gap(ax, ay, rt, px, py, r) >= -tol
+
+
+@kernel
+def tube_entry_point(rng, ax, ay, rt, r):
+    """Uniformly random (x, y) of an entering centre over the disc of radius rt - r (uniform in
+    area: the radius is the square root of a uniform number; two draws, radius first)."""
+    rad = (rt - r) * math.sqrt(rng.random())
+    phi = 2.0 * math.pi * rng.random()
+    return ax + rad * math.cos(phi), ay + rad * math.sin(phi)
+
+
+@kernel
+def tube_arc_coefficients(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy):
+    """(a0, a1, b1, a2, b2) of F(s) = |p_xy(s) - axis|^2 - rw^2 = a0 + a1 cos s + b1 sin s
+    + a2 cos 2s + b2 sin 2s along the arc p(s) = Q + rho (cos s u + sin s v) (F > 0: overlap)."""
+    dx, dy = qx - ax, qy - ay
+    uu = ux * ux + uy * uy
+    vv = vx * vx + vy * vy
+    a0 = dx * dx + dy * dy + 0.5 * rho * rho * (uu + vv) - rw * rw
+    a1 = 2.0 * rho * (dx * ux + dy * uy)
+    b1 = 2.0 * rho * (dx * vx + dy * vy)
+    a2 = 0.5 * rho * rho * (uu - vv)
+    b2 = rho * rho * (ux * vx + uy * vy)
+    return a0, a1, b1, a2, b2
+
+
+@kernel
+def _half_angle_quartic(a0, a1, b1, a2, b2):
+    """(c4, c3, c2, c1, c0) of (1 + t^2)^2 F(s), t = tan(s / 2), F as in tube_arc_coefficients."""
+    return (a0 - a1 + a2, 2.0 * b1 - 4.0 * b2, 2.0 * a0 - 6.0 * a2, 2.0 * b1 + 4.0 * b2,
+            a0 + a1 + a2)
+
+
+@kernel
+def _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_to, h_tol):
+    """First s in [s_from, s_to] where the wall gap falls to zero (see tube_arc_root), or inf.
+
+    The arc is cut into sub-arcs of at most a quarter turn; on each, the gap times 2 rw (1 + t^2)^2
+    is a quartic in t = tan((s - s_start) / 2), t in [0, 1], and its first entering root comes
+    from flight.first_entering_root (touch tolerance 2 rw h_tol: a gap tolerance between
+    h_tol / 4 and h_tol).
+    """
+    f_scale = 2.0 * rw * h_tol / ZERO_TOL
+    n_sub = max(1, math.ceil((s_to - s_from) / _SUB_ARC))
+    length = (s_to - s_from) / n_sub
+    t_max = math.tan(0.5 * length)
+    found = np.inf
+    for k in range(n_sub):
+        if found < np.inf:
+            break
+        alpha = s_from + k * length
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        # The same arc started at alpha: u' = cos(alpha) u + sin(alpha) v, v' = u' rotated on.
+        a0, a1, b1, a2, b2 = tube_arc_coefficients(
+            ax, ay, rw, qx, qy, rho, ca * ux + sa * vx, ca * uy + sa * vy,
+            ca * vx - sa * ux, ca * vy - sa * uy
+        )
+        c4, c3, c2, c1, c0 = _half_angle_quartic(a0, a1, b1, a2, b2)
+        t = first_entering_root(-c4, -c3, -c2, -c1, -c0, t_max, f_scale, 1.0)
+        if t < np.inf:
+            found = min(alpha + 2.0 * math.atan(t), s_to)
+    return found
+
+
+@kernel
+def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, skip_below):
+    """First s in [s_lo, s_hi] where the wall gap g(s) = rw - |p_xy(s) - axis| falls through
+    zero along the arc p(s) = Q + rho (cos s u + sin s v), rw = rt - r; inf if none.
+
+    As geometry.entering_root for a planar wall: an arc that starts touching (g within h_tol)
+    and closing is an event at s_lo, one that starts touching and leaves is searched past s_lo;
+    a graze (a local minimum of g within h_tol) is a touch at that minimum, never stepped over.
+    skip_below > 0 marks the wall as released at s_lo: while the arc leaves it or only grazes it
+    (g'(s_lo) >= -1000 h_tol) roots below s_lo + skip_below are the release point itself.
+    """
+    # Rejection without a trigonometric call: the horizontal projection of the circle is an
+    # ellipse of semi-major axis rho sqrt(lambda_max) about Q_xy; if it stays inside rw - h_tol
+    # the gap never falls to h_tol.
+    pp = ux * ux + uy * uy
+    qq = vx * vx + vy * vy
+    pq = ux * vx + uy * vy
+    lam = 0.5 * (pp + qq) + math.sqrt(0.25 * (pp - qq) ** 2 + pq * pq)
+    reach = math.sqrt((qx - ax) ** 2 + (qy - ay) ** 2) + rho * math.sqrt(lam)
+    if reach < rw - h_tol:
+        return np.inf
+    s = _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol)
+    if skip_below > 0.0 and s < s_lo + skip_below:
+        c, sn = math.cos(s_lo), math.sin(s_lo)
+        x = qx - ax + rho * (c * ux + sn * vx)
+        y = qy - ay + rho * (c * uy + sn * vy)
+        dx = rho * (c * vx - sn * ux)
+        dy = rho * (c * vy - sn * uy)
+        rate = -(x * dx + y * dy) / max(math.sqrt(x * x + y * y), 1e-300)  # g'(s_lo)
+        if rate >= -1000.0 * h_tol and s_lo + skip_below < s_hi:
+            s = _arc_search(
+                ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo + skip_below, s_hi, h_tol
+            )
+        elif rate >= -1000.0 * h_tol:
+            s = np.inf
+    return s
+
+
+@kernel
+def _support_offset(ax, ay, cx, cy):
+    """(ex, ey, rho_c): the support's horizontal offset from the tube axis and its length."""
+    ex, ey = cx - ax, cy - ay
+    return ex, ey, math.sqrt(ex * ex + ey * ey)
+
+
+@kernel
+def groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi):
+    """Centre (x, y, z, exists) at azimuth phi on the groove of the wall and the support sphere
+    c (contact distance rs); branch +1 above the support's equator, -1 below. exists is False
+    where the horizontal distance to c exceeds rs (z is then c_z)."""
+    x = ax + rw * math.cos(phi)
+    y = ay + rw * math.sin(phi)
+    w2 = rs * rs - (x - cx) ** 2 - (y - cy) ** 2
+    return x, y, cz + branch * math.sqrt(max(w2, 0.0)), w2 >= 0.0
+
+
+@kernel
+def groove_forces(ax, ay, rw, cx, cy, cz, rs, branch, phi):
+    """Normal forces (f_s, f_w), in units of the weight, of the support and the wall that hold
+    a sphere at azimuth phi in their groove while it moves along it quasi-statically: the
+    two-support case of solve_supports, -e_z + f_s n_s + f_w n_w orthogonal to both normals."""
+    x, y, z, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi)
+    nsx, nsy, nsz = (x - cx) / rs, (y - cy) / rs, (z - cz) / rs
+    nwx, nwy, _ = tube_normal(ax, ay, x, y)
+    k = nsx * nwx + nsy * nwy
+    det = max(1.0 - k * k, 1e-300)
+    return nsz / det, -k * nsz / det
+
+
+@kernel
+def groove_downhill(ax, ay, rw, cx, cy, cz, rs, branch, phi):
+    """The sense (+1: increasing phi, -1: decreasing, 0: at the top or bottom of the curve, or
+    level everywhere when the support is on the axis) in which gravity moves the sphere.
+
+    z'(phi) = -branch rw rho_c sin(phi - phi_c) / sqrt(rs^2 - d^2), phi_c the support's azimuth.
+    """
+    ex, ey, rho_c = _support_offset(ax, ay, cx, cy)
+    s = math.sin(phi) * ex - math.cos(phi) * ey  # rho_c sin(phi - phi_c)
+    if abs(s) <= ANGLE_TOL * rho_c or rho_c == 0.0:
+        return 0
+    return 1 if branch * s > 0.0 else -1
+
+
+@kernel
+def _psi(ax, ay, cx, cy, phi):
+    """The azimuth phi - phi_c relative to the support's, in (-pi, pi] (0 for a support on the
+    axis)."""
+    ex, ey, _ = _support_offset(ax, ay, cx, cy)
+    return math.atan2(math.sin(phi) * ex - math.cos(phi) * ey,
+                      math.cos(phi) * ex + math.sin(phi) * ey)
+
+
+@kernel
+def groove_end(ax, ay, rw, cx, cy, cz, rs, branch, phi0, tie_sense):
+    """(phi_end, kind) where the downhill groove path from phi0 ends: GROOVE_LOWEST (the lowest
+    point, psi = phi - phi_c = +-pi on the upper branch), GROOVE_SUPPORT_RELEASE (the support's
+    equator, where f_s = n_s,z / (1 - k^2) falls to zero) or GROOVE_WALL_RELEASE; phi_end = phi0
+    when a force is already at most FORCE_TOL there. tie_sense (+-1) is the sense taken from the
+    top of the curve (psi = 0), where gravity does not choose one.
+
+    Along the downhill path of the upper branch |psi| grows, so f_w, of the sign of
+    rw - rho_c cos(psi), only grows: the wall is never released on the way, only at the start.
+    """
+    f_s, f_w = groove_forces(ax, ay, rw, cx, cy, cz, rs, branch, phi0)
+    sense = groove_downhill(ax, ay, rw, cx, cy, cz, rs, branch, phi0)
+    _, _, rho_c = _support_offset(ax, ay, cx, cy)
+    psi0 = abs(_psi(ax, ay, cx, cy, phi0))
+    phi_end, kind = phi0, GROOVE_LOWEST
+    if f_s <= FORCE_TOL:
+        kind = GROOVE_SUPPORT_RELEASE
+    elif f_w <= FORCE_TOL:
+        kind = GROOVE_WALL_RELEASE
+    elif rho_c > 0.0 and (sense != 0 or psi0 < 0.5 * math.pi):
+        if sense == 0:
+            sense = tie_sense
+        # The branch point d = rs (z = c_z): cos(psi_b) = (rw^2 + rho_c^2 - rs^2) / (2 rw rho_c).
+        cos_b = (rw * rw + rho_c * rho_c - rs * rs) / (2.0 * rw * rho_c)
+        psi_end = math.pi
+        if cos_b >= -1.0:
+            psi_end = math.acos(min(cos_b, 1.0))
+            kind = GROOVE_SUPPORT_RELEASE
+        phi_end = phi0 + sense * max(psi_end - psi0, 0.0)
+    return phi_end, kind
+
+
+@kernel
+def groove_rest(ax, ay, rw, cx, cy, cz, rs, phi):
+    """(rests, f_s, f_w): whether a sphere at azimuth phi on the upper branch of the groove is
+    at rest on the wall and the support alone: both forces above FORCE_TOL at the lowest point of
+    the curve (psi = +-pi), or anywhere on a level curve (the support on the axis: neutral).
+
+    The two normals leave the curve's tangent free to first order; the wall's curvature makes
+    z(phi) rise on both sides of that lowest point, so the sphere is held there. solve_supports
+    (first order) sees gravity balanced by two supports there and cannot tell it from a top.
+    """
+    f_s, f_w = groove_forces(ax, ay, rw, cx, cy, cz, rs, 1.0, phi)
+    _, _, rho_c = _support_offset(ax, ay, cx, cy)
+    lowest = rho_c == 0.0 or math.pi - abs(_psi(ax, ay, cx, cy, phi)) <= ANGLE_TOL
+    return f_s > FORCE_TOL and f_w > FORCE_TOL and lowest, f_s, f_w
+
+
+@kernel
+def groove_floor_root(ax, ay, rw, cx, cy, cz, rs, branch, r, phi0, phi1):
+    """First phi from phi0 towards phi1 (a downhill path: z monotone) where the sphere reaches
+    the floor (z = r), phi0 if it starts there, inf if it does not reach it; closed form."""
+    _, _, z0, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi0)
+    _, _, z1, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi1)
+    _, _, rho_c = _support_offset(ax, ay, cx, cy)
+    result = np.inf
+    if z0 <= r:
+        result = phi0
+    elif z1 <= r and rho_c > 0.0:
+        # d^2 = rs^2 - (r - c_z)^2 = rw^2 + rho_c^2 - 2 rw rho_c cos(psi)
+        d2 = rs * rs - (r - cz) ** 2
+        cos_f = (rw * rw + rho_c * rho_c - d2) / (2.0 * rw * rho_c)
+        psi_f = math.acos(min(max(cos_f, -1.0), 1.0))
+        psi0 = abs(_psi(ax, ay, cx, cy, phi0))
+        sense = 1.0 if phi1 > phi0 else -1.0
+        step = abs(psi_f - psi0)
+        result = phi0 + sense * min(step, abs(phi1 - phi0))
+    return result
+
+
+@kernel
+def _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi):
+    """(gap, z) of the sphere at azimuth phi on the groove to a sphere b (contact distance rr)."""
+    x, y, z, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi)
+    return math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2) - rr, z
+
+
+@kernel
+def _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, phi, sense):
+    """Rate of change of the distance to b per unit path length at phi, moving in sense (+-1)."""
+    x, y, z, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi)
+    ex, ey, _ = _support_offset(ax, ay, cx, cy)
+    w = abs(z - cz)
+    # dp/dphi times w (finite at the branch point, where w = 0 and the tangent is vertical).
+    tx = -rw * math.sin(phi) * w
+    ty = rw * math.cos(phi) * w
+    tz = -branch * rw * (math.sin(phi) * ex - math.cos(phi) * ey)
+    tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+    dx, dy, dz = x - bx, y - by, z - bz
+    dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return sense * (dx * tx + dy * ty + dz * tz) / max(tn * dn, 1e-300)
+
+
+@kernel
+def groove_sphere_root(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi0, phi1, h_tol,
+                       skip_below):
+    """(phi, exhausted): first azimuth from phi0 towards phi1 where the sphere moving in the
+    groove of the wall and support c touches sphere b (contact distance rr), inf if none.
+
+    The path from phi0 to phi1 must be downhill (z monotone: groove_end's). The returned point
+    has a gap in (-rounding, h_tol]: the gap is never stepped over. Each step is proven free of
+    contact: along the path (arc length l) the gap h is 1-Lipschitz and |h''| <= M = 1 / rr +
+    kappa, with the curve's curvature kappa <= (1 / rs + 1 / rw) / sin(gamma) (gamma the angle
+    between the two surface normals, smallest at an end of the path), so h stays positive for
+    l < 2 h / (sqrt(h'^2 + 2 M h) - h'); the length of a step in phi is bounded by
+    rw |dphi| + |dz|. Converges quadratically to a crossing. Touching b at phi0: closing
+    (h' < 0, or below -1000 h_tol when skip_below > 0 marks b released) is a contact at phi0,
+    otherwise the search starts skip_below (at least ANGLE_TOL) further on. exhausted is True if
+    MAX_ADVANCE steps did not settle it (phi is then the last safe point).
+    """
+    sense = 1.0 if phi1 >= phi0 else -1.0
+    _, _, rho_c = _support_offset(ax, ay, cx, cy)
+    k0 = -(rw - rho_c * math.cos(_psi(ax, ay, cx, cy, phi0))) / rs
+    k1 = -(rw - rho_c * math.cos(_psi(ax, ay, cx, cy, phi1))) / rs
+    sin_gamma = math.sqrt(max(1.0 - max(k0 * k0, k1 * k1), 0.0))
+    curv = 1.0 / rr + (1.0 / rs + 1.0 / rw) / max(sin_gamma, 1e-12)
+    a = phi0
+    ha, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
+    result = np.inf
+    exhausted = False
+    done = False
+    if ha <= h_tol:
+        slope = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
+        closing = slope < -1000.0 * h_tol if skip_below > 0.0 else slope < 0.0
+        if closing:
+            result, done = phi0, True
+        else:
+            a = phi0 + sense * min(max(skip_below, ANGLE_TOL), abs(phi1 - phi0))
+            ha, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
+            if ha <= 0.0:
+                result, done = phi0, True  # back in contact within the skip: touching still
+    hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi1)
+    if not done and ha + hb > rw * abs(phi1 - a) + abs(zb - za):
+        done = True  # the whole path is too short to reach b (1-Lipschitz gap)
+    for _ in range(MAX_ADVANCE):
+        if done:
+            break
+        if ha <= h_tol:
+            result, done = a, True
+            continue
+        if a == phi1:
+            done = True
+            continue
+        slope = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
+        safe = 2.0 * ha / (math.sqrt(slope * slope + 2.0 * curv * ha) - slope)
+        dphi = min(safe / rw, abs(phi1 - a))
+        b = a + sense * dphi
+        hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b)
+        # The step's path length is at most rw |dphi| + |dz| (z monotone): shrink until safe.
+        for _ in range(64):
+            if rw * dphi + abs(zb - za) <= safe:
+                break
+            dphi *= 0.5 * safe / (rw * dphi + abs(zb - za))
+            b = a + sense * dphi
+            hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b)
+        if rw * dphi + abs(zb - za) > safe:
+            result, exhausted, done = a, True, True  # not proven safe: stop at a
+            continue
+        if b == a:
+            result, done = a, True  # no float left before the contact
+            continue
+        a, ha, za = b, hb, zb
+    if not done:
+        result, exhausted = a, True
+    return result, exhausted

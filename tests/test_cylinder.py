@@ -1,0 +1,297 @@
+"""The tube's contact geometry (kernels/cylinder.py), jitted and interpreted (py_func), against
+hand cases, dense sampling with bisection, mpmath and an independent force balance."""
+
+import math
+
+import numpy as np
+import pytest
+
+from packbed.kernels import cylinder
+
+MODES = ["jit", "python"]
+H_TOL = 1e-12
+
+
+def _kernel(fn, mode):
+    return fn if mode == "jit" else getattr(fn, "py_func", fn)  # plain under NUMBA_DISABLE_JIT
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. gap, normal, containment, entry points
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_gap_normal_and_containment(mode):
+    """The gap is rt - r minus the axis distance; the normal is its gradient (central
+    differences); containment is the gap's sign with a tolerance."""
+    gap = _kernel(cylinder.tube_gap, mode)
+    normal = _kernel(cylinder.tube_normal, mode)
+    inside = _kernel(cylinder.inside_tube, mode)
+    assert gap(1.0, 2.0, 3.0, 1.0 + 1.2, 2.0 - 1.6, 0.5) == pytest.approx(0.5, abs=1e-15)
+    assert normal(1.0, 2.0, 1.0 + 1.2, 2.0 - 1.6) == pytest.approx((-0.6, 0.8, 0.0), abs=1e-15)
+    assert normal(1.0, 2.0, 1.0, 2.0) == (0.0, 0.0, 0.0)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(50):
+        ax, ay = rng.normal(size=2)
+        rt = rng.uniform(0.5, 5.0)
+        r = rng.uniform(0.01, 0.4) * rt
+        px, py = ax + rng.uniform(-rt, rt), ay + rng.uniform(-rt, rt)
+        nx, ny, nz = normal(ax, ay, px, py)
+        gx = (gap(ax, ay, rt, px + h, py, r) - gap(ax, ay, rt, px - h, py, r)) / (2 * h)
+        gy = (gap(ax, ay, rt, px, py + h, r) - gap(ax, ay, rt, px, py - h, r)) / (2 * h)
+        assert (nx, ny, nz) == pytest.approx((gx, gy, 0.0), abs=1e-8)
+        assert math.hypot(nx, ny) == pytest.approx(1.0, abs=1e-15)
+        g = gap(ax, ay, rt, px, py, r)
+        assert inside(ax, ay, rt, px, py, r, 0.0) == (g >= 0.0)
+        assert inside(ax, ay, rt, px, py, r, abs(g)) is True
+    # On the wall exactly: inside with zero tolerance.
+    assert inside(0.0, 0.0, 2.0, 1.5, 0.0, 0.5, 0.0)
+    assert not inside(0.0, 0.0, 2.0, 1.5 + 1e-9, 0.0, 0.5, 1e-10)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_entry_points_uniform_over_the_disc(mode):
+    """Entry centres fill the disc of radius rt - r uniformly in area: (rad / (rt - r))^2 and
+    the azimuth are uniform (chi-square on 10 x 8 equal-area cells), none outside; the jitted and
+    interpreted kernels draw the same points from the same seed."""
+    entry = _kernel(cylinder.tube_entry_point, mode)
+    n = 40_000 if mode == "jit" else 8_000
+    rng = np.random.default_rng(17)
+    ax, ay, rt, r = 0.3, -0.2, 2.0, 0.25
+    pts = np.array([entry(rng, ax, ay, rt, r) for _ in range(n)])
+    dx, dy = pts[:, 0] - ax, pts[:, 1] - ay
+    rad = np.hypot(dx, dy)
+    assert rad.max() <= rt - r
+    u = (rad / (rt - r)) ** 2
+    phi = np.mod(np.arctan2(dy, dx), 2 * math.pi) / (2 * math.pi)
+    counts, _, _ = np.histogram2d(u, phi, bins=(10, 8), range=((0, 1), (0, 1)))
+    expected = n / 80
+    chi2 = ((counts - expected) ** 2 / expected).sum()
+    assert chi2 < 125.0  # 79 degrees of freedom: P(chi2 > 125) < 0.001
+    # Same stream jitted and interpreted.
+    fns = [_kernel(cylinder.tube_entry_point, m) for m in MODES]
+    draws = [[f(g, ax, ay, rt, r) for _ in range(5)] for f, g in
+             zip(fns, (np.random.default_rng(5), np.random.default_rng(5)), strict=True)]
+    assert draws[0] == draws[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. the wall along an arc
+
+
+def _arc_xy(q, rho, u, v, s):
+    s = np.asarray(s, dtype=float)
+    x = q[0] + rho * (np.cos(s) * u[0] + np.sin(s) * v[0])
+    y = q[1] + rho * (np.cos(s) * u[1] + np.sin(s) * v[1])
+    return x, y
+
+
+def _arc_gap(axis, rw, q, rho, u, v, s):
+    x, y = _arc_xy(q, rho, u, v, s)
+    return rw - np.hypot(x - axis[0], y - axis[1])
+
+
+def _root(mode, axis, rw, q, rho, u, v, s_lo, s_hi, h_tol=H_TOL, skip=0.0):
+    fn = _kernel(cylinder.tube_arc_root, mode)
+    return fn(axis[0], axis[1], rw, q[0], q[1], rho, u[0], u[1], v[0], v[1], s_lo, s_hi, h_tol,
+              skip)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_arc_coefficients_are_the_squared_axis_distance(mode):
+    coeff = _kernel(cylinder.tube_arc_coefficients, mode)
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        axis, q = rng.normal(size=2), rng.normal(size=3)
+        u, v = np.linalg.qr(rng.normal(size=(3, 2)))[0].T
+        rho, rw = rng.uniform(0.1, 2.0, size=2)
+        a0, a1, b1, a2, b2 = coeff(axis[0], axis[1], rw, q[0], q[1], rho, u[0], u[1], v[0], v[1])
+        s = rng.uniform(0, 2 * math.pi, size=7)
+        x, y = _arc_xy(q, rho, u, v, s)
+        direct = (x - axis[0]) ** 2 + (y - axis[1]) ** 2 - rw**2
+        trig = a0 + a1 * np.cos(s) + b1 * np.sin(s) + a2 * np.cos(2 * s) + b2 * np.sin(2 * s)
+        np.testing.assert_allclose(trig, direct, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_arc_root_hand_cases(mode):
+    """Closed-form roots: a vertical arc (x = 0.8 + 0.5 sin s reaches 1 at asin 0.4), a
+    horizontal circle crossing the wall circle (law of cosines), a tiny rho, tangencies."""
+    o = (0.0, 0.0)
+    ez, ex = (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)
+    mx, my = (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0)
+    # Vertical arc: rolling over the top of a support towards +x (u = e_z, v = e_x).
+    s = _root(mode, o, 1.0, (0.8, 0.0, 0.0), 0.5, ez, ex, 0.0, math.pi)
+    assert s == pytest.approx(math.asin(0.4), abs=1e-15)
+    # Horizontal circle about (0.5, 0) of radius 0.6, from x = -0.1 (u = -e_x) turning by -e_y:
+    # the crossing |(0.5, 0) + 0.6 e| = 1 has cos(angle to e_x) = 0.65.
+    s = _root(mode, o, 1.0, (0.5, 0.0, 0.0), 0.6, mx, my, 0.0, 2 * math.pi)
+    assert s == pytest.approx(math.pi - math.acos(0.65), abs=1e-14)
+    # Tiny rho: a support 1e-9 across, its arc 0.5e-9 from the wall: sin s = 0.5.
+    s = _root(mode, o, 1.0, (1.0 - 0.5e-9, 0.0, 0.3), 1e-9, ez, ex, 0.0, math.pi, 1e-21)
+    assert s == pytest.approx(math.pi / 6, abs=1e-6)
+    # A vertical arc whose plane holds the axis direction only (u, v with no horizontal part
+    # along the radius): x stays 0.9, the wall is never reached.
+    assert _root(mode, o, 1.0, (0.9, 0.0, 0.0), 0.05, ez, (0.0, 0.0, -1.0), 0.0, 6.0) == np.inf
+    # Internally tangent horizontal circle (double root at the angle pi): a touch there.
+    s = _root(mode, o, 1.0, (0.5, 0.0, 0.0), 0.5, mx, my, 0.0, 2 * math.pi)
+    assert s == pytest.approx(math.pi, abs=1e-5)
+    # Tangent but 1e-9 inside: no contact; 1e-9 beyond: the first of two close roots.
+    assert _root(mode, o, 1.0, (0.5 - 1e-9, 0.0, 0.0), 0.5, mx, my, 0.0, 2 * math.pi) == np.inf
+    s = _root(mode, o, 1.0, (0.5 + 1e-9, 0.0, 0.0), 0.5, mx, my, 0.0, 2 * math.pi)
+    # |(d - 0.5 cos s, -0.5 sin s)| = 1 with d = 0.5 + 1e-9: cos s = (d^2 - 0.75) / d.
+    d = 0.5 + 1e-9
+    expected = math.acos((d * d - 0.75) / d)
+    assert s == pytest.approx(expected, abs=1e-9)
+    assert _arc_gap(o, 1.0, (d, 0.0), 0.5, mx, my, s) == pytest.approx(0.0, abs=1e-13)
+    # s_lo > 0: searched from 0.5 the root is the same; from past the overlap, none is left.
+    s2 = _root(mode, o, 1.0, (d, 0.0, 0.0), 0.5, mx, my, 0.5, 2 * math.pi)
+    assert s2 == pytest.approx(expected, abs=1e-9)
+    assert _root(mode, o, 1.0, (d, 0.0, 0.0), 0.5, mx, my, math.pi + 0.01, 2 * math.pi) == np.inf
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_arc_root_starting_on_the_wall(mode):
+    """Touching at s = 0: moving out (into the wall) is an event at 0; moving in skips the root
+    at 0 and finds the next one; a released wall grazed at rounding rate is not re-entered at 0,
+    one clearly re-entered is."""
+    o = (0.0, 0.0)
+    # Horizontal circle about (0.5, 0), radius 0.6, started on a crossing of the wall circle:
+    # angle theta0 with cos theta0 = 0.65 from e_x. Going clockwise from there leaves the tube
+    # (out, towards x = 1.1), anticlockwise enters it and meets the wall again at -theta0.
+    th = math.acos(0.65)
+    u = (math.cos(th), math.sin(th), 0.0)
+    ccw = (-math.sin(th), math.cos(th), 0.0)
+    cw = (math.sin(th), -math.cos(th), 0.0)
+    q = (0.5, 0.0, 0.0)
+    assert _root(mode, o, 1.0, q, 0.6, u, cw, 0.0, math.pi) == 0.0
+    s = _root(mode, o, 1.0, q, 0.6, u, ccw, 0.0, 2 * math.pi)
+    assert s == pytest.approx(2 * math.pi - 2 * th, abs=1e-12)
+    s = _root(mode, o, 1.0, q, 0.6, u, ccw, 0.0, 2 * math.pi, skip=1e-9)
+    assert s == pytest.approx(2 * math.pi - 2 * th, abs=1e-12)
+    # Rolling along the wall exactly (a horizontal circle on it): the gap stays zero, no event.
+    assert _root(mode, o, 1.0, (0.0, 0.0, 0.0), 1.0, (1.0, 0, 0), (0, 1.0, 0), 0.0, 6.0) == np.inf
+    # Vertical arc from on the wall, tangent to it and curving inwards: no event; curving
+    # outwards (over a support outside the reach of the tube): an event at 0.
+    assert _root(mode, o, 1.0, (0.5, 0.0, 0.0), 0.5, (1.0, 0, 0), (0, 0, 1.0), 0.0, 3.0) == np.inf
+    assert _root(mode, o, 1.0, (1.5, 0.0, 0.0), 0.5, (-1.0, 0, 0), (0, 0, 1.0), 0.0, 3.0) == 0.0
+    # Released and grazing (closing at 1e-14 per radian: rounding): the root at 0 is skipped.
+    v = (1e-14, 0.0, math.sqrt(1 - 1e-28))
+    s = _root(mode, o, 1.0, (0.5, 0.0, 0.0), 0.5, (1.0, 0, 0), v, 0.0, 3.0, skip=1e-9)
+    assert s == np.inf or s > 1e-9
+    v = (1e-3, 0.0, math.sqrt(1 - 1e-6))
+    s = _root(mode, o, 1.0, (0.5, 0.0, 0.0), 0.5, (1.0, 0, 0), v, 0.0, 3.0, skip=1e-9)
+    assert s == 0.0
+
+
+def _orthonormal(rng, kind):
+    if kind == "horizontal":
+        a = rng.uniform(0, 2 * math.pi)
+        return np.array([math.cos(a), math.sin(a), 0.0]), np.array([-math.sin(a), math.cos(a),
+                                                                    0.0])
+    if kind == "vertical":
+        a = rng.uniform(0, 2 * math.pi)
+        h = np.array([math.cos(a), math.sin(a), 0.0])
+        b = rng.uniform(0, 2 * math.pi)
+        u = math.cos(b) * h + math.sin(b) * np.array([0.0, 0.0, 1.0])
+        v = -math.sin(b) * h + math.cos(b) * np.array([0.0, 0.0, 1.0])
+        return u, v
+    u, v = np.linalg.qr(rng.normal(size=(3, 2)))[0].T
+    return u, v
+
+
+def _adversarial_arc(rng):
+    """An arc reaching the wall circle rw = 1 about the origin at a random s*: crossing it,
+    tangent to it (N, the curvature direction, random normal to the tangent), or missing it
+    by a tiny margin either way; horizontal, vertical or general planes, rho from 1e-9 to 2."""
+    rho = 10 ** rng.uniform(-9, 0.3)
+    theta = rng.uniform(0, 2 * math.pi)
+    e = np.array([math.cos(theta), math.sin(theta), 0.0])
+    s_star = rng.uniform(0.05, 2 * math.pi)
+    eps = rng.choice([0.0, 1e-15, -1e-15, 1e-12, -1e-12, 1e-9, -1e-9, 1e-6, -1e-6])
+    kind = rng.choice(["tangent", "horizontal", "vertical", "general"])
+    if kind == "tangent":
+        t = np.array([-math.sin(theta), math.cos(theta), 0.0]) * rng.normal() + np.array(
+            [0.0, 0.0, rng.normal()])
+        t /= np.linalg.norm(t)
+        n = np.cross(t, rng.normal(size=3))
+        n /= np.linalg.norm(n)
+        u = -math.cos(s_star) * n - math.sin(s_star) * t
+        v = -math.sin(s_star) * n + math.cos(s_star) * t
+    else:
+        u, v = _orthonormal(rng, kind)
+    p_star = (1.0 + eps) * e
+    q = p_star - rho * (math.cos(s_star) * u + math.sin(s_star) * v)
+    s_hi = rng.uniform(s_star, 2 * math.pi) if rng.random() < 0.7 else rng.uniform(0.0, s_star)
+    return q, rho, u, v, max(s_hi, 1e-3)
+
+
+def _first_sign_change(gap, s_hi, n=200_001):
+    """(root, first, s, g): the first grid point `first` where the gap is below -1e-13, and the
+    root before it refined by bisection (inf, inf if none); s, g the grid and its gaps."""
+    s = np.linspace(0.0, s_hi, n)
+    g = gap(s)
+    below = np.flatnonzero(g < -1e-13)
+    if below.size == 0:
+        return np.inf, np.inf, s, g
+    k = below[0]
+    if k == 0:
+        return 0.0, 0.0, s, g
+    lo, hi = s[k - 1], s[k]
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if gap(np.array([mid]))[0] > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo, s[k], s, g
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_arc_root_never_steps_over_a_root(mode):
+    """Adversarial random arcs (crossings, tangencies within 1e-15..1e-6, tiny rho, horizontal
+    and vertical planes, arcs up to a full turn): the kernel's root is never past the first grid
+    point in overlap, the gap there is zero within rounding, and no grid point before it is in
+    overlap; transversal roots agree with bisection to 1e-9 (and mpmath to 1e-12)."""
+    mpmath = pytest.importorskip("mpmath")
+    rng = np.random.default_rng(2026)
+    o = (0.0, 0.0)
+    n_arcs = 300 if mode == "jit" else 100
+    hits = grazes = 0
+    for _ in range(n_arcs):
+        q, rho, u, v, s_hi = _adversarial_arc(rng)
+        if _arc_gap(o, 1.0, q, rho, u, v, 0.0) <= 1e-9:
+            continue
+
+        def gap(s, q=q, rho=rho, u=u, v=v):
+            return _arc_gap(o, 1.0, q, rho, u, v, s)
+
+        ref, first, grid, g = _first_sign_change(gap, s_hi)
+        got = _root(mode, o, 1.0, q, rho, u, v, 0.0, s_hi)
+        assert got <= first
+        if got < np.inf:
+            assert gap(np.array([got]))[0] == pytest.approx(0.0, abs=4e-12 + 1e-15 / rho)
+            before = grid < got - 1e-12
+            assert g[before].min(initial=np.inf) > -1e-11
+        if ref < np.inf and got < np.inf:
+            slope = (gap(np.array([ref + 1e-7]))[0] - gap(np.array([ref - 1e-7]))[0]) / 2e-7
+            tol = 1e-13 + 1e-15 / max(abs(slope), 1e-300)  # rounding of the gap, in s
+            if got < ref - tol:
+                # An earlier touch: a graze within the touch tolerance, not a crossing.
+                grazes += 1
+                assert gap(np.array([got]))[0] <= H_TOL
+            elif abs(slope) > 1e-3 * rho:
+                hits += 1
+                assert got == pytest.approx(ref, abs=tol)
+                with mpmath.workdps(40):
+                    def f(s, q=q, rho=rho, u=u, v=v):
+                        x = q[0] + rho * (mpmath.cos(s) * u[0] + mpmath.sin(s) * v[0])
+                        y = q[1] + rho * (mpmath.cos(s) * u[1] + mpmath.sin(s) * v[1])
+                        return x * x + y * y - 1
+                    exact = mpmath.findroot(f, (ref - 1e-7, ref + 1e-7), solver="anderson")
+                assert got == pytest.approx(float(exact), abs=tol)
+            else:
+                grazes += 1
+    assert hits > (60 if mode == "jit" else 15)
+    assert grazes > (3 if mode == "jit" else 0)
