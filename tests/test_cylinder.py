@@ -295,3 +295,298 @@ def test_arc_root_never_steps_over_a_root(mode):
                 grazes += 1
     assert hits > (60 if mode == "jit" else 15)
     assert grazes > (3 if mode == "jit" else 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. the groove of the wall and a support sphere
+
+
+def _random_groove(rng):
+    """A tube (axis, rw = rt - r), a support c inside it and the contact distance rs = R + r,
+    with the groove curve existing at some azimuths: (axis, rw, c, rs, r)."""
+    axis = rng.normal(size=2)
+    r = rng.uniform(0.05, 0.5)
+    big = rng.uniform(0.2, 2.0) * r
+    rt = max(r, big) + rng.uniform(0.3, 3.0)
+    rho_c = rng.uniform(0.0, rt - big)
+    a = rng.uniform(0, 2 * math.pi)
+    c = np.array([axis[0] + rho_c * math.cos(a), axis[1] + rho_c * math.sin(a),
+                  rng.uniform(big, 3.0)])
+    return axis, rt - r, c, big + r, r
+
+
+def _phi_on_groove(rng, axis, rw, c, rs):
+    """An azimuth where the groove exists (the horizontal distance to c below rs), or None."""
+    phis = rng.uniform(-math.pi, math.pi, size=64)
+    d2 = (axis[0] + rw * np.cos(phis) - c[0]) ** 2 + (axis[1] + rw * np.sin(phis) - c[1]) ** 2
+    ok = np.flatnonzero(d2 < rs * rs * (1 - 1e-6))
+    return phis[ok[0]] if ok.size else None
+
+
+def _np_groove(axis, rw, c, rs, branch, phi):
+    phi = np.asarray(phi, dtype=float)
+    x = axis[0] + rw * np.cos(phi)
+    y = axis[1] + rw * np.sin(phi)
+    w2 = rs * rs - (x - c[0]) ** 2 - (y - c[1]) ** 2
+    return np.stack([x, y, c[2] + branch * np.sqrt(np.maximum(w2, 0.0))], axis=-1), w2
+
+
+def _np_forces(axis, rw, c, rs, p):
+    """Forces and motion of the two-contact quasi-static step, solved by numpy: delta = -e_z +
+    f_s n_s + f_w n_w orthogonal to n_s and n_w (the Gram system)."""
+    ns = (p - c) / rs
+    nw = np.array([axis[0] - p[0], axis[1] - p[1], 0.0])
+    nw /= np.linalg.norm(nw)
+    n = np.stack([ns, nw])
+    f = np.linalg.solve(n @ n.T, n @ np.array([0.0, 0.0, 1.0]))
+    return f, -np.array([0.0, 0.0, 1.0]) + f @ n
+
+
+def _groove_args(axis, rw, c, rs):
+    return axis[0], axis[1], rw, c[0], c[1], c[2], rs
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_curve_forces_and_downhill(mode):
+    """The groove point lies on both surfaces; the forces are numpy's solution of the Gram
+    system, and the motion they leave is along the curve, downhill in groove_downhill's sense."""
+    point = _kernel(cylinder.groove_point, mode)
+    forces = _kernel(cylinder.groove_forces, mode)
+    downhill = _kernel(cylinder.groove_downhill, mode)
+    rng = np.random.default_rng(41)
+    checked = 0
+    for _ in range(200):
+        axis, rw, c, rs, _ = _random_groove(rng)
+        phi = _phi_on_groove(rng, axis, rw, c, rs)
+        if phi is None:
+            continue
+        args = _groove_args(axis, rw, c, rs)
+        for branch in (1.0, -1.0):
+            x, y, z, exists = point(*args, branch, phi)
+            p = np.array([x, y, z])
+            assert exists
+            assert np.linalg.norm(p - c) == pytest.approx(rs, rel=1e-12)
+            assert math.hypot(x - axis[0], y - axis[1]) == pytest.approx(rw, rel=1e-13)
+            f, delta = _np_forces(axis, rw, c, rs, p)
+            assert forces(*args, branch, phi) == pytest.approx(tuple(f), rel=1e-8, abs=1e-9)
+            h = 1e-6
+            p_plus = _np_groove(axis, rw, c, rs, branch, phi + h)[0]
+            p_minus = _np_groove(axis, rw, c, rs, branch, phi - h)[0]
+            tangent = (p_plus - p_minus) / (2 * h)
+            cross = np.cross(delta, tangent) / np.linalg.norm(tangent)
+            assert np.linalg.norm(cross) < 1e-5 * max(1.0, np.linalg.norm(delta))
+            sense = downhill(*args, branch, phi)
+            if abs(delta @ tangent) > 1e-6 * np.linalg.norm(tangent):
+                assert sense == np.sign(delta @ tangent)
+                assert sense == -np.sign(p_plus[2] - p_minus[2])
+                checked += 1
+    assert checked > 100
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_end_hand_cases(mode):
+    """A 3-4-5 column (D/d = 1.8): the lowest point, a rest on the support and the wall. A
+    support near the wall: released at its equator, cos(psi_b) = 0.875. A support smaller than
+    the moving sphere between it and the wall: the wall is released at once."""
+    end = _kernel(cylinder.groove_end, mode)
+    rest = _kernel(cylinder.groove_rest, mode)
+    # d = 1 (r = R = 0.5), rt = 0.9: support on the floor against the wall at azimuth pi.
+    args = (0.0, 0.0, 0.4, -0.4, 0.0, 0.5, 1.0)
+    phi_end, kind = end(*args, 1.0, -2.0, 1.0)
+    assert kind == cylinder.GROOVE_LOWEST
+    assert phi_end == pytest.approx(0.0, abs=1e-15)
+    ok, f_s, f_w = rest(*args, phi_end)
+    assert ok
+    assert f_s == pytest.approx(1 / 0.6)
+    assert f_w == pytest.approx(0.8 / 0.6)
+    assert not rest(*args, -0.3)[0]  # on the way down: not at rest
+    # On the top of that support (azimuth pi) the wall carries nothing: released at once.
+    assert end(*args, 1.0, math.pi, -1.0) == (math.pi, cylinder.GROOVE_WALL_RELEASE)
+    # A support nearer the axis (rho_c = 0.2): from the top the tie sense decides.
+    phi_end, kind = end(0.0, 0.0, 0.4, -0.2, 0.0, 0.5, 1.0, 1.0, math.pi, -1.0)
+    assert kind == cylinder.GROOVE_LOWEST
+    assert phi_end == pytest.approx(0.0, abs=1e-15)
+    phi_end, kind = end(0.0, 0.0, 0.4, -0.2, 0.0, 0.5, 1.0, 1.0, math.pi, 1.0)
+    assert kind == cylinder.GROOVE_LOWEST
+    assert phi_end == pytest.approx(2 * math.pi, abs=1e-15)
+    # rw = 2, support at rho_c = 1.5, rs = 1: d^2 = 6.25 - 6 cos(psi) = 1 at cos(psi) = 0.875.
+    args = (0.0, 0.0, 2.0, 1.5, 0.0, 1.0, 1.0)
+    phi_end, kind = end(*args, 1.0, 0.2, 1.0)
+    assert kind == cylinder.GROOVE_SUPPORT_RELEASE
+    assert phi_end == pytest.approx(math.acos(0.875), abs=1e-14)
+    phi_end, kind = end(*args, 1.0, -0.2, 1.0)
+    assert phi_end == pytest.approx(-math.acos(0.875), abs=1e-14)
+    # r = 0.5, R = 0.2 at rho_c = 1.2 (rt = 1.5, rw = 1): rw - rho_c cos(psi) < 0 near psi = 0.
+    args = (0.0, 0.0, 1.0, 1.2, 0.0, 0.3, 0.7)
+    assert end(*args, 1.0, 0.1, 1.0) == (0.1, cylinder.GROOVE_WALL_RELEASE)
+    # The lower branch carries no load: released where it starts.
+    assert end(0.0, 0.0, 2.0, 1.5, 0.0, 1.0, 1.0, -1.0, 0.2, 1.0) == (
+        0.2, cylinder.GROOVE_SUPPORT_RELEASE)
+    # A support on the axis: the curve is level, the sphere stays (a neutral rest).
+    args = (0.0, 0.0, 0.4, 0.0, 0.0, 0.5, 1.0)
+    assert end(*args, 1.0, 0.7, 1.0) == (0.7, cylinder.GROOVE_LOWEST)
+    assert rest(*args, 0.7)[0]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_end_matches_dense_sampling(mode):
+    """Walking the curve downhill on a fine grid from phi0, z decreases and both forces (numpy's
+    Gram solve) stay positive up to groove_end's phi_end, and no further."""
+    end = _kernel(cylinder.groove_end, mode)
+    downhill = _kernel(cylinder.groove_downhill, mode)
+    rng = np.random.default_rng(43)
+    checked = 0
+    for _ in range(300):
+        axis, rw, c, rs, _ = _random_groove(rng)
+        phi0 = _phi_on_groove(rng, axis, rw, c, rs)
+        if phi0 is None:
+            continue
+        args = _groove_args(axis, rw, c, rs)
+        p0 = _np_groove(axis, rw, c, rs, 1.0, phi0)[0]
+        f0, _ = _np_forces(axis, rw, c, rs, p0)
+        sense = downhill(*args, 1.0, phi0)
+        if f0.min() <= 1e-6 or sense == 0:
+            continue
+        phi_end, kind = end(*args, 1.0, phi0, 1.0)
+        assert np.sign(phi_end - phi0) == sense
+        phis = phi0 + sense * np.linspace(0.0, 2 * math.pi, 400_001)
+        p, w2 = _np_groove(axis, rw, c, rs, 1.0, phis)
+        dz = np.diff(p[:, 2])
+        # First grid step that rises, or leaves the curve (past the support's equator).
+        stop = np.flatnonzero((dz > 0.0) | (w2[1:] < 0.0))
+        k = stop[0] if stop.size else len(phis) - 1
+        assert abs(phis[k] - phi_end) <= 3 * abs(phis[1] - phis[0])
+        expected = cylinder.GROOVE_SUPPORT_RELEASE if w2[k + 1] < 0.0 else cylinder.GROOVE_LOWEST
+        assert kind == expected
+        for j in np.linspace(0, k - 2, 5).astype(int):
+            f, _ = _np_forces(axis, rw, c, rs, p[j])
+            assert f.min() > 0.0
+        checked += 1
+    assert checked > 50
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_floor_root(mode):
+    """The floor reached on the groove path: closed form against bisection of z(phi) - r."""
+    floor = _kernel(cylinder.groove_floor_root, mode)
+    # A large sphere (r = 0.5, rt = 1.5) on a small support (R = 0.1, on the floor, 0.6 from
+    # the axis): z = r where d^2 = 0.2, cos(psi) = (1.36 - 0.2) / 1.2.
+    r, big = 0.5, 0.1
+    axis, rw = (0.0, 0.0), 1.0
+    c = np.array([0.6, 0.0, big])
+    rs = r + big
+    args = _groove_args(axis, rw, c, rs)
+    phi0 = 0.05
+    phi_end, _kind = cylinder.groove_end(*args, 1.0, phi0, 1.0)
+    got = floor(*args, 1.0, r, phi0, phi_end)
+    lo, hi = phi0, phi_end
+    assert _np_groove(axis, rw, c, rs, 1.0, hi)[0][2] < r
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _np_groove(axis, rw, c, rs, 1.0, mid)[0][2] > r:
+            lo = mid
+        else:
+            hi = mid
+    assert got == pytest.approx(lo, abs=1e-13)
+    assert got == pytest.approx(math.acos(1.16 / 1.2), abs=1e-13)
+    assert floor(*args, 1.0, 0.01, phi0, phi_end) == np.inf  # a floor it never reaches
+    assert floor(*args, 1.0, 10.0, phi0, phi_end) == phi0  # starting below it
+    assert floor(*args, 1.0, r, -phi0, -phi_end) == pytest.approx(-lo, abs=1e-13)
+
+
+def _groove_gap_np(axis, rw, c, rs, b, rr, phi):
+    p, _ = _np_groove(axis, rw, c, rs, 1.0, phi)
+    return np.linalg.norm(p - b, axis=-1) - rr
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_sphere_root_level_circle(mode):
+    """A support on the axis makes the groove a level circle: the contact with a sphere at the
+    same height is the law of cosines, to rounding."""
+    root = _kernel(cylinder.groove_sphere_root, mode)
+    rw, rs, cz = 0.4, 1.0, 0.5
+    z = cz + math.sqrt(rs * rs - rw * rw)
+    b = (0.9 * math.cos(1.0), 0.9 * math.sin(1.0), z)
+    rr = 0.7
+    # |p - b|^2 = rw^2 + 0.81 - 2 rw 0.9 cos(phi - 1) = rr^2
+    expected = 1.0 - math.acos((rw * rw + 0.81 - rr * rr) / (2 * rw * 0.9))
+    phi, exhausted = root(0.0, 0.0, rw, 0.0, 0.0, cz, rs, 1.0, *b, rr, -1.0, 1.0, H_TOL, 0.0)
+    assert not exhausted
+    assert phi == pytest.approx(expected, abs=1e-11)
+    # Backwards from 3 (decreasing phi) it meets the other side, 1 + acos(...).
+    phi, _ = root(0.0, 0.0, rw, 0.0, 0.0, cz, rs, 1.0, *b, rr, 3.0, 1.0, H_TOL, 0.0)
+    assert phi == pytest.approx(2.0 - expected, abs=1e-11)
+    # Too short a path: none.
+    assert root(0.0, 0.0, rw, 0.0, 0.0, cz, rs, 1.0, *b, rr, -1.0, 0.0, H_TOL, 0.0)[0] == np.inf
+    # Starting in contact: closing (towards b) is a contact at once, leaving is searched on.
+    phi, _ = root(0.0, 0.0, rw, 0.0, 0.0, cz, rs, 1.0, *b, rr, expected, 1.0, H_TOL, 0.0)
+    assert phi == expected
+    phi, _ = root(0.0, 0.0, rw, 0.0, 0.0, cz, rs, 1.0, *b, rr, expected, -1.0, H_TOL, 1e-9)
+    assert phi == np.inf
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_groove_sphere_root_never_steps_over(mode):
+    """Random grooves and spheres placed to hit, graze or just miss the downhill path (near its
+    end, where z(phi) turns vertical at a support's equator, too): the root is never past the
+    first grid point in overlap, its gap lies in [-rounding, h_tol], and crossings agree with
+    bisection."""
+    root = _kernel(cylinder.groove_sphere_root, mode)
+    rng = np.random.default_rng(47)
+    hits = misses = 0
+    for _ in range(300 if mode == "jit" else 80):
+        axis, rw, c, rs, r = _random_groove(rng)
+        phi0 = _phi_on_groove(rng, axis, rw, c, rs)
+        if phi0 is None:
+            continue
+        args = _groove_args(axis, rw, c, rs)
+        p0 = _np_groove(axis, rw, c, rs, 1.0, phi0)[0]
+        if _np_forces(axis, rw, c, rs, p0)[0].min() <= 1e-6:
+            continue
+        phi_end, _ = cylinder.groove_end(*args, 1.0, phi0, 1.0)
+        # A sphere touching the path at a random point (near its end half the time), moved off
+        # along a random direction by a margin from -1e-6 to 1e-6 of the contact distance.
+        frac = rng.uniform(0.0, 1.0) if rng.random() < 0.5 else 1.0 - 10 ** rng.uniform(-8, -1)
+        target = _np_groove(axis, rw, c, rs, 1.0, phi0 + frac * (phi_end - phi0))[0]
+        rb = rng.uniform(0.1, 2.0) * r
+        rr = r + rb
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        margin = rng.choice([0.0, 1e-12, -1e-12, 1e-9, -1e-9, 1e-6, -1e-6, 0.1, -0.1])
+        b = target + (rr * (1 + margin)) * direction
+        if _groove_gap_np(axis, rw, c, rs, b, rr, phi0) <= 1e-9:
+            continue
+        phi, exhausted = root(*args, 1.0, *b, rr, phi0, phi_end, H_TOL, 0.0)
+        assert not exhausted
+        phis = np.linspace(phi0, phi_end, 200_001)
+        g = _groove_gap_np(axis, rw, c, rs, b, rr, phis)
+        below = np.flatnonzero(g < -1e-12)
+        if below.size:
+            k = below[0]
+            assert (phi - phis[k]) * np.sign(phi_end - phi0) <= 0.0
+        if phi == np.inf:
+            misses += 1
+            assert not below.size
+            continue
+        g_phi = _groove_gap_np(axis, rw, c, rs, b, rr, phi)
+        # Within h_tol, or within the move of one float step of phi (where the curve turns
+        # vertical at a support's equator, one step of phi moves the centre by more than h_tol).
+        ulp_move = np.linalg.norm(_np_groove(axis, rw, c, rs, 1.0, np.nextafter(phi, phi_end))[0]
+                                  - _np_groove(axis, rw, c, rs, 1.0, phi)[0])
+        assert -1e-13 <= g_phi <= H_TOL + ulp_move
+        before = (phis - phi) * np.sign(phi_end - phi0) < 0.0
+        assert g[before].min(initial=np.inf) > -1e-12
+        if below.size:
+            lo, hi = phis[k - 1], phis[k]
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                if _groove_gap_np(axis, rw, c, rs, b, rr, mid) > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+            slope = abs(g[k] - g[k - 1]) / abs(phis[1] - phis[0])
+            if slope > 1e-3 and (phi - lo) * np.sign(phi_end - phi0) > -1e-6:
+                hits += 1
+                assert phi == pytest.approx(lo, abs=H_TOL / slope + 1e-13)
+    assert hits > (40 if mode == "jit" else 10)
+    assert misses > (5 if mode == "jit" else 1)

@@ -321,15 +321,16 @@ def groove_sphere_root(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi0,
     groove of the wall and support c touches sphere b (contact distance rr), inf if none.
 
     The path from phi0 to phi1 must be downhill (z monotone: groove_end's). The returned point
-    has a gap in (-rounding, h_tol]: the gap is never stepped over. Each step is proven free of
-    contact: along the path (arc length l) the gap h is 1-Lipschitz and |h''| <= M = 1 / rr +
-    kappa, with the curve's curvature kappa <= (1 / rs + 1 / rw) / sin(gamma) (gamma the angle
-    between the two surface normals, smallest at an end of the path), so h stays positive for
-    l < 2 h / (sqrt(h'^2 + 2 M h) - h'); the length of a step in phi is bounded by
-    rw |dphi| + |dz|. Converges quadratically to a crossing. Touching b at phi0: closing
-    (h' < 0, or below -1000 h_tol when skip_below > 0 marks b released) is a contact at phi0,
-    otherwise the search starts skip_below (at least ANGLE_TOL) further on. exhausted is True if
-    MAX_ADVANCE steps did not settle it (phi is then the last safe point).
+    has a gap in (-rounding, h_tol], or above h_tol by at most the move of one float step of phi
+    (near a support's equator, where the curve turns vertical): the gap is never stepped over.
+    Each step is proven free of contact: along the path (arc length l) the gap h is 1-Lipschitz
+    and |h''| <= M = 1 / rr + kappa, with the curve's curvature kappa <= (1 / rs + 1 / rw) /
+    sin(gamma) (gamma the angle between the two surface normals, smallest at an end of the
+    path), so h stays positive for l < 2 h / (sqrt(h'^2 + 2 M h) - h'); the length of a step in
+    phi is bounded by rw |dphi| + |dz|. Converges quadratically to a crossing. Touching b at
+    phi0: closing (h' < 0, or below -1000 h_tol when skip_below > 0 marks b released) is a
+    contact at phi0, otherwise the search starts skip_below (at least ANGLE_TOL) further on.
+    exhausted is True if MAX_ADVANCE steps did not settle it (phi is then the last safe point).
     """
     sense = 1.0 if phi1 >= phi0 else -1.0
     _, _, rho_c = _support_offset(ax, ay, cx, cy)
