@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from packbed.kernels import cylinder
+from packbed.kernels import cylinder, geometry
 
 MODES = ["jit", "python"]
 H_TOL = 1e-12
@@ -590,3 +590,75 @@ def test_groove_sphere_root_never_steps_over(mode):
                 assert phi == pytest.approx(lo, abs=H_TOL / slope + 1e-13)
     assert hits > (40 if mode == "jit" else 10)
     assert misses > (5 if mode == "jit" else 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. rests with the wall as a support
+
+
+def _normals(*rows):
+    n = np.zeros((geometry.MAX_CONTACTS, 3))
+    for k, row in enumerate(rows):
+        n[k] = np.asarray(row) / np.linalg.norm(row)
+    return n
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_rest_on_the_wall_and_two_spheres(mode):
+    """A sphere at azimuth 0 against the wall (rt = 1, r = 0.25) on two supports placed
+    symmetrically about the x-axis: by symmetry f_1 = f_2 = 1 / (2 n_z) and f_w = n_x / n_z
+    (n the unit normal of a support, n_x its component towards the wall). With the supports
+    farther out than the sphere (n_x < 0) the wall would have to pull: no rest, it rolls in."""
+    rest = _kernel(cylinder.wall_rest_forces, mode)
+    solve = _kernel(geometry.solve_supports, mode)
+    r, rb = 0.25, 0.25
+    p = np.array([0.75, 0.0, 1.0])
+    for x1, stable in ((0.55, True), (0.8, False)):
+        # Supports at (x1, +-y1, z1) touching p: (0.75 - x1)^2 + y1^2 + (1 - z1)^2 = 0.25.
+        y1 = 0.3
+        z1 = 1.0 - math.sqrt((r + rb) ** 2 - (0.75 - x1) ** 2 - y1**2)
+        c1, c2 = np.array([x1, y1, z1]), np.array([x1, -y1, z1])
+        n = (p - c1) / (r + rb)
+        ok, f_w, f_1, f_2 = rest(0.0, 0.0, *p, *c1, *c2)
+        assert ok == stable
+        assert (f_1, f_2) == pytest.approx((1 / (2 * n[2]), 1 / (2 * n[2])), rel=1e-13)
+        assert f_w == pytest.approx(n[0] / n[2], rel=1e-13)
+        # The engine's support problem with the wall's normal at p agrees.
+        wall = cylinder.tube_normal(0.0, 0.0, p[0], p[1])
+        m, a0, a1, a2, g0, g1, g2, *_ = solve(_normals(wall, p - c1, p - c2), 3)
+        if stable:
+            assert (m, a0, a1, a2) == (geometry.REST, 0, 1, 2)
+            assert (g0, g1, g2) == pytest.approx((f_w, f_1, f_2), rel=1e-12)
+        else:
+            assert m == geometry.TWO_SUPPORTS  # rolls off the wall in the groove of the two
+            assert (a0, a1) == (1, 2)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_rest_on_the_wall_and_one_sphere(mode):
+    """D/d = 1.8 (the column of a narrow tube): a sphere on a support that leans against the
+    wall opposite, at the lowest point of their groove, 3-4-5 triangle: held by the two alone
+    (f_s = 1 / 0.6, f_w = 0.8 / 0.6). The support problem, first order, sees gravity balanced
+    by two supports (delta = 0) as on the top of a groove; groove_rest tells it is a rest: z
+    rises on both sides along the groove. On the floor the wall and the floor hold it."""
+    rest = _kernel(cylinder.groove_rest, mode)
+    solve = _kernel(geometry.solve_supports, mode)
+    point = _kernel(cylinder.groove_point, mode)
+    args = (0.0, 0.0, 0.4, -0.4, 0.0, 0.5, 1.0)
+    x, y, z, _ = point(*args, 1.0, 0.0)
+    assert (x, y, z) == pytest.approx((0.4, 0.0, 1.1), abs=1e-15)
+    ok, f_s, f_w = rest(*args, 0.0)
+    assert ok
+    assert (f_s, f_w) == pytest.approx((1 / 0.6, 0.8 / 0.6), rel=1e-14)
+    wall = cylinder.tube_normal(0.0, 0.0, x, y)
+    m, _, _, _, g0, g1, _, dx, dy, dz = solve(_normals((0.8, 0.0, 0.6), wall), 2)
+    assert m == geometry.TWO_SUPPORTS
+    assert (g0, g1) == pytest.approx((f_s, f_w), rel=1e-12)
+    assert math.sqrt(dx * dx + dy * dy + dz * dz) <= geometry.DELTA_TOL
+    for h in (1e-3, -1e-3):
+        assert point(*args, 1.0, h)[2] > z
+        assert not rest(*args, h)[0]
+    # On the floor against the wall: the floor alone carries the weight, nothing moves.
+    m, a0, _, _, g0, _, _, dx, dy, dz = solve(_normals(wall, (0.0, 0.0, 1.0)), 2)
+    assert (m, a0, g0) == (geometry.ONE_SUPPORT, 1, 1.0)
+    assert (dx, dy, dz) == (0.0, 0.0, 0.0)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from packbed.kernels.flight import ZERO_TOL, first_entering_root
-from packbed.kernels.geometry import FORCE_TOL
+from packbed.kernels.geometry import FORCE_TOL, solve3
 from packbed.kernels.jit import kernel
 
 # How a groove path of the wall and one support sphere ends (groove_end).
@@ -267,6 +267,22 @@ def groove_rest(ax, ay, rw, cx, cy, cz, rs, phi):
     _, _, rho_c = _support_offset(ax, ay, cx, cy)
     lowest = rho_c == 0.0 or math.pi - abs(_psi(ax, ay, cx, cy, phi)) <= ANGLE_TOL
     return f_s > FORCE_TOL and f_w > FORCE_TOL and lowest, f_s, f_w
+
+
+@kernel
+def wall_rest_forces(ax, ay, px, py, pz, c1x, c1y, c1z, c2x, c2y, c2z):
+    """(rests, f_w, f_1, f_2): a sphere centred at p held by the wall and two support spheres
+    (centres c1, c2, touching): the forces of e_z = f_w n_w + f_1 n_1 + f_2 n_2 (Cramer's rule,
+    geometry.solve3) with the wall's normal taken at p, and whether all three exceed FORCE_TOL
+    (gravity strictly inside the cone of the three normals: a stable rest, to first order)."""
+    nwx, nwy, nwz = tube_normal(ax, ay, px, py)
+    d1 = math.sqrt((px - c1x) ** 2 + (py - c1y) ** 2 + (pz - c1z) ** 2)
+    d2 = math.sqrt((px - c2x) ** 2 + (py - c2y) ** 2 + (pz - c2z) ** 2)
+    ok, f_w, f_1, f_2 = solve3(
+        nwx, nwy, nwz, (px - c1x) / d1, (py - c1y) / d1, (pz - c1z) / d1,
+        (px - c2x) / d2, (py - c2y) / d2, (pz - c2z) / d2
+    )
+    return ok and min(f_w, f_1, f_2) > FORCE_TOL, f_w, f_1, f_2
 
 
 @kernel
