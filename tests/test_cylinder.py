@@ -662,3 +662,46 @@ def test_rest_on_the_wall_and_one_sphere(mode):
     m, a0, _, _, g0, _, _, dx, dy, dz = solve(_normals(wall, (0.0, 0.0, 1.0)), 2)
     assert (m, a0, g0) == (geometry.ONE_SUPPORT, 1, 1.0)
     assert (dx, dy, dz) == (0.0, 0.0, 0.0)
+
+
+def test_groove_path_bounds_hold():
+    """The two bounds the contact search rests on, checked numerically on random downhill
+    paths: the curve's curvature (finite differences) stays below (1 / rs + 1 / rw) / sin(gamma)
+    with gamma at the path's ends, and _length_bound is never below the arc length (summed over
+    a fine subdivision) between two of its points."""
+    rng = np.random.default_rng(53)
+    checked = 0
+    for _ in range(300):
+        axis, rw, c, rs, _ = _random_groove(rng)
+        phi0 = _phi_on_groove(rng, axis, rw, c, rs)
+        if phi0 is None:
+            continue
+        args = _groove_args(axis, rw, c, rs)
+        p0 = _np_groove(axis, rw, c, rs, 1.0, phi0)[0]
+        if _np_forces(axis, rw, c, rs, p0)[0].min() <= 1e-6:
+            continue
+        phi1, _ = cylinder.groove_end(*args, 1.0, phi0, 1.0)
+        ks = []
+        for phi in (phi0, phi1):
+            psi = cylinder._psi(axis[0], axis[1], c[0], c[1], phi)
+            rho_c = math.hypot(c[0] - axis[0], c[1] - axis[1])
+            ks.append(-(rw - rho_c * math.cos(psi)) / rs)
+        sin_gamma = math.sqrt(max(1 - max(k * k for k in ks), 0.0))
+        if sin_gamma < 1e-3:
+            continue
+        kappa = (1 / rs + 1 / rw) / sin_gamma
+        # Arc-length parametrised samples away from the branch point (finite differences).
+        phis = np.linspace(phi0, phi0 + 0.98 * (phi1 - phi0), 20_001)
+        p, _ = _np_groove(axis, rw, c, rs, 1.0, phis)
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        t = np.diff(p, axis=0) / seg[:, None]
+        mid = 0.5 * (seg[1:] + seg[:-1])
+        curvature = np.linalg.norm(np.diff(t, axis=0), axis=1) / mid
+        assert curvature.max() <= kappa * (1 + 1e-3)
+        for _ in range(5):
+            i, j = np.sort(rng.integers(0, len(phis), size=2))
+            length = seg[i:j].sum()
+            bound = cylinder._length_bound(rw, phis[j] - phis[i], *p[i], *p[j], kappa)
+            assert length <= bound * (1 + 1e-9) + 1e-15
+        checked += 1
+    assert checked > 50

@@ -98,23 +98,38 @@ def _half_angle_quartic(a0, a1, b1, a2, b2):
 
 
 @kernel
-def _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_to, h_tol):
+def _arc_gap_at(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s):
+    """The wall gap rw - |p_xy(s) - axis| at s on the arc."""
+    c, sn = math.cos(s), math.sin(s)
+    return rw - math.sqrt((qx - ax + rho * (c * ux + sn * vx)) ** 2
+                          + (qy - ay + rho * (c * uy + sn * vy)) ** 2)
+
+
+@kernel
+def _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_to, h_tol, speed):
     """First s in [s_from, s_to] where the wall gap falls to zero (see tube_arc_root), or inf.
 
-    The arc is cut into sub-arcs of at most a quarter turn; on each, the gap times 2 rw (1 + t^2)^2
-    is a quartic in t = tan((s - s_start) / 2), t in [0, 1], and its first entering root comes
-    from flight.first_entering_root (touch tolerance 2 rw h_tol: a gap tolerance between
-    h_tol / 4 and h_tol).
+    The arc is cut into sub-arcs of at most a quarter turn. One whose end gaps g_a, g_b exceed
+    what the gap can lose over it, g_a + g_b > speed * length + 2 h_tol (speed: the largest
+    horizontal speed, so the gap is speed-Lipschitz), stays above h_tol and is skipped. On the
+    others the gap times 2 rw (1 + t^2)^2 is a quartic in t = tan((s - s_start) / 2), t in
+    [0, 1], whose first entering root comes from flight.first_entering_root (touch tolerance
+    2 rw h_tol: a gap tolerance between h_tol / 4 and h_tol).
     """
     f_scale = 2.0 * rw * h_tol / ZERO_TOL
     n_sub = max(1, math.ceil((s_to - s_from) / _SUB_ARC))
     length = (s_to - s_from) / n_sub
     t_max = math.tan(0.5 * length)
     found = np.inf
+    g_b = _arc_gap_at(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from)
     for k in range(n_sub):
         if found < np.inf:
             break
         alpha = s_from + k * length
+        g_a = g_b
+        g_b = _arc_gap_at(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, alpha + length)
+        if g_a > h_tol and g_a + g_b > speed * length + 2.0 * h_tol:
+            continue
         ca, sa = math.cos(alpha), math.sin(alpha)
         # The same arc started at alpha: u' = cos(alpha) u + sin(alpha) v, v' = u' rotated on.
         a0, a1, b1, a2, b2 = tube_arc_coefficients(
@@ -146,10 +161,10 @@ def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, sk
     qq = vx * vx + vy * vy
     pq = ux * vx + uy * vy
     lam = 0.5 * (pp + qq) + math.sqrt(0.25 * (pp - qq) ** 2 + pq * pq)
-    reach = math.sqrt((qx - ax) ** 2 + (qy - ay) ** 2) + rho * math.sqrt(lam)
-    if reach < rw - h_tol:
+    speed = rho * math.sqrt(lam)
+    if math.sqrt((qx - ax) ** 2 + (qy - ay) ** 2) + speed < rw - h_tol:
         return np.inf
-    s = _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol)
+    s = _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, speed)
     if skip_below > 0.0 and s < s_lo + skip_below:
         c, sn = math.cos(s_lo), math.sin(s_lo)
         x = qx - ax + rho * (c * ux + sn * vx)
@@ -159,7 +174,7 @@ def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, sk
         rate = -(x * dx + y * dy) / max(math.sqrt(x * x + y * y), 1e-300)  # g'(s_lo)
         if rate >= -1000.0 * h_tol and s_lo + skip_below < s_hi:
             s = _arc_search(
-                ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo + skip_below, s_hi, h_tol
+                ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo + skip_below, s_hi, h_tol, speed
             )
         elif rate >= -1000.0 * h_tol:
             s = np.inf
@@ -309,14 +324,17 @@ def groove_floor_root(ax, ay, rw, cx, cy, cz, rs, branch, r, phi0, phi1):
 
 @kernel
 def _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi):
-    """(gap, z) of the sphere at azimuth phi on the groove to a sphere b (contact distance rr)."""
+    """(gap, x, y, z): the centre at azimuth phi on the groove and its gap to sphere b
+    (contact distance rr)."""
     x, y, z, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi)
-    return math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2) - rr, z
+    return math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2) - rr, x, y, z
 
 
 @kernel
 def _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, phi, sense):
-    """Rate of change of the distance to b per unit path length at phi, moving in sense (+-1)."""
+    """(slope, speed): the rate of change of the distance to b per unit path length at phi,
+    moving in sense (+-1), and the path length per radian of phi there (inf at the branch
+    point, where the curve is vertical)."""
     x, y, z, _ = groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi)
     ex, ey, _ = _support_offset(ax, ay, cx, cy)
     w = abs(z - cz)
@@ -327,7 +345,33 @@ def _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, phi, sense):
     tn = math.sqrt(tx * tx + ty * ty + tz * tz)
     dx, dy, dz = x - bx, y - by, z - bz
     dn = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return sense * (dx * tx + dy * ty + dz * tz) / max(tn * dn, 1e-300)
+    speed = tn / w if w > 0.0 else np.inf
+    return sense * (dx * tx + dy * ty + dz * tz) / max(tn * dn, 1e-300), speed
+
+
+@kernel
+def _safe_length(h, slope, curv):
+    """Path length over which a gap h > 0 with this slope and |h''| <= curv stays positive: the
+    first zero of h + slope l - curv l^2 / 2."""
+    return 2.0 * h / (math.sqrt(slope * slope + 2.0 * curv * h) - slope)
+
+
+@kernel
+def _length_bound(rw, dphi, xa, ya, za, xb, yb, zb, kappa):
+    """An upper bound of the path length between two points of the groove curve dphi apart.
+
+    rw |dphi| + |dz| always bounds it (z monotone). When that is at most pi / kappa, Schur's
+    comparison theorem (a curve of curvature <= kappa is no shorter in chord than the circle
+    arc of curvature kappa of the same length) gives (2 / kappa) asin(kappa chord / 2), which
+    is within (kappa chord)^2 / 24 of the chord: tight for the short steps near a contact.
+    """
+    rough = rw * abs(dphi) + abs(zb - za)
+    chord = math.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
+    half = 0.5 * kappa * chord
+    bound = rough
+    if kappa * rough <= math.pi and half < 1.0:
+        bound = min(rough, math.asin(half) / (0.5 * kappa))
+    return bound
 
 
 @kernel
@@ -342,34 +386,37 @@ def groove_sphere_root(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi0,
     Each step is proven free of contact: along the path (arc length l) the gap h is 1-Lipschitz
     and |h''| <= M = 1 / rr + kappa, with the curve's curvature kappa <= (1 / rs + 1 / rw) /
     sin(gamma) (gamma the angle between the two surface normals, smallest at an end of the
-    path), so h stays positive for l < 2 h / (sqrt(h'^2 + 2 M h) - h'); the length of a step in
-    phi is bounded by rw |dphi| + |dz|. Converges quadratically to a crossing. Touching b at
-    phi0: closing (h' < 0, or below -1000 h_tol when skip_below > 0 marks b released) is a
-    contact at phi0, otherwise the search starts skip_below (at least ANGLE_TOL) further on.
-    exhausted is True if MAX_ADVANCE steps did not settle it (phi is then the last safe point).
+    path), so h stays positive for l < 2 h / (sqrt(h'^2 + 2 M h) - h'); a step's length is
+    bounded by _length_bound. A step twice the last is taken when the bounds from its two ends
+    cover it. Converges quadratically to a crossing. Touching b at phi0: closing (h' < 0, or
+    below -1000 h_tol when skip_below > 0 marks b released) is a contact at phi0, otherwise the
+    search starts skip_below (at least ANGLE_TOL) further on. exhausted is True if MAX_ADVANCE
+    steps did not settle it (phi is then the last safe point).
     """
     sense = 1.0 if phi1 >= phi0 else -1.0
     _, _, rho_c = _support_offset(ax, ay, cx, cy)
     k0 = -(rw - rho_c * math.cos(_psi(ax, ay, cx, cy, phi0))) / rs
     k1 = -(rw - rho_c * math.cos(_psi(ax, ay, cx, cy, phi1))) / rs
     sin_gamma = math.sqrt(max(1.0 - max(k0 * k0, k1 * k1), 0.0))
-    curv = 1.0 / rr + (1.0 / rs + 1.0 / rw) / max(sin_gamma, 1e-12)
+    kappa = (1.0 / rs + 1.0 / rw) / max(sin_gamma, 1e-12)
+    curv = 1.0 / rr + kappa
     a = phi0
-    ha, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
+    ha, xa, ya, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
+    last = 0.0
     result = np.inf
     exhausted = False
     done = False
     if ha <= h_tol:
-        slope = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
+        slope, _ = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
         closing = slope < -1000.0 * h_tol if skip_below > 0.0 else slope < 0.0
         if closing:
             result, done = phi0, True
         else:
             a = phi0 + sense * min(max(skip_below, ANGLE_TOL), abs(phi1 - phi0))
-            ha, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
+            ha, xa, ya, za = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, a)
             if ha <= 0.0:
                 result, done = phi0, True  # back in contact within the skip: touching still
-    hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi1)
+    hb, xb, yb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi1)
     if not done and ha + hb > rw * abs(phi1 - a) + abs(zb - za):
         done = True  # the whole path is too short to reach b (1-Lipschitz gap)
     for _ in range(MAX_ADVANCE):
@@ -381,25 +428,41 @@ def groove_sphere_root(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi0,
         if a == phi1:
             done = True
             continue
-        slope = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
-        safe = 2.0 * ha / (math.sqrt(slope * slope + 2.0 * curv * ha) - slope)
-        dphi = min(safe / rw, abs(phi1 - a))
-        b = a + sense * dphi
-        hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b)
-        # The step's path length is at most rw |dphi| + |dz| (z monotone): shrink until safe.
-        for _ in range(64):
-            if rw * dphi + abs(zb - za) <= safe:
-                break
-            dphi *= 0.5 * safe / (rw * dphi + abs(zb - za))
+        slope, speed = _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, a, sense)
+        safe = _safe_length(ha, slope, curv)
+        # Twice the last step is taken when the bounds from its two ends cover it (a root
+        # inside would lie beyond both), else the step proven from a alone.
+        dphi = min(2.0 * last, abs(phi1 - a))
+        accepted = False
+        if dphi * speed > safe:
             b = a + sense * dphi
-            hb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b)
-        if rw * dphi + abs(zb - za) > safe:
-            result, exhausted, done = a, True, True  # not proven safe: stop at a
-            continue
+            hb, xb, yb, zb = _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b)
+            if hb > h_tol:
+                slope_b, _ = _groove_slope(
+                    ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, b, -sense
+                )
+                length = _length_bound(rw, dphi, xa, ya, za, xb, yb, zb, kappa)
+                accepted = length <= safe + _safe_length(hb, slope_b, curv)
+        if not accepted:
+            dphi = min(safe / max(speed, rw), abs(phi1 - a))
+            # Shrink until the step's length bound is within the safe length.
+            for _ in range(64):
+                b = a + sense * dphi
+                hb, xb, yb, zb = _groove_gap(
+                    ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, b
+                )
+                length = _length_bound(rw, dphi, xa, ya, za, xb, yb, zb, kappa)
+                if length <= safe:
+                    break
+                dphi *= 0.9 * safe / length
+            if length > safe:
+                result, exhausted, done = a, True, True  # not proven safe: stop at a
+                continue
+        last = dphi
         if b == a:
             result, done = a, True  # no float left before the contact
             continue
-        a, ha, za = b, hb, zb
+        a, ha, xa, ya, za = b, hb, xb, yb, zb
     if not done:
         result, exhausted = a, True
     return result, exhausted
