@@ -1,7 +1,12 @@
 """The tube's contact geometry (kernels/cylinder.py), jitted and interpreted (py_func), against
 hand cases, dense sampling with bisection, mpmath and an independent force balance."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +15,7 @@ from packbed.kernels import cylinder, geometry
 
 MODES = ["jit", "python"]
 H_TOL = 1e-12
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _kernel(fn, mode):
@@ -705,3 +711,45 @@ def test_groove_path_bounds_hold():
             assert length <= bound * (1 + 1e-9) + 1e-15
         checked += 1
     assert checked > 50
+
+
+# ---------------------------------------------------------------------------------------------
+# the whole chain interpreted (the python mode above interprets only the called kernel)
+
+_NOJIT_CASES = """
+import math
+import numpy as np
+from packbed.kernels import cylinder as cyl
+
+def values():
+    rng = np.random.default_rng(61)
+    out = [v for _ in range(3) for v in cyl.tube_entry_point(rng, 0.1, -0.2, 2.0, 0.3)]
+    for k in range(20):
+        u, v = np.linalg.qr(rng.normal(size=(3, 2)))[0].T
+        rad = rng.uniform(0.85, 0.99)
+        a = rng.uniform(0, 2 * math.pi)
+        s = cyl.tube_arc_root(0.0, 0.0, 1.0, rad * math.cos(a), rad * math.sin(a), 0.1,
+                              u[0], u[1], v[0], v[1], 0.0, 2 * math.pi, 1e-12, 0.0)
+        out.append(s if s < np.inf else -1.0)
+    for phi0 in (0.02, 0.03, 0.05):
+        phi1, kind = cyl.groove_end(0.0, 0.0, 1.0, 0.95, 0.0, 0.5, 0.1, 1.0, phi0, 1.0)
+        x, y, z, _ = cyl.groove_point(0.0, 0.0, 1.0, 0.95, 0.0, 0.5, 0.1, 1.0, 0.5 * (phi0 + phi1))
+        phi, _ = cyl.groove_sphere_root(0.0, 0.0, 1.0, 0.95, 0.0, 0.5, 0.1, 1.0, x - 0.06, y,
+                                        z - 0.08, 0.1, phi0, phi1, 1e-12, 0.0)
+        out += [phi1, float(kind), phi if phi < np.inf else -1.0]
+    return out
+"""
+
+
+def test_kernels_without_jit_agree():
+    """The same cases with NUMBA_DISABLE_JIT=1 in a subprocess and compiled in this process."""
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
+    script = _NOJIT_CASES + "\nimport json\nprint(json.dumps(values()))\n"
+    res = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    )
+    namespace = {}
+    exec(_NOJIT_CASES, namespace)
+    compiled = namespace["values"]()
+    assert sum(v > 0 for v in compiled[6:26]) > 3  # some arcs do reach the wall
+    np.testing.assert_allclose(json.loads(res.stdout), compiled, rtol=0, atol=1e-12)
