@@ -641,6 +641,29 @@ def test_rest_on_the_wall_and_two_spheres(mode):
 
 
 @pytest.mark.parametrize("mode", MODES)
+def test_rest_on_the_wall_and_two_wall_spheres(mode):
+    """Three equal spheres (r = 0.25) all touching the wall of rt = 1: two on the floor at
+    azimuths +-alpha, sin(alpha / 2) = 0.3, the third on them at azimuth 0. In a box the three
+    centres would lie in the wall's plane and the wall carry nothing (a tie); the tube's
+    curvature sets the supports inwards by rw (1 - cos alpha) = 0.135, so the wall carries
+    f_w = 0.135 / sqrt(0.0475) (the 2 x 0.5 contact distance, chord 0.45 apart)."""
+    rest = _kernel(cylinder.wall_rest_forces, mode)
+    rw = 0.75
+    alpha = 2 * math.asin(0.3)
+    c1 = (rw * math.cos(alpha), rw * math.sin(alpha), 0.25)
+    c2 = (rw * math.cos(alpha), -rw * math.sin(alpha), 0.25)
+    p = (rw, 0.0, 0.25 + math.sqrt(0.0475))
+    for c in (c1, c2):
+        assert math.dist(p, c) == pytest.approx(0.5, abs=1e-15)
+        assert cylinder.tube_gap(0.0, 0.0, 1.0, c[0], c[1], 0.25) == pytest.approx(0.0, abs=1e-15)
+    ok, f_w, f_1, f_2 = rest(0.0, 0.0, *p, *c1, *c2)
+    assert ok
+    n_z = math.sqrt(0.0475) / 0.5
+    assert (f_1, f_2) == pytest.approx((1 / (2 * n_z), 1 / (2 * n_z)), rel=1e-12)
+    assert f_w == pytest.approx(0.135 / math.sqrt(0.0475), rel=1e-12)
+
+
+@pytest.mark.parametrize("mode", MODES)
 def test_rest_on_the_wall_and_one_sphere(mode):
     """D/d = 1.8 (the column of a narrow tube): a sphere on a support that leans against the
     wall opposite, at the lowest point of their groove, 3-4-5 triangle: held by the two alone
