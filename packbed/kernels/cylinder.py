@@ -11,13 +11,16 @@ tan(s / 2), solved on monotone pieces by packbed.kernels.flight's root finder (e
 float, grazes and contacts at the start decided by their lowest non-zero term).
 
 In the groove of a support sphere (centre c, contact distance rs = R + r) and the wall the centre
-lies on the intersection of |p - c| = rs and the circle cylinder rw: parametrised by the azimuth
-phi about the tube axis, z(phi) = c_z + branch sqrt(rs^2 - d(phi)^2), d the horizontal distance
-to c. The quasi-static forces of the groove (the two-contact case of
+lies on the intersection of the sphere |p - c| = rs and the cylinder of radius rw about the
+axis, parametrised by the azimuth phi about it: z(phi) = c_z + branch sqrt(rs^2 - d(phi)^2),
+d the horizontal distance to c. The quasi-static forces of the groove (the two-contact case of
 packbed.kernels.geometry.solve_supports, with the wall's n_z = 0) are f_s = n_s,z / (1 - k^2) and
 f_w = -k n_s,z / (1 - k^2), k = n_s . n_w: only the upper branch (n_s,z > 0) carries the sphere.
 Its first contact with another sphere along the path is found by conservative advancement (a
 step never longer than the distance in which a proven lower bound of the gap can reach zero).
+A sphere rests on the wall and two spheres when gravity lies inside the cone of the three
+normals (wall_rest_forces), and on the wall and one sphere at the lowest point of their groove
+(groove_rest: the wall's curvature holds it, which a first-order support problem cannot see).
 """
 
 import math
