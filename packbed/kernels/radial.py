@@ -226,21 +226,20 @@ def sphere_shell_volume(rho0, rho1, s, zc, a, z0, z1, nodes, weights):
 
 
 @kernel
-def shell_solid_volumes(x, y, z, r, cx, cy, edges, z0, z1):
-    """Solid volume of each shell edges[k] <= rho <= edges[k + 1] (ascending edges) about the
-    axis (cx, cy) inside z0 <= z <= z1, over the spheres (x, y, z, r) in index order."""
+def shell_solid_volumes(x, y, z, r, cx, cy, lows, highs, z0, z1):
+    """Solid volume of each shell lows[k] <= rho <= highs[k] (both ascending; shells may overlap)
+    about the axis (cx, cy) inside z0 <= z <= z1, over the spheres (x, y, z, r) in index order."""
     nodes, weights = _de_rule()
-    n_shells = edges.size - 1
-    out = np.zeros(n_shells)
+    out = np.zeros(lows.size)
     for i in range(r.size):
         ri = r[i]
         if z[i] + ri <= z0 or z[i] - ri >= z1:
             continue
         s = sqrt((x[i] - cx) ** 2 + (y[i] - cy) ** 2)
-        k0 = max(np.searchsorted(edges, s - ri, side="right") - 1, 0)
-        k1 = min(np.searchsorted(edges, s + ri, side="left"), n_shells)
+        k0 = np.searchsorted(highs, s - ri, side="right")
+        k1 = np.searchsorted(lows, s + ri, side="left")
         for k in range(k0, k1):
-            out[k] += sphere_shell_volume(edges[k], edges[k + 1], s, z[i], ri, z0, z1,
+            out[k] += sphere_shell_volume(lows[k], highs[k], s, z[i], ri, z0, z1,
                                           nodes, weights)
     return out
 
