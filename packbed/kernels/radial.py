@@ -114,19 +114,31 @@ def _clipped_integral(t, big_a, c, p):
 
 
 @kernel
+def _two_sum(x, y):
+    """x + y as a rounded sum and its exact rounding error (Knuth)."""
+    total = x + y
+    v = total - x
+    return total, (x - (total - v)) + (y - v)
+
+
+@kernel
 def sphere_cylinder_area(rho, s, zc, a, z0, z1):
     """Area of the cylinder of radius rho (coaxial with the tube) inside the sphere and the window
     z0 <= z <= z1; s is the distance of the sphere's centre from the axis."""
     if rho <= 0.0 or z1 <= z0:
         return 0.0
-    big_a = (a - rho + s) * (a + rho - s)
+    # A and c as products of differences, rho -+ s carried exactly (two-sum): a tangency
+    # (A or c near 0) then costs no digits beyond those of the inputs
+    d, d_err = _two_sum(rho, -s)
+    big_a = ((a - d) - d_err) * ((a + d) + d_err)
     if big_a <= 0.0:
         return 0.0
     lo = z0 - zc
     hi = z1 - zc
     if lo >= a or hi <= -a:
         return 0.0
-    c = (a - rho - s) * (a + rho + s)
+    e, e_err = _two_sum(rho, s)
+    c = ((a - e) - e_err) * ((a + e) + e_err)
     p = 4.0 * rho * s
     total = 0.0
     if hi > 0.0:
