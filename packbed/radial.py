@@ -157,6 +157,8 @@ def azimuthal_porosity(centers, radii, phis, *, rho, axis, tube_radius, z) -> np
     cx, cy = _axis(axis)
     t = _tube_radius(tube_radius)
     z0, z1 = _range(z, "z")
+    if np.ndim(rho) != 0:
+        raise ValueError(f"rho must be one radius, got {rho!r}")
     p = float(_radii_in_tube(rho, t, "rho")[0])
     phi = np.atleast_1d(np.asarray(phis, dtype=np.float64))
     if phi.ndim != 1 or not np.all(np.isfinite(phi)):
@@ -164,6 +166,28 @@ def azimuthal_porosity(centers, radii, phis, *, rho, axis, tube_radius, z) -> np
     x, y, zc, r = _columns(centers, radii)
     return 1.0 - _radial.line_solid_lengths(x, y, zc, r, cx, cy, p,
                                             np.ascontiguousarray(phi), z0, z1) / (z1 - z0)
+
+
+def sector_porosity(centers, radii, edges, *, rho, axis, tube_radius, z) -> np.ndarray:
+    """Porosity of the cylinder of radius ``rho`` > 0 in each angular sector edges[k] <= phi <=
+    edges[k + 1] (radians from +x, ascending, spanning at most 2 pi) inside ``z``: exact, and
+    over sectors that cover the circle their mean is ``surface_porosity`` at rho."""
+    cx, cy = _axis(axis)
+    t = _tube_radius(tube_radius)
+    z0, z1 = _range(z, "z")
+    if np.ndim(rho) != 0:
+        raise ValueError(f"rho must be one radius, got {rho!r}")
+    p = float(_radii_in_tube(rho, t, "rho")[0])
+    if p == 0.0:
+        raise ValueError("rho must be positive for sectors (at rho = 0 use surface_porosity)")
+    e = np.atleast_1d(np.asarray(edges, dtype=np.float64))
+    if (e.ndim != 1 or e.size < 2 or not np.all(np.isfinite(e)) or np.any(np.diff(e) <= 0.0)
+            or e[-1] - e[0] > 2.0 * np.pi):
+        raise ValueError("edges must be at least two strictly ascending finite angles spanning "
+                         "at most 2 pi")
+    x, y, zc, r = _columns(centers, radii)
+    solid = _radial.sector_solid_areas(x, y, zc, r, cx, cy, p, np.ascontiguousarray(e), z0, z1)
+    return 1.0 - solid / (p * np.diff(e) * (z1 - z0))
 
 
 def height_porosity(centers, radii, heights, *, axis, tube_radius, rho=None) -> np.ndarray:

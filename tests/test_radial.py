@@ -15,10 +15,11 @@ mp.mp.dps = 30
 NODES, WEIGHTS = kr._de_rule()
 
 
-def reference_area(rho, s, zc, a, z0, z1):
-    """The defining integral rho * integral |[zc - h, zc + h] & [z0, z1]| dphi, by mpmath
-    (30 digits) split at the angles where h reaches the window's edges."""
+def reference_area(rho, s, zc, a, z0, z1, psi=(-pi, pi)):
+    """The defining integral rho * integral |[zc - h, zc + h] & [z0, z1]| dpsi over the angles
+    psi from the sphere's azimuth, by mpmath (30 digits), split where h reaches the window."""
     rho, s, zc, a, z0, z1 = map(mp.mpf, (rho, s, zc, a, z0, z1))
+    p1, p2 = map(mp.mpf, psi)
 
     def length(psi):
         h2 = a * a - rho * rho - s * s + 2 * rho * s * mp.cos(psi)
@@ -27,13 +28,15 @@ def reference_area(rho, s, zc, a, z0, z1):
         h = mp.sqrt(h2)
         return max(mp.mpf(0), min(zc + h, z1) - max(zc - h, z0))
 
-    cuts = {mp.mpf(0), mp.pi}
+    cuts = {p1, p2}
+    if p1 < 0 < p2:
+        cuts.add(mp.mpf(0))
     for t in (mp.mpf(0), z0 - zc, z1 - zc):
         if abs(t) < a and rho * s > 0:
             cos_psi = (rho * rho + s * s - a * a + t * t) / (2 * rho * s)
             if -1 < cos_psi < 1:
-                cuts.add(mp.acos(cos_psi))
-    return float(2 * rho * mp.quad(length, sorted(cuts)))
+                cuts.update(q for q in (mp.acos(cos_psi), -mp.acos(cos_psi)) if p1 < q < p2)
+    return float(rho * mp.quad(length, sorted(cuts)))
 
 
 def reference_lens(q, s, big_r):
@@ -243,6 +246,36 @@ def test_azimuthal_mean_is_the_surface_porosity(bed):
         assert line.mean() == pytest.approx(surface, rel=1e-6)
 
 
+def test_sector_area_against_mpmath():
+    """The sector area (angles from the sphere's azimuth) against the defining integral."""
+    rng = np.random.default_rng(4)
+    cases = [(0.7, 0.3, 0.0, -3.0, 3.0, -0.3, 0.9), (0.5, 0.0, 0.1, -1.0, 2.0, -5.0, 5.0),
+             (1.2, 0.3, 0.0, 2.5, 3.1, -5.0, 5.0), (1.9, 1.0, 0.0, 0.01, 0.5, -5.0, 5.0)]
+    for _ in range(15):
+        p1, p2 = np.sort(rng.uniform(-pi, pi, 2))
+        z0, z1 = np.sort(rng.uniform(-1.5, 1.5, 2))
+        cases.append((rng.uniform(0.01, 3.0), rng.uniform(0.0, 2.0), rng.uniform(-1, 1),
+                      p1, p2, z0, z1))
+    for rho, s, zc, p1, p2, z0, z1 in cases:
+        expected = reference_area(rho, s, zc, 1.0, z0, z1, psi=(p1, p2))
+        area = kr.sphere_sector_area(rho, s, zc, 1.0, p1, p2, z0, z1)
+        assert area == pytest.approx(expected, rel=1e-12, abs=1e-15), (rho, s, zc, p1, p2)
+
+
+def test_sectors_add_up_to_the_surface(bed):
+    c, r = bed
+    for rho in (0.2, 0.55, 0.95):
+        surface = radial.surface_porosity(c, r, [rho], z=Z, **TUBE)[0]
+        edges = np.linspace(-2.0, -2.0 + 2 * pi, 13)
+        sectors = radial.sector_porosity(c, r, edges, rho=rho, z=Z, **TUBE)
+        assert np.all((sectors >= 0.0) & (sectors <= 1.0))
+        assert sectors.mean() == pytest.approx(surface, rel=1e-13)
+        # one sector against the azimuthal profile averaged over it (midpoint rule)
+        phis = edges[3] + (np.arange(20000) + 0.5) * (edges[4] - edges[3]) / 20000
+        line = radial.azimuthal_porosity(c, r, phis, rho=rho, z=Z, **TUBE)
+        assert line.mean() == pytest.approx(sectors[3], rel=1e-6)
+
+
 def test_height_profile_integrates_to_the_shell(bed):
     c, r = bed
     zs = np.linspace(Z[0], Z[1], 5001)
@@ -337,5 +370,13 @@ def test_profile_rejects_bad_kind_and_bins():
         radial.radial_profile(c, r, [0.0], z=(0, 1), bin_width_d=0.1, **TUBE)
     with pytest.raises(ValueError, match="tube_radius - distances_d"):
         radial.radial_profile(c, r, [6.0], z=(0, 1), **TUBE)
+    with pytest.raises(ValueError, match="rho must be one radius"):
+        radial.azimuthal_porosity(c, r, [0.0], rho=[0.5, 0.6], z=(0, 1), **TUBE)
+    with pytest.raises(ValueError, match=r"rho must be two finite numbers \(lo, hi\)"):
+        radial.height_porosity(c, r, [0.0], rho=(0.5, 0.2), **TUBE)
+    with pytest.raises(ValueError, match="spanning at most 2 pi"):
+        radial.sector_porosity(c, r, [0.0, 7.0], rho=0.5, z=(0, 1), **TUBE)
+    with pytest.raises(ValueError, match="rho must be positive for sectors"):
+        radial.sector_porosity(c, r, [0.0, 1.0], rho=0.0, z=(0, 1), **TUBE)
     with pytest.raises(ValueError, match="strictly ascending"):
         radial.shell_porosity(c, r, [0.5, 0.5], z=(0, 1), **TUBE)

@@ -92,6 +92,22 @@ def _full_integral(big_a, c, p):
 
 
 @kernel
+def _tail(uu, vv, tau2, big_a, c, p):
+    """integral of h dpsi from the angle psi_0 where h^2 = tau2 to the end of the curve (h = 0
+    for c < 0, psi = pi for c >= 0), given uu = P sin^2(psi_0 / 2) = A - tau2 and
+    vv = P cos^2(psi_0 / 2) = tau2 - c, each computed without cancellation by the caller."""
+    if tau2 <= 0.0 or vv <= 0.0:
+        return 0.0
+    tau = sqrt(tau2)
+    if c < 0.0:
+        return 2.0 / 3.0 * tau2 * tau / sqrt(big_a) * (-c) * carlson_rd(-c * uu / big_a, vv, -c)
+    if c == 0.0:
+        return 2.0 * tau2 / (sqrt(big_a) + sqrt(uu))
+    x = c * uu / p
+    return 2.0 * sqrt(vv / p) * c * (carlson_rf(x, tau2, c) + vv / 3.0 * carlson_rd(x, tau2, c))
+
+
+@kernel
 def _clipped_integral(t, big_a, c, p):
     """I(t) = integral_0^pi min(t, h) dpsi for t >= 0 and A > 0."""
     t2 = t * t
@@ -101,16 +117,24 @@ def _clipped_integral(t, big_a, c, p):
         return pi * t
     # h > t for psi < psi_t: sin^2(psi_t / 2) = (A - t^2) / P, cos^2(psi_t / 2) = (t^2 - c) / P
     psi_t = 2.0 * atan2(sqrt(big_a - t2), sqrt(t2 - c))
-    if c < 0.0:
-        tail = 2.0 / 3.0 * t2 * t / sqrt(big_a) * (-c) * carlson_rd(
-            -c * (big_a - t2) / big_a, t2 - c, -c)
-    elif c == 0.0:
-        tail = 2.0 * t2 / (sqrt(big_a) + sqrt(big_a - t2))
-    else:
-        x = c * (big_a - t2) / p
-        tail = 2.0 * sqrt((t2 - c) / p) * c * (
-            carlson_rf(x, t2, c) + (t2 - c) / 3.0 * carlson_rd(x, t2, c))
-    return t * psi_t + tail
+    return t * psi_t + _tail(big_a - t2, t2 - c, t2, big_a, c, p)
+
+
+@kernel
+def _from_angle(psi, t, big_a, c, p):
+    """integral_psi^pi min(t, h) dpsi' for 0 <= psi <= pi, t >= 0 and A > 0."""
+    if p == 0.0:  # sphere on the axis: h = sqrt(A) all round
+        return min(t, sqrt(big_a)) * (pi - psi)
+    u = np.sin(0.5 * psi)
+    v = np.cos(0.5 * psi)
+    uu = p * u * u
+    vv = p * v * v
+    # h^2 = A - P u^2 = c + P v^2, from the smaller of the two terms (no cancellation)
+    tau2 = big_a - uu if u * u <= 0.5 else c + vv
+    if tau2 <= t * t:
+        return _tail(uu, vv, tau2, big_a, c, p)
+    # h > t from psi to psi_t, where h = t
+    return _clipped_integral(t, big_a, c, p) - t * psi
 
 
 @kernel
@@ -150,6 +174,72 @@ def sphere_cylinder_area(rho, s, zc, a, z0, z1):
     elif lo < 0.0:
         total += _clipped_integral(-lo, big_a, c, p)
     return max(2.0 * rho * total, 0.0)
+
+
+@kernel
+def _signed_from_axis(psi, t, big_a, c, p):
+    """integral_0^psi min(t, h) dpsi' for -pi <= psi <= pi (h is even in psi)."""
+    if psi >= 0.0:
+        return _from_angle(0.0, t, big_a, c, p) - _from_angle(psi, t, big_a, c, p)
+    return _from_angle(-psi, t, big_a, c, p) - _from_angle(0.0, t, big_a, c, p)
+
+
+@kernel
+def _arc_chords(psi1, psi2, t, big_a, c, p):
+    """integral_{psi1}^{psi2} min(t, h) dpsi for -pi <= psi1 <= psi2 <= pi."""
+    return _signed_from_axis(psi2, t, big_a, c, p) - _signed_from_axis(psi1, t, big_a, c, p)
+
+
+@kernel
+def sphere_sector_area(rho, s, zc, a, psi1, psi2, z0, z1):
+    """Area of the cylinder of radius rho inside the sphere, the window z0 <= z <= z1 and the
+    angles psi1 <= psi <= psi2 from the sphere's azimuth (-pi <= psi1 <= psi2 <= pi)."""
+    if rho <= 0.0 or z1 <= z0 or psi2 <= psi1:
+        return 0.0
+    d, d_err = _two_sum(rho, -s)
+    big_a = ((a - d) - d_err) * ((a + d) + d_err)
+    lo = z0 - zc
+    hi = z1 - zc
+    if big_a <= 0.0 or lo >= a or hi <= -a:
+        return 0.0
+    e, e_err = _two_sum(rho, s)
+    c = ((a - e) - e_err) * ((a + e) + e_err)
+    p = 4.0 * rho * s
+    total = 0.0
+    if hi > 0.0:
+        total += _arc_chords(psi1, psi2, hi, big_a, c, p)
+    elif hi < 0.0:
+        total -= _arc_chords(psi1, psi2, -hi, big_a, c, p)
+    if lo > 0.0:
+        total -= _arc_chords(psi1, psi2, lo, big_a, c, p)
+    elif lo < 0.0:
+        total += _arc_chords(psi1, psi2, -lo, big_a, c, p)
+    return max(rho * total, 0.0)
+
+
+@kernel
+def sector_solid_areas(x, y, z, r, cx, cy, rho, edges, z0, z1):
+    """Solid area of the cylinder of radius rho about (cx, cy) in each sector edges[k] <= phi <=
+    edges[k + 1] (ascending, spanning at most 2 pi) and z0 <= z <= z1, over the spheres."""
+    out = np.zeros(edges.size - 1)
+    for i in range(r.size):
+        ri = r[i]
+        if z[i] + ri <= z0 or z[i] - ri >= z1:
+            continue
+        s = sqrt((x[i] - cx) ** 2 + (y[i] - cy) ** 2)
+        if abs(s - rho) >= ri:
+            continue
+        phi_c = atan2(y[i] - cy, x[i] - cx)
+        for k in range(edges.size - 1):
+            width = edges[k + 1] - edges[k]
+            psi1 = (edges[k] - phi_c + pi) % (2.0 * pi) - pi
+            if psi1 + width <= pi:
+                out[k] += sphere_sector_area(rho, s, z[i], ri, psi1, psi1 + width, z0, z1)
+            else:  # the sector wraps past psi = pi
+                out[k] += sphere_sector_area(rho, s, z[i], ri, psi1, pi, z0, z1)
+                out[k] += sphere_sector_area(rho, s, z[i], ri, -pi, psi1 + width - 2.0 * pi,
+                                             z0, z1)
+    return out
 
 
 @kernel
