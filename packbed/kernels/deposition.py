@@ -301,11 +301,17 @@ def _arc_sphere_event(
     piece = min(max(8.0 * r / rho, 1e-3), 1.0)
     cos_end, sin_end = math.cos(best_s), math.sin(best_s)
     s0 = 0.0
+    c1, n1 = 1.0, 0.0  # cos and sin of s0, carried over from the piece before
     searching = True
     while searching and s0 < best_s:
         s1 = min(s0 + piece, best_s)
-        c0, n0 = math.cos(s0), math.sin(s0)
-        c1, n1 = math.cos(s1), math.sin(s1)
+        # Each end's cosine and sine computed once: the start is the last piece's end, and an
+        # end at best_s has them in (cos_end, sin_end). The same values, fewer sincos calls.
+        c0, n0 = c1, n1
+        if s1 == best_s:
+            c1, n1 = cos_end, sin_end
+        else:
+            c1, n1 = math.cos(s1), math.sin(s1)
         x_lo, x_hi = _arc_extent(qx, rho, ux, vx, c0, n0, c1, n1)
         y_lo, y_hi = _arc_extent(qy, rho, uy, vy, c0, n0, c1, n1)
         z_lo, z_hi = _arc_extent(qz, rho, uz, vz, c0, n0, c1, n1)
