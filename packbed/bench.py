@@ -11,7 +11,8 @@ Each case runs in a fresh process so that peak_rss_mb is that case's own; bytes_
 growth of the resident set over the warmed-up interpreter, divided by the number of spheres. The
 timed build is repeated (--repeat, default 3, 1 for the two largest cases) with the same seed:
 spheres_per_s is from the median time, spheres_per_s_best from the shortest, since a shared
-machine makes single timings vary by 10 % or more.
+machine makes single timings vary by 10 % or more; spheres_per_cpu_s is from the median CPU time
+of the process (cpu_seconds), which other jobs on the machine disturb less than wall time.
 """
 
 from __future__ import annotations
@@ -83,12 +84,13 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
     build_packing(warm, np.random.default_rng(seed))
     base_mb = _current_rss_mb()
     spec = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=max_spheres)
-    seconds, walls = [], []
+    seconds, walls, cpus = [], [], []
     packing = None
     for _ in range(repeat):
         del packing  # one packing alive at a time, so the peak is one packing's
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         packing = build_packing(spec, np.random.default_rng(seed))
+        cpus.append(time.process_time() - cpu_started)
         walls.append(time.perf_counter() - started)
         seconds.append(packing.seconds)
     peak_mb = _rss_mb()
@@ -104,6 +106,9 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
         "bytes_per_sphere": round((peak_mb - base_mb) * 2**20 / packing.n_spheres, 1),
         "events_per_sphere": round(packing.counters["events"] / packing.n_spheres, 2),
         "wall_seconds": round(float(np.median(walls)), 3),
+        # CPU time of the process: on a shared machine less disturbed by other jobs than wall time
+        "cpu_seconds": round(float(np.median(cpus)), 4),
+        "spheres_per_cpu_s": round(packing.n_spheres / float(np.median(cpus))),
         "K": k,
         "radii": list(sizes.radii),
         "box": [box.lx, box.ly, box.height],

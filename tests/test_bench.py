@@ -26,6 +26,9 @@ def test_one_case_prints_its_figures(capsys):
     assert figures["spheres_per_s"] == pytest.approx(
         figures["n_spheres"] / figures["seconds"], rel=0.01)
     assert figures["spheres_per_s_best"] >= figures["spheres_per_s"]
+    assert figures["cpu_seconds"] > 0.0
+    assert figures["spheres_per_cpu_s"] == pytest.approx(
+        figures["n_spheres"] / figures["cpu_seconds"], rel=0.01)
 
 
 def test_repeat_must_be_positive(capsys):
