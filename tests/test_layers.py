@@ -18,7 +18,7 @@ ONLY_IN = {"mpi4py": "parallel", "h5py": "io", "yaml": "config"}
 # Layers from the bottom: a module may import packbed modules of its own layer or below only.
 LAYERS = [
     {"kernels"},
-    {"packing", "profiles", "stats", "reference"},
+    {"packing", "profiles", "stats", "reference", "features"},
     {"check", "steady"},
     {"io", "parallel", "config"},
     {"sweep", "pack", "plot", "bench"},
