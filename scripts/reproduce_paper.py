@@ -1,0 +1,479 @@
+"""Reproduce Dyachenko & Dyachenko (2016) number by number: run the sweeps, write the report.
+
+    python scripts/reproduce_paper.py [--quick] [--ranks N] [--out DIR] [--docs DIR]
+                                      [--only RUN,...] [--replicas N] [--motion M,...]
+                                      [--dry-run] [--write-reference PATH]
+
+Each run is a job of jobs/ (or a variant of one: another window, slab profiles) written as a
+derived config next to its results in --out (replicas overridden in --quick), and swept with
+`mpiexec -n N python -m packbed.sweep CONFIG -o RUN.h5 --resume`: a finished results file is
+reused, an interrupted one continued. Then DOCS/validation.json (every figure, from the results
+files only), DOCS/validation.md (rendered from that JSON alone) and DOCS/validation/*.png.
+--dry-run prints each sweep's own time estimate and their sum, and runs nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from packbed import __version__
+from packbed.config import load_config
+from packbed.features import DEFAULT_GROUPS, FEATURES, feature_estimates
+from packbed.io import read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+JOBS = ROOT / "jobs"
+# Motion models in the report, one column each. When the config accepts motion: inertial,
+# adding "inertial" here is the whole change.
+MOTIONS = ("quasistatic",)
+# A difference within this many SE is called agreement in the report's sentences.
+AGREE_SE = 2.0
+# The paper's text, and the reference figures (anchors.md), quoted as sources.
+PAPER_TEXT = "shared/seed/000_95ff19afd9cab07e.txt"
+ANCHORS = "shared/reference/anchors.md"
+
+
+@dataclass(frozen=True)
+class Run:
+    """One sweep of the report: a job of jobs/ with overrides, and its replicas in --quick."""
+
+    name: str
+    job: str
+    quick_replicas: int
+    overrides: dict = field(default_factory=dict)
+    about: str = ""
+
+
+RUNS = (
+    Run("fig2", "fig2.yaml", 200, about="Fig. 2 as the paper: planes, dx = 0.01 d, window 3 d "
+        "clear of the side walls"),
+    Run("fig2-whole-width", "fig2.yaml", 200, {"analysis": {"window": {"y": [0.0, 1.0]}}},
+        "planes spanning the whole width y = 0 to 1"),
+    Run("fig2-slab-0.005", "fig2.yaml", 200, {"analysis": {"kind": "slab", "dx": 0.005}},
+        "slabs of width 0.05 d"),
+    Run("fig2-slab-0.01", "fig2.yaml", 200, {"analysis": {"kind": "slab", "dx": 0.01}},
+        "slabs of width 0.1 d"),
+    Run("fig2-slab-0.02", "fig2.yaml", 200, {"analysis": {"kind": "slab", "dx": 0.02}},
+        "slabs of width 0.2 d"),
+    Run("fig3", "fig3.yaml", 100, about="Fig. 3: K = 0, 0.2, 0.6, 1"),
+    Run("fig4", "fig4.yaml", 4, about="Fig. 4: r1/r2 = 10, 24 vol% fines, K = 0 and 0.3"),
+)
+SENSITIVITY = ("fig2", "fig2-whole-width", "fig2-slab-0.005", "fig2-slab-0.01",
+               "fig2-slab-0.02")
+
+# The paper's numbers: (run, case label, figure, value, source). Positions in radii.
+_FIG2 = ("fig2: line 79 of " + PAPER_TEXT)
+PAPER = (
+    ("fig2", "fig2", "wall", 1.0, _FIG2 + ": \"The porosity at the container wall is unity\""),
+    ("fig2", "fig2", "min1_value", 0.38, _FIG2 + ": \"The porosity is minimal (0.38)\""),
+    ("fig2", "fig2", "min1_position", 1.5, _FIG2 + ": \"at a distance of 1.5 particle radii\""),
+    ("fig2", "fig2", "max1_value", 0.55, _FIG2 + ": \"and maximal (0.55)\""),
+    ("fig2", "fig2", "max1_position", 2.0, _FIG2 + ": \"at a distance of two radii\""),
+    ("fig2", "fig2", "period_minima", 2.0, _FIG2 + ": \"The period of fluctuations is equal to "
+     "the particle diameter\""),
+    ("fig2", "fig2", "period_maxima", 2.0, _FIG2 + ": the same sentence"),
+    ("fig2", "fig2", "damping_length", 5.0, _FIG2 + ": \"fluctuations occur up to five "
+     "particle radii\""),
+    ("fig2", "fig2", "bulk_core", 0.42, _FIG2 + ": \"their amplitude descends to attain a "
+     "porosity of 0.42\""),
+    ("fig3", "fig3: K=1.0", "bulk_core", 0.85, ANCHORS + ": \"K = 1 (stick at first contact = "
+     "ballistic deposition of spheres): packing fraction about 0.15\" (porosity 1 - 0.15)"),
+    ("fig4", "fig4: K=0.0", "bulk_core", 0.25, "line 90 of " + PAPER_TEXT + ": \"the porosity "
+     "stabilizes at a value of 0.25\" (curve 1, K = 0)"),
+    ("fig4", "fig4: K=0.3", "bulk_core", 0.38, "line 90 of " + PAPER_TEXT + ": \"the porosity "
+     "stabilizes at a value of 0.38\" (curve 2, K = 0.3)"),
+)
+# Figures that are lengths: reported in radii (the paper's unit); features.py gives diameters.
+LENGTHS = {"min1_position", "max1_position", "min2_position", "max2_position", "period_minima",
+           "period_maxima", "decay_length", "damping_length"}
+TITLES = {
+    "wall": "wall value", "min1_value": "first minimum", "min1_position": "its position [r]",
+    "max1_value": "first maximum", "max1_position": "its position [r]",
+    "min2_position": "second minimum at [r]", "max2_position": "second maximum at [r]",
+    "period_minima": "period, minima [r]", "period_maxima": "period, maxima [r]",
+    "decay_length": "envelope decay length [r]", "damping_length": "damping length [r]",
+    "bulk": "profile beyond 3 d", "bulk_core": "bulk (window core)",
+}
+ROWS = ("wall", "min1_value", "min1_position", "max1_value", "max1_position", "period_minima",
+        "period_maxima", "decay_length", "damping_length", "bulk", "bulk_core")
+
+
+def load(path: Path) -> dict:
+    """Everything of a results file (the report's only use of packbed.io)."""
+    return read_results(path)
+
+
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo (else what platform knows)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        out[key] = _merge(out.get(key, {}), value) if isinstance(value, dict) else value
+    return out
+
+
+def derived_config(run: Run, motion: str, out: Path, replicas: int | None) -> Path:
+    """Write the run's config (job + overrides + motion + replicas) next to its results."""
+    raw = yaml.safe_load((JOBS / run.job).read_text())
+    raw = _merge(raw, run.overrides)
+    if "dx" in run.overrides.get("analysis", {}):
+        raw["analysis"].pop("n_points", None)
+    raw["name"] = run.name
+    raw["motion"] = motion
+    if replicas is not None:
+        raw["replicas"] = replicas
+    path = out / f"{run.name}-{motion}.yaml"
+    text = (f"# Derived by scripts/reproduce_paper.py from jobs/{run.job}: {run.about}\n"
+            + yaml.safe_dump(raw, sort_keys=False))
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+    load_config(path)  # the strict check, before any sweep starts
+    return path
+
+
+def _sweep_command(ranks: int, config: Path, *extra: str) -> list[str]:
+    return ["mpiexec", "-n", str(ranks), sys.executable, "-m", "packbed.sweep", str(config),
+            *extra]
+
+
+def run_sweep(config: Path, output: Path, ranks: int) -> float:
+    """Sweep one config (resumable; a finished file is reused): the wall seconds it took."""
+    start = time.perf_counter()
+    cmd = _sweep_command(ranks, config, "-o", str(output), "--resume", "-q")
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+    return time.perf_counter() - start
+
+
+_SPAN = re.compile(r"about (\d+:\d\d:\d\d|[\d.]+ s)$")
+
+
+def _seconds(span: str) -> float:
+    if span.endswith(" s"):
+        return float(span[:-2])
+    h, m, s = (int(p) for p in span.split(":"))
+    return 3600.0 * h + 60.0 * m + s
+
+
+def dry_run(config: Path, ranks: int) -> float:
+    """The sweep's own --dry-run estimate of its wall time on ``ranks`` ranks, in seconds."""
+    cmd = _sweep_command(1, config, "--dry-run", "--ranks", str(ranks))
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    line = next(x for x in out.splitlines() if x.startswith("time, calibrated"))
+    print(f"  {config.name}: {line}")
+    return _seconds(_SPAN.search(line).group(1))
+
+
+def _case_label(data: dict, group: str) -> str:
+    return str(data[f"{group}@attrs"]["label"])
+
+
+def _estimate(value, se) -> dict:
+    return {"value": float(value), "se": float(se)}
+
+
+def figures_of(path: Path) -> list[dict]:
+    """Per case of a results file: its label, parameters, window rule and every figure +/- SE."""
+    data = load(path)
+    cases = []
+    for index in range(int(data["/@attrs"]["n_cases"])):
+        group = f"/case_{index:03d}"
+        attrs = data[f"{group}@attrs"]
+        diameter = float(attrs["diameter"])
+        found = feature_estimates(data[f"{group}/distance"], data[f"{group}/porosity_folded"],
+                                  diameter=diameter)
+        figures = {name: _estimate(e.value * (2.0 if name in LENGTHS else 1.0),
+                                   e.se * (2.0 if name in LENGTHS else 1.0))
+                   for name, e in found.items()}
+        figures["bulk_core"] = _estimate(data[f"{group}/bulk_porosity_mean"],
+                                         data[f"{group}/bulk_porosity_se"])
+        figures["coordination"] = _estimate(data[f"{group}/mean_coordination_mean"],
+                                            data[f"{group}/mean_coordination_se"])
+        cases.append({
+            "label": _case_label(data, group), "K": float(data[f"{group}/parameters/adhesion/K"]),
+            "replicas": int(attrs["n_analysed"]), "diameter": diameter,
+            "window_rule": str(attrs["window_rule"]),
+            "max_profile_se": float(np.nanmax(data[f"{group}/porosity_folded_se"][1:])),
+            "figures": figures})
+    return cases
+
+
+def _figure_png(results: Path, png: Path) -> None:
+    """A small PNG of a run's wall profiles (packbed.plot), replacing an older one."""
+    from packbed.plot import profile_figure, save_figure
+
+    fig = profile_figure(results)
+    fig.set_size_inches(7.0, 3.6)
+    save_figure(fig, png, overwrite=True)
+
+
+def _fmt(value: float, se: float) -> str:
+    if not math.isfinite(value):
+        return "not found"
+    if not math.isfinite(se):
+        return f"{value:.3f} (no SE: some jackknife subsets lack it)"
+    digits = 4 if se < 0.001 else 3
+    return f"{value:.{digits}f} +/- {se:.{digits}f}"
+
+
+def _difference(value: float, se: float, paper: float) -> tuple[str, str]:
+    """(difference in SE units, a sentence on it)."""
+    if not math.isfinite(value):
+        return "", "packbed's profile has no such extremum"
+    delta = value - paper
+    if not math.isfinite(se):
+        return "", f"packbed {'higher' if delta > 0 else 'lower'} by {abs(delta):.3f} (no SE)"
+    if se == 0.0:
+        same = abs(delta) < 1e-12
+        return ("0" if same else "n/a"), ("identical" if same else
+                                          f"packbed {'higher' if delta > 0 else 'lower'} by "
+                                          f"{abs(delta):.3f} (no spread)")
+    units = delta / se
+    if abs(units) <= AGREE_SE:
+        return f"{units:+.1f}", f"agrees within {AGREE_SE:g} SE"
+    return (f"{units:+.1f}", (f"packbed {'higher' if delta > 0 else 'lower'} by "
+            f"{abs(delta):.3f}"))
+
+
+def build_report(runs: dict, meta: dict) -> dict:
+    """The report's content: every table row as strings, from the runs' figures only."""
+    tables = []
+    for motion in meta["motions"]:
+        rows = []
+        for run, label, name, paper, source in PAPER:
+            case = _find(runs, run, motion, label)
+            if case is None:
+                continue
+            e = case["figures"][name]
+            units, sentence = _difference(e["value"], e["se"], paper)
+            rows.append([label, TITLES[name], _fmt(e["value"], e["se"]), f"{paper:g}",
+                         units, sentence, source])
+        tables.append({"title": f"The paper's numbers ({motion})",
+                       "header": ["case", "figure", "packbed", "paper", "(packbed - paper)/SE",
+                                  "difference", "paper's source"], "rows": rows})
+        for run in ("fig2", "fig3", "fig4"):
+            cases = runs.get(f"{run}-{motion}")
+            if cases is None:
+                continue
+            header = ["figure"] + [c["label"] for c in cases]
+            rows = [[TITLES[name]] + [_fmt(c["figures"][name]["value"], c["figures"][name]["se"])
+                                      for c in cases] for name in ROWS]
+            rows.append(["mean coordination"] + [_fmt(c["figures"]["coordination"]["value"],
+                                                      c["figures"]["coordination"]["se"])
+                                                 for c in cases])
+            rows.append(["packings"] + [str(c["replicas"]) for c in cases])
+            rows.append(["largest SE of a profile point"] + [f"{c['max_profile_se']:.4f}"
+                                                             for c in cases])
+            rows.append(["window rule"] + [c["window_rule"] for c in cases])
+            tables.append({"title": f"{run}, every figure ({motion})", "header": header,
+                           "rows": rows})
+        rows = []
+        for run in SENSITIVITY:
+            cases = runs.get(f"{run}-{motion}")
+            if cases is None:
+                continue
+            f = cases[0]["figures"]
+            about = next(r.about for r in RUNS if r.name == run)
+            rows.append([run, about] + [_fmt(f[n]["value"], f[n]["se"]) for n in
+                                        ("min1_value", "min1_position", "max1_value",
+                                         "max1_position", "bulk")])
+        if rows:
+            tables.append({"title": f"Sensitivity of Fig. 2 to the measurement ({motion})",
+                           "header": ["run", "profile", "first minimum", "at [r]",
+                                      "first maximum", "at [r]", "profile beyond 3 d"],
+                           "rows": rows})
+        trend = _trend(runs.get(f"fig3-{motion}"))
+        if trend:
+            tables.append({"title": f"Fig. 3: the paper's trends with K ({motion})",
+                           "header": ["the paper says", "packbed", "figures"], "rows": trend})
+    return {"meta": meta, "runs": runs, "tables": tables}
+
+
+def _trend(cases: list | None) -> list:
+    """Rows on the paper's Fig. 3 claims: looser with K, faster damping with K."""
+    if not cases:
+        return []
+    cases = sorted(cases, key=lambda c: c["K"])
+    out = []
+    for name, claim, sign in (("bulk_core", "higher K gives a looser bed", 1.0),
+                              ("decay_length", "higher K damps the oscillation faster", -1.0)):
+        values = [c["figures"][name]["value"] for c in cases]
+        ok = all(math.isfinite(v) for v in values) and all(
+            sign * (b - a) > 0 for a, b in itertools.pairwise(values))
+        shown = ", ".join(
+            f"{c['label']}: {_fmt(c['figures'][name]['value'], c['figures'][name]['se'])}"
+            for c in cases)
+        out.append([claim, "yes" if ok else "not monotonic", f"{TITLES[name]}: {shown}"])
+    return out
+
+
+def _find(runs: dict, run: str, motion: str, label: str) -> dict | None:
+    for case in runs.get(f"{run}-{motion}", []):
+        if case["label"] == label:
+            return case
+    return None
+
+
+def render(report: dict) -> str:
+    """docs/validation.md from the report's JSON alone (the test renders it again)."""
+    meta = report["meta"]
+    lines = [
+        "# Validation: packbed against Dyachenko & Dyachenko (2016)",
+        "",
+        "Generated by `" + meta["command"] + "` (packbed " + meta["packbed_version"] + "): "
+        "every number below is in `validation.json`, which the script wrote from the results "
+        "files; do not edit by hand.",
+        "",
+        (f"Mode: {meta['mode']}. Sweeps on {meta['ranks']} rank(s), {meta['seconds']:.0f} s "
+        f"wall in all, CPU: {meta['cpu']}. Motion models: {', '.join(meta['motions'])}."),
+        "",
+        "## Definitions",
+        "",
+        ("Figures are measured on each case's mean folded profile (`porosity_folded`, both walls "
+        "x = 0 and x = lx against the distance from the nearer); SEs are delete-group jackknife "
+        f"SEs over the packings ({meta['groups']} groups, `packbed/features.py`). First minimum: "
+        "the lowest point within one diameter of the wall; first maximum: the highest within one "
+        "diameter after it; the second ones alike; positions refined by the parabola through the "
+        "three points around the extreme point. Periods: spacing of the first two minima, and of "
+        "the first two maxima. Profile beyond 3 d: the mean profile's average from 3 diameters "
+        "on. Envelope: ln of the r.m.s. deviation from that value over one diameter (less the "
+        "noise's share), fitted by a line over windows starting from 0.5 d to 2 d; decay length "
+        "= -1/slope; damping length = where the fitted envelope reaches 0.01. Bulk (window "
+        "core): the sweep's `bulk_porosity` (its steady window, 3 d clear of the side walls), "
+        "with its SE. Lengths in sphere radii r (the largest spheres' for mixtures), as in the "
+        f"paper. 'Agrees' means within {AGREE_SE:g} SE."),
+        "",
+    ]
+    for table in report["tables"]:
+        lines += [f"## {table['title']}", "", "| " + " | ".join(table["header"]) + " |",
+                  "| " + " | ".join("---" for _ in table["header"]) + " |"]
+        lines += ["| " + " | ".join(row) + " |" for row in table["rows"]]
+        lines.append("")
+    lines += ["## Figures", ""]
+    lines += [f"![{name}](validation/{name}.png)" for name in meta["figures"]]
+    lines += ["", "## Not in this report yet", ""]
+    lines += [f"- {item}" for item in meta["missing"]]
+    return "\n".join(lines) + "\n"
+
+
+MISSING = (
+    ("the inertial motion model's column (issue 13: added to MOTIONS once the config accepts "
+    "motion: inertial)"),
+    ("the four-fraction bed and its readings (K on all pairs or on sand only, the filtration "
+    "reading, the linear packing model and Furnas' bound)"),
+    ("the container-height study (at K >= 0.6 the unit cube is too shallow for a steady bulk) "
+    "and the K sweep from 0 to 1 in a taller container"),
+)
+
+
+def reference_numbers(runs: dict) -> dict:
+    """Every figure +/- SE by 'run/case/figure', for --write-reference and the test."""
+    return {f"{run}/{case['label']}/{name}": e for run, cases in sorted(runs.items())
+            for case in cases for name, e in case["figures"].items()}
+
+
+def _mode(args: argparse.Namespace) -> str:
+    if args.replicas:
+        return f"every run with {args.replicas} replicas (wider error bars than the paper's jobs)"
+    if args.quick:
+        return "quick, fewer replicas than the jobs (wider error bars)"
+    return "full: the jobs' replicas"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="fewer replicas (a laptop's report)")
+    p.add_argument("--ranks", type=int, default=2, help="mpiexec -n N (default 2)")
+    p.add_argument("--out", type=Path, default=ROOT / "validation-runs",
+                   help="derived configs and results files (default: validation-runs/)")
+    p.add_argument("--docs", type=Path, default=ROOT / "docs",
+                   help="where validation.md, validation.json, validation/*.png go")
+    p.add_argument("--only", help="comma-separated runs (default all): "
+                   + ", ".join(r.name for r in RUNS))
+    p.add_argument("--replicas", type=int, help="replicas of every run (overrides --quick's)")
+    p.add_argument("--motion", default=",".join(MOTIONS),
+                   help=f"comma-separated motion models (default {','.join(MOTIONS)})")
+    p.add_argument("--dry-run", action="store_true", help="print the sweeps' time estimates")
+    p.add_argument("--write-reference", type=Path, metavar="PATH",
+                   help="also write every figure +/- SE as JSON (the test's reference)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    names = args.only.split(",") if args.only else [r.name for r in RUNS]
+    unknown = sorted(set(names) - {r.name for r in RUNS})
+    if unknown:
+        raise SystemExit(f"unknown run(s) {unknown}: choose from {[r.name for r in RUNS]}")
+    motions = args.motion.split(",")
+    runs = [r for r in RUNS if r.name in names]
+    args.out.mkdir(parents=True, exist_ok=True)
+    configs = {}
+    for run in runs:
+        for motion in motions:
+            replicas = args.replicas or (run.quick_replicas if args.quick else None)
+            configs[run.name, motion] = derived_config(run, motion, args.out, replicas)
+    if args.dry_run:
+        total = sum(dry_run(c, args.ranks) for c in configs.values())
+        print(f"estimated: about {total / 3600:.2f} h on {args.ranks} rank(s) of "
+              f"{cpu_model()} (the sweeps' --dry-run, summed)")
+        return 0
+    start = time.perf_counter()
+    results = {}
+    for (name, motion), config in configs.items():
+        output = config.with_suffix(".h5")
+        run_sweep(config, output, args.ranks)
+        results[f"{name}-{motion}"] = output
+    seconds = time.perf_counter() - start
+    figures_dir = args.docs / "validation"
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    pngs = []
+    for key, output in results.items():
+        if key.split("-")[0] in ("fig2", "fig3", "fig4") and key.count("-") == 1:
+            _figure_png(output, figures_dir / f"{key}.png")
+            pngs.append(key)
+    runs_figures = {key: figures_of(output) for key, output in results.items()}
+    command = "python scripts/reproduce_paper.py " + " ".join(
+        a if not a.startswith("/") else Path(a).name for a in (argv or sys.argv[1:]))
+    meta = {"command": command.strip(), "packbed_version": __version__,
+            "mode": _mode(args),
+            "ranks": args.ranks, "seconds": seconds, "cpu": cpu_model(), "motions": motions,
+            "groups": DEFAULT_GROUPS, "figures": pngs, "missing": list(MISSING),
+            "features": list(FEATURES)}
+    report = build_report(runs_figures, meta)
+    (args.docs / "validation.json").write_text(json.dumps(report, indent=1) + "\n")
+    (args.docs / "validation.md").write_text(render(report))
+    if args.write_reference:
+        args.write_reference.parent.mkdir(parents=True, exist_ok=True)
+        args.write_reference.write_text(
+            json.dumps(reference_numbers(runs_figures), indent=1, sort_keys=True) + "\n")
+    print(f"report: {args.docs / 'validation.md'}; sweeps took {seconds:.1f} s on {args.ranks} "
+          f"rank(s) (this machine has {os.cpu_count()} cores; CPU {cpu_model()})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
