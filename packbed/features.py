@@ -24,6 +24,9 @@ FEATURES = ("wall", "min1_value", "min1_position", "max1_value", "max1_position"
 DEFAULT_GROUPS = 40
 # The bulk is the mean profile's average from this distance from the wall on [diameters].
 DEFAULT_BULK_FROM = 3.0
+# The envelope fit leaves out windows starting closer to the wall than this [diameters]: the
+# first half diameter is the wall's own dip, not the damped oscillation.
+ENVELOPE_FROM = 0.5
 # The damping length is where the fitted envelope of the deviation from the bulk reaches this.
 DEFAULT_TOLERANCE = 0.01
 
@@ -71,7 +74,7 @@ def _envelope(s: np.ndarray, deviation: np.ndarray, noise: np.ndarray,
 
     rms(s0) is the r.m.s. deviation over [s0, s0 + 1) less the noise's share (the mean squared
     SE there); ln rms is fitted by a least-squares line over the windows starting in
-    [0.5, fit_to - 1] (the first half diameter, the wall's own dip, is left out), so that
+    [ENVELOPE_FROM, fit_to - 1] (the wall's own dip is left out), so that
     rms ~ A exp(-s0 / decay). The damping length is where that envelope reaches ``tolerance``.
     A fit is smooth in the data, which a threshold crossing is not (its jackknife SE is not).
     """
@@ -79,7 +82,7 @@ def _envelope(s: np.ndarray, deviation: np.ndarray, noise: np.ndarray,
     cum = np.concatenate(([0.0], np.cumsum(deviation ** 2 - noise ** 2)))
     ends = np.searchsorted(s, s[:n] + 1.0, side="left")
     mean_square = (cum[ends] - cum[:n]) / (ends - np.arange(n))
-    use = (s[:n] >= 0.5) & (s[:n] <= fit_to - 1.0) & (mean_square > 0.0)
+    use = (s[:n] >= ENVELOPE_FROM) & (s[:n] <= fit_to - 1.0) & (mean_square > 0.0)
     if np.count_nonzero(use) < 3:
         return np.nan, np.nan
     slope, intercept = np.polyfit(s[:n][use], 0.5 * np.log(mean_square[use]), 1)

@@ -32,7 +32,14 @@ import yaml
 
 from packbed import __version__
 from packbed.config import load_config
-from packbed.features import DEFAULT_GROUPS, FEATURES, feature_estimates
+from packbed.features import (
+    DEFAULT_BULK_FROM,
+    DEFAULT_GROUPS,
+    DEFAULT_TOLERANCE,
+    ENVELOPE_FROM,
+    FEATURES,
+    feature_estimates,
+)
 from packbed.io import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,14 +60,15 @@ class Run:
 
     name: str
     job: str
-    quick_replicas: int
+    quick_replicas: int  # 0: left out of --quick
     overrides: dict = field(default_factory=dict)
     about: str = ""
+    figure: bool = False  # draw its profiles (docs/validation/RUN-MOTION.png)
 
 
 RUNS = (
     Run("fig2", "fig2.yaml", 200, about="Fig. 2 as the paper: planes, dx = 0.01 d, window 3 d "
-        "clear of the side walls"),
+        "clear of the side walls", figure=True),
     Run("fig2-whole-width", "fig2.yaml", 200, {"analysis": {"window": {"y": [0.0, 1.0]}}},
         "planes spanning the whole width y = 0 to 1"),
     Run("fig2-slab-0.005", "fig2.yaml", 200, {"analysis": {"kind": "slab", "dx": 0.005}},
@@ -69,8 +77,12 @@ RUNS = (
         "slabs of width 0.1 d"),
     Run("fig2-slab-0.02", "fig2.yaml", 200, {"analysis": {"kind": "slab", "dx": 0.02}},
         "slabs of width 0.2 d"),
-    Run("fig3", "fig3.yaml", 100, about="Fig. 3: K = 0, 0.2, 0.6, 1"),
-    Run("fig4", "fig4.yaml", 4, about="Fig. 4: r1/r2 = 10, 24 vol% fines, K = 0 and 0.3"),
+    Run("fig3", "fig3.yaml", 100, about="Fig. 3: K = 0, 0.2, 0.6, 1", figure=True),
+    Run("fig4", "fig4.yaml", 4, about="Fig. 4: r1/r2 = 10, 24 vol% fines, K = 0 and 0.3",
+        figure=True),
+    # 7.6 million spheres and 2.2 GB a packing, 100 s each: the full report only.
+    Run("four-fraction", "four-fraction.yaml", 0, about="four fractions, K = 0.3",
+        figure=True),
 )
 SENSITIVITY = ("fig2", "fig2-whole-width", "fig2-slab-0.005", "fig2-slab-0.01",
                "fig2-slab-0.02")
@@ -96,6 +108,8 @@ PAPER = (
      "stabilizes at a value of 0.25\" (curve 1, K = 0)"),
     ("fig4", "fig4: K=0.3", "bulk_core", 0.38, "line 90 of " + PAPER_TEXT + ": \"the porosity "
      "stabilizes at a value of 0.38\" (curve 2, K = 0.3)"),
+    ("four-fraction", "four-fraction", "bulk_core", 0.23, "line 92 of " + PAPER_TEXT + ": \"the "
+     "porosity abruptly descends from 1 at the container wall to 0.23\""),
 )
 # Figures that are lengths: reported in radii (the paper's unit); features.py gives diameters.
 LENGTHS = {"min1_position", "max1_position", "min2_position", "max2_position", "period_minima",
@@ -106,7 +120,7 @@ TITLES = {
     "min2_position": "second minimum at [r]", "max2_position": "second maximum at [r]",
     "period_minima": "period, minima [r]", "period_maxima": "period, maxima [r]",
     "decay_length": "envelope decay length [r]", "damping_length": "damping length [r]",
-    "bulk": "profile beyond 3 d", "bulk_core": "bulk (window core)",
+    "bulk": f"profile beyond {DEFAULT_BULK_FROM:g} d", "bulk_core": "bulk (window core)",
 }
 ROWS = ("wall", "min1_value", "min1_position", "max1_value", "max1_position", "period_minima",
         "period_maxima", "decay_length", "damping_length", "bulk", "bulk_core")
@@ -195,9 +209,13 @@ def _estimate(value, se) -> dict:
     return {"value": float(value), "se": float(se)}
 
 
-def figures_of(path: Path) -> list[dict]:
-    """Per case of a results file: its label, parameters, window rule and every figure +/- SE."""
+def figures_of(path: Path) -> tuple[list[dict], dict]:
+    """Per case of a results file: its label, parameters, window rule and every figure +/- SE;
+    and the sweep's own timing (its last session's wall time and ranks, the compute summed)."""
     data = load(path)
+    run = data["/run@attrs"]
+    sweep = {"wall_seconds": float(run["wall_seconds"]), "ranks": int(run["n_ranks"]),
+             "sessions": int(run["n_sessions"]), "compute_seconds": 0.0}
     cases = []
     for index in range(int(data["/@attrs"]["n_cases"])):
         group = f"/case_{index:03d}"
@@ -208,6 +226,8 @@ def figures_of(path: Path) -> list[dict]:
         figures = {name: _estimate(e.value * (2.0 if name in LENGTHS else 1.0),
                                    e.se * (2.0 if name in LENGTHS else 1.0))
                    for name, e in found.items()}
+        sweep["compute_seconds"] += float(np.sum(data[f"{group}/timing/build_seconds"])
+                                          + np.sum(data[f"{group}/timing/analysis_seconds"]))
         figures["bulk_core"] = _estimate(data[f"{group}/bulk_porosity_mean"],
                                          data[f"{group}/bulk_porosity_se"])
         figures["coordination"] = _estimate(data[f"{group}/mean_coordination_mean"],
@@ -218,16 +238,30 @@ def figures_of(path: Path) -> list[dict]:
             "window_rule": str(attrs["window_rule"]),
             "max_profile_se": float(np.nanmax(data[f"{group}/porosity_folded_se"][1:])),
             "figures": figures})
-    return cases
+    return cases, sweep
 
 
-def _figure_png(results: Path, png: Path) -> None:
-    """A small PNG of a run's wall profiles (packbed.plot), replacing an older one."""
-    from packbed.plot import profile_figure, save_figure
+def _figure_png(results: Path, png: Path, paper: list[tuple[float, float]]) -> None:
+    """A small PNG of a run's folded wall profiles (mean, band +/- 1 SE) against s / r, with
+    the paper's points [(position in radii, porosity)] marked."""
+    from matplotlib.figure import Figure
 
-    fig = profile_figure(results)
-    fig.set_size_inches(7.0, 3.6)
-    save_figure(fig, png, overwrite=True)
+    data = load(results)
+    fig = Figure(figsize=(6.0, 3.4), layout="constrained")
+    ax = fig.add_subplot()
+    for index in range(int(data["/@attrs"]["n_cases"])):
+        group = f"/case_{index:03d}"
+        s = data[f"{group}/distance"] / (0.5 * float(data[f"{group}@attrs"]["diameter"]))
+        mean, se = data[f"{group}/porosity_folded_mean"], data[f"{group}/porosity_folded_se"]
+        (line,) = ax.plot(s, mean, lw=1.0, label=_case_label(data, group))
+        ax.fill_between(s, mean - se, mean + se, color=line.get_color(), alpha=0.3, lw=0)
+    if paper:
+        ax.plot(*zip(*paper, strict=True), "kx", label="the paper's numbers")
+    ax.set_xlim(0.0, 10.0)
+    ax.set_xlabel("distance from the wall [radii of the largest spheres]")
+    ax.set_ylabel("porosity")
+    ax.legend(fontsize="small")
+    fig.savefig(png, dpi=100)
 
 
 def _fmt(value: float, se: float) -> str:
@@ -274,7 +308,7 @@ def build_report(runs: dict, meta: dict) -> dict:
         tables.append({"title": f"The paper's numbers ({motion})",
                        "header": ["case", "figure", "packbed", "paper", "(packbed - paper)/SE",
                                   "difference", "paper's source"], "rows": rows})
-        for run in ("fig2", "fig3", "fig4"):
+        for run in ("fig2", "fig3", "fig4", "four-fraction"):
             cases = runs.get(f"{run}-{motion}")
             if cases is None:
                 continue
@@ -299,11 +333,14 @@ def build_report(runs: dict, meta: dict) -> dict:
             about = next(r.about for r in RUNS if r.name == run)
             rows.append([run, about] + [_fmt(f[n]["value"], f[n]["se"]) for n in
                                         ("min1_value", "min1_position", "max1_value",
-                                         "max1_position", "bulk")])
+                                         "max1_position", "bulk")]
+                        + [_difference(f[n]["value"], f[n]["se"], _paper("fig2", n))[0]
+                           for n in ("min1_value", "max1_value")])
         if rows:
             tables.append({"title": f"Sensitivity of Fig. 2 to the measurement ({motion})",
                            "header": ["run", "profile", "first minimum", "at [r]",
-                                      "first maximum", "at [r]", "profile beyond 3 d"],
+                                      "first maximum", "at [r]", TITLES["bulk"],
+                                      "minimum - paper [SE]", "maximum - paper [SE]"],
                            "rows": rows})
         trend = _trend(runs.get(f"fig3-{motion}"))
         if trend:
@@ -330,6 +367,17 @@ def _trend(cases: list | None) -> list:
     return out
 
 
+def _paper_points(run: str) -> list[tuple[float, float]]:
+    """The paper's extrema of a run as (position [r], porosity) points for its figure."""
+    points = {n: v for r, _, n, v, _ in PAPER if r == run}
+    return [(points[f"{k}_position"], points[f"{k}_value"]) for k in ("min1", "max1")
+            if f"{k}_value" in points]
+
+
+def _paper(run: str, name: str) -> float:
+    return next(value for r, _, n, value, _ in PAPER if (r, n) == (run, name))
+
+
 def _find(runs: dict, run: str, motion: str, label: str) -> dict | None:
     for case in runs.get(f"{run}-{motion}", []):
         if case["label"] == label:
@@ -337,36 +385,47 @@ def _find(runs: dict, run: str, motion: str, label: str) -> dict | None:
     return None
 
 
-def render(report: dict) -> str:
-    """docs/validation.md from the report's JSON alone (the test renders it again)."""
-    meta = report["meta"]
-    lines = [
+def preamble(meta: dict) -> list[str]:
+    """The report's title, provenance, timing and definitions (kept in the JSON, as text)."""
+    ranks = ", ".join(sorted({str(x["ranks"]) for x in meta["sweeps"].values()}))
+    return [
         "# Validation: packbed against Dyachenko & Dyachenko (2016)",
         "",
-        "Generated by `" + meta["command"] + "` (packbed " + meta["packbed_version"] + "): "
-        "every number below is in `validation.json`, which the script wrote from the results "
-        "files; do not edit by hand.",
+        (f"Generated by `{meta['command']}` (packbed {meta['packbed_version']}): every number "
+        "below is in `validation.json`, which the script wrote from the results files; do not "
+        "edit by hand."),
         "",
-        (f"Mode: {meta['mode']}. Sweeps on {meta['ranks']} rank(s), {meta['seconds']:.0f} s "
-        f"wall in all, CPU: {meta['cpu']}. Motion models: {', '.join(meta['motions'])}."),
+        (f"Mode: {meta['mode']}. Motion models: {', '.join(meta['motions'])}. CPU: {meta['cpu']} "
+        f"({meta['cores']} cores, shared). The sweeps took {meta['sweep_wall_seconds']:.0f} s "
+        f"of wall time (their results files' `/run`, last session; ranks: {ranks}), "
+        f"{meta['compute_seconds']:.0f} s of compute summed over packings; this invocation of "
+        f"the script took {meta['seconds']:.0f} s on {meta['ranks']} rank(s) (start-up "
+        "included, finished results reused)."),
         "",
         "## Definitions",
         "",
         ("Figures are measured on each case's mean folded profile (`porosity_folded`, both walls "
         "x = 0 and x = lx against the distance from the nearer); SEs are delete-group jackknife "
-        f"SEs over the packings ({meta['groups']} groups, `packbed/features.py`). First minimum: "
-        "the lowest point within one diameter of the wall; first maximum: the highest within one "
-        "diameter after it; the second ones alike; positions refined by the parabola through the "
-        "three points around the extreme point. Periods: spacing of the first two minima, and of "
-        "the first two maxima. Profile beyond 3 d: the mean profile's average from 3 diameters "
-        "on. Envelope: ln of the r.m.s. deviation from that value over one diameter (less the "
-        "noise's share), fitted by a line over windows starting from 0.5 d to 2 d; decay length "
-        "= -1/slope; damping length = where the fitted envelope reaches 0.01. Bulk (window "
-        "core): the sweep's `bulk_porosity` (its steady window, 3 d clear of the side walls), "
-        "with its SE. Lengths in sphere radii r (the largest spheres' for mixtures), as in the "
-        f"paper. 'Agrees' means within {AGREE_SE:g} SE."),
+        f"SEs over the packings ({DEFAULT_GROUPS} groups, `packbed/features.py`). First "
+        "minimum: the lowest point within one diameter of the wall; first maximum: the highest "
+        "within one diameter after it; the second ones alike; positions refined by the parabola "
+        "through the three points around the extreme point. Periods: spacing of the first two "
+        f"minima, and of the first two maxima. Profile beyond {DEFAULT_BULK_FROM:g} d: the mean "
+        f"profile's average from {DEFAULT_BULK_FROM:g} diameters on. Envelope: ln of the r.m.s. "
+        "deviation from that value over one diameter (less the noise's share), fitted by a line "
+        f"over windows starting from {ENVELOPE_FROM:g} d to {DEFAULT_BULK_FROM - 1:g} d; decay "
+        "length = -1/slope; damping length = where the fitted envelope reaches "
+        f"{DEFAULT_TOLERANCE:g}. Bulk (window core): the sweep's `bulk_porosity` (its steady "
+        "window, clear of the side walls), with its SE. Lengths in sphere radii r (the largest "
+        f"spheres' for mixtures), as in the paper. 'Agrees' means within {AGREE_SE:g} SE."),
         "",
     ]
+
+
+def render(report: dict) -> str:
+    """docs/validation.md from the report's JSON alone (the test renders it again)."""
+    meta = report["meta"]
+    lines = list(meta["preamble"])
     for table in report["tables"]:
         lines += [f"## {table['title']}", "", "| " + " | ".join(table["header"]) + " |",
                   "| " + " | ".join("---" for _ in table["header"]) + " |"]
@@ -382,11 +441,18 @@ def render(report: dict) -> str:
 MISSING = (
     ("the inertial motion model's column (issue 13: added to MOTIONS once the config accepts "
     "motion: inertial)"),
-    ("the four-fraction bed and its readings (K on all pairs or on sand only, the filtration "
-    "reading, the linear packing model and Furnas' bound)"),
+    ("the four-fraction readings (K on all pairs or on sand only, the filtration reading, the "
+    "linear packing model and Furnas' bound)"),
     ("the container-height study (at K >= 0.6 the unit cube is too shallow for a steady bulk) "
     "and the K sweep from 0 to 1 in a taller container"),
 )
+
+
+def _missing(results: dict) -> list[str]:
+    """What the report leaves out: the later slices, and the runs this invocation skipped."""
+    skipped = sorted({r.name for r in RUNS} - {key.rsplit("-", 1)[0] for key in results})
+    return [*MISSING, *(f"run {name} (not in this invocation: --quick leaves out four-fraction, "
+                        "100 s and 2.2 GB a packing; --only the others)" for name in skipped)]
 
 
 def reference_numbers(runs: dict) -> dict:
@@ -429,7 +495,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         raise SystemExit(f"unknown run(s) {unknown}: choose from {[r.name for r in RUNS]}")
     motions = args.motion.split(",")
-    runs = [r for r in RUNS if r.name in names]
+    runs = [r for r in RUNS if r.name in names and (r.quick_replicas or not args.quick
+                                                    or args.only)]
     args.out.mkdir(parents=True, exist_ok=True)
     configs = {}
     for run in runs:
@@ -451,18 +518,25 @@ def main(argv: list[str] | None = None) -> int:
     figures_dir = args.docs / "validation"
     figures_dir.mkdir(parents=True, exist_ok=True)
     pngs = []
-    for key, output in results.items():
-        if key.split("-")[0] in ("fig2", "fig3", "fig4") and key.count("-") == 1:
-            _figure_png(output, figures_dir / f"{key}.png")
-            pngs.append(key)
-    runs_figures = {key: figures_of(output) for key, output in results.items()}
+    for (name, motion), config in configs.items():
+        if next(r for r in runs if r.name == name).figure:
+            _figure_png(config.with_suffix(".h5"), figures_dir / f"{name}-{motion}.png",
+                        _paper_points(name))
+            pngs.append(f"{name}-{motion}")
+    measured = {key: figures_of(output) for key, output in results.items()}
+    runs_figures = {key: cases for key, (cases, _) in measured.items()}
+    sweeps = {key: sweep for key, (_, sweep) in measured.items()}
     command = "python scripts/reproduce_paper.py " + " ".join(
         a if not a.startswith("/") else Path(a).name for a in (argv or sys.argv[1:]))
     meta = {"command": command.strip(), "packbed_version": __version__,
             "mode": _mode(args),
             "ranks": args.ranks, "seconds": seconds, "cpu": cpu_model(), "motions": motions,
-            "groups": DEFAULT_GROUPS, "figures": pngs, "missing": list(MISSING),
+            "cores": os.cpu_count(), "sweeps": sweeps,
+            "sweep_wall_seconds": sum(x["wall_seconds"] for x in sweeps.values()),
+            "compute_seconds": sum(x["compute_seconds"] for x in sweeps.values()),
+            "groups": DEFAULT_GROUPS, "figures": pngs, "missing": _missing(results),
             "features": list(FEATURES)}
+    meta["preamble"] = preamble(meta)
     report = build_report(runs_figures, meta)
     (args.docs / "validation.json").write_text(json.dumps(report, indent=1) + "\n")
     (args.docs / "validation.md").write_text(render(report))

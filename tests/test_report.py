@@ -1,0 +1,117 @@
+"""scripts/reproduce_paper.py on a tiny subset: its numbers against a committed reference.
+
+The subset (two Fig. 2 runs, 24 packings each, one rank) is rebuilt from its seeds, so a figure
+moves only when the packings or the measurement change: it fails if any moves by more than its
+committed SE. The report must be a rendering of the JSON the script wrote, number for number.
+"""
+
+import importlib.util
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from packbed.features import feature_estimates
+from packbed.io import read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "reproduce_paper.py"
+REFERENCE = ROOT / "tests" / "data" / "report-tiny.json"
+# The subset and the command that wrote REFERENCE (with --write-reference REFERENCE).
+TINY = ["--only", "fig2,fig2-slab-0.01", "--replicas", "24", "--ranks", "1"]
+NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("reproduce_paper", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, module)  # its dataclasses look their module up there
+    spec.loader.exec_module(sys.modules[spec.name])
+    return sys.modules[spec.name]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The script's outputs for the tiny subset: (runs dir, docs dir, reference numbers)."""
+    tmp = tmp_path_factory.mktemp("report")
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), *TINY, "--out", str(tmp / "runs"), "--docs",
+         str(tmp / "docs"), "--write-reference", str(tmp / "numbers.json")],
+        capture_output=True, text=True, timeout=300, check=False)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert re.search(r"sweeps took [\d.]+ s on 1 rank\(s\) .*CPU", out.stdout)  # how long, on what
+    return tmp / "runs", tmp / "docs", json.loads((tmp / "numbers.json").read_text())
+
+
+def _close(new: float, old: float, se: float) -> bool:
+    if math.isnan(old) or math.isnan(new):
+        return math.isnan(old) and math.isnan(new)
+    if math.isnan(se) or se == 0.0:
+        return abs(new - old) <= 1e-12 * max(1.0, abs(old))
+    return abs(new - old) <= se
+
+
+def test_numbers_stay_within_their_se_of_the_reference(tiny):
+    _, _, numbers = tiny
+    reference = json.loads(REFERENCE.read_text())
+    assert sorted(numbers) == sorted(reference)
+    moved = [f"{key}: {numbers[key]['value']} vs {ref['value']} +/- {ref['se']}"
+             for key, ref in reference.items()
+             if not _close(numbers[key]["value"], ref["value"], ref["se"])]
+    assert not moved, moved
+
+
+def _check_rendering(md: Path, js: Path) -> None:
+    """The report is the script's rendering of its JSON, and each of its numbers is in it."""
+    report = json.loads(js.read_text())
+    text = md.read_text()
+    assert _script().render(report) == text
+    in_json = set(NUMBER.findall(js.read_text()))
+    for value in _numbers_of(report):
+        in_json.update(NUMBER.findall(value))
+    missing = sorted(set(NUMBER.findall(text)) - in_json)
+    assert not missing, missing
+
+
+def _numbers_of(obj):
+    """Every string and number inside a JSON value, as text."""
+    if isinstance(obj, dict):
+        for value in obj.values():
+            yield from _numbers_of(value)
+    elif isinstance(obj, list):
+        for value in obj:
+            yield from _numbers_of(value)
+    else:
+        yield str(obj)
+
+
+def test_the_regenerated_report_is_its_json(tiny):
+    _, docs, _ = tiny
+    _check_rendering(docs / "validation.md", docs / "validation.json")
+    assert (docs / "validation" / "fig2-quasistatic.png").stat().st_size > 1000
+
+
+def test_the_committed_report_is_its_json():
+    _check_rendering(ROOT / "docs" / "validation.md", ROOT / "docs" / "validation.json")
+
+
+def test_features_of_a_real_sweep(tiny):
+    """On real packings: porosity 1 at the wall, the first minimum inside the first diameter,
+    and the jackknife SE of a smooth figure (the minimum's value) close to the point SE there."""
+    runs, _, _ = tiny
+    data = read_results(runs / "fig2-quasistatic.h5")
+    d = float(data["/case_000@attrs"]["diameter"])
+    distance = data["/case_000/distance"]
+    found = feature_estimates(distance, data["/case_000/porosity_folded"], diameter=d)
+    assert found["wall"].value == 1.0
+    assert 0.5 < found["min1_position"].value < 1.0
+    at = int(np.argmin(np.abs(distance / d - found["min1_position"].value)))
+    point_se = float(data["/case_000/porosity_folded_se"][at])
+    assert found["min1_value"].se == pytest.approx(point_se, rel=0.5)
+    assert found["bulk"].value == pytest.approx(float(data["/case_000/bulk_porosity_mean"]),
+                                                abs=0.02)
