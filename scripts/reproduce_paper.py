@@ -350,20 +350,28 @@ def build_report(runs: dict, meta: dict) -> dict:
 
 
 def _trend(cases: list | None) -> list:
-    """Rows on the paper's Fig. 3 claims: looser with K, faster damping with K."""
+    """Rows on the paper's Fig. 3 claims (looser with K, faster damping with K), each step of K
+    judged against the SE of its difference."""
     if not cases:
         return []
     cases = sorted(cases, key=lambda c: c["K"])
     out = []
     for name, claim, sign in (("bulk_core", "higher K gives a looser bed", 1.0),
                               ("decay_length", "higher K damps the oscillation faster", -1.0)):
-        values = [c["figures"][name]["value"] for c in cases]
-        ok = all(math.isfinite(v) for v in values) and all(
-            sign * (b - a) > 0 for a, b in itertools.pairwise(values))
+        steps = []
+        for a, b in itertools.pairwise(c["figures"][name] for c in cases):
+            se = math.hypot(a["se"], b["se"])
+            steps.append(sign * (b["value"] - a["value"]) / se if se > 0 else math.nan)
+        if all(math.isfinite(t) and t > AGREE_SE for t in steps):
+            verdict = "yes, at every step of K"
+        elif any(math.isfinite(t) and t < -AGREE_SE for t in steps):
+            verdict = "no: the opposite at some step"
+        else:
+            verdict = f"not resolved: some steps within {AGREE_SE:g} SE or without a figure"
         shown = ", ".join(
             f"{c['label']}: {_fmt(c['figures'][name]['value'], c['figures'][name]['se'])}"
             for c in cases)
-        out.append([claim, "yes" if ok else "not monotonic", f"{TITLES[name]}: {shown}"])
+        out.append([claim, verdict, f"{TITLES[name]}: {shown}"])
     return out
 
 
