@@ -173,13 +173,14 @@ def _sweep_command(ranks: int, config: Path, *extra: str) -> list[str]:
             *extra]
 
 
-def run_sweep(config: Path, output: Path, ranks: int) -> float:
-    """Sweep one config (resumable; a finished file is reused): the wall seconds it took."""
-    start = time.perf_counter()
+def run_sweep(config: Path, output: Path, ranks: int) -> None:
+    """Sweep one config (resumable: a finished file is reused, an interrupted one continued)."""
     cmd = _sweep_command(ranks, config, "-o", str(output), "--resume", "-q")
     print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True)
-    return time.perf_counter() - start
+    status = subprocess.run(cmd, check=False).returncode
+    if status:
+        raise SystemExit(f"the sweep of {config} stopped with status {status}: run the script "
+                         "again to resume it")
 
 
 _SPAN = re.compile(r"about (\d+:\d\d:\d\d|[\d.]+ s)$")
