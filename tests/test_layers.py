@@ -18,7 +18,8 @@ ONLY_IN = {"mpi4py": "parallel", "h5py": "io", "yaml": "config"}
 # Layers from the bottom: a module may import packbed modules of its own layer or below only.
 LAYERS = [
     {"kernels"},
-    {"params", "container", "packing", "profiles", "radial", "stats", "reference", "quantities"},
+    {"params", "container", "packing", "profiles", "radial", "features", "stats", "reference",
+     "quantities"},
     {"check", "steady"},
     {"io", "parallel", "config"},
     {"analysis"},
