@@ -33,10 +33,24 @@ DEFAULT_TOLERANCE = 0.01
 
 @dataclass(frozen=True)
 class Estimate:
-    """A figure and its standard error (nan where it cannot be estimated)."""
+    """A figure, its jackknife standard error (nan where it cannot be estimated) and, for a
+    position or a period, the resolution of the profile's sampling (a spacing dx reads a
+    position to dx / sqrt(12); the parabola through three points is unbiased only for a smooth
+    extremum, and the first maximum is a cusp: its parabola vertex moves with dx by up to about
+    0.2 dx). ``uncertainty`` combines the two, and is what a comparison should use."""
 
     value: float
     se: float
+    resolution: float = 0.0
+
+    @property
+    def uncertainty(self) -> float:
+        return float(np.hypot(self.se, self.resolution))
+
+
+# Figures read off the profile's positions, and how many positions each combines.
+_POSITIONS = {"min1_position": 1, "max1_position": 1, "min2_position": 1, "max2_position": 1,
+              "period_minima": 2, "period_maxima": 2}
 
 
 def _parabola_vertex(x: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:
@@ -165,5 +179,7 @@ def feature_estimates(distance, profiles, *, diameter: float, groups: int = DEFA
         return np.array([found[name] for name in FEATURES])
 
     values, ses = jackknife(profiles, figures, groups)
-    return {name: Estimate(float(v), float(e))
+    spacing = float(np.median(np.diff(np.asarray(distance, dtype=np.float64)))) / diameter
+    return {name: Estimate(float(v), float(e),
+                           spacing * np.sqrt(_POSITIONS.get(name, 0) / 12.0))
             for name, v, e in zip(FEATURES, values, ses, strict=True)}

@@ -65,8 +65,9 @@ def _finite_positive(name: str, value) -> float:
 
 @dataclass(frozen=True)
 class Box(RectangularContainer):
-    """Rectangular container [0, lx] x [0, ly] with its floor at z = 0; filled up to height (its
-    walls, kernel arrays and geometry: packbed.container.RectangularContainer)."""
+    """Rectangular container [0, lx] x [0, ly] with its floor at z = 0, filled up to height.
+
+    Its walls, kernel arrays and geometry: packbed.container.RectangularContainer."""
 
     lx: float = param(1.0, "length along x, the profile axis", tree.number(0.0, lo_open=True),
                       unit="L")

@@ -225,7 +225,7 @@ def figures_of(path: Path) -> tuple[list[dict], dict]:
         found = feature_estimates(data[f"{group}/distance"], data[f"{group}/porosity_folded"],
                                   diameter=diameter)
         figures = {name: _estimate(e.value * (2.0 if name in LENGTHS else 1.0),
-                                   e.se * (2.0 if name in LENGTHS else 1.0))
+                                   e.uncertainty * (2.0 if name in LENGTHS else 1.0))
                    for name, e in found.items()}
         sweep["compute_seconds"] += float(np.sum(data[f"{group}/timing/build_seconds"])
                                           + np.sum(data[f"{group}/timing/analysis_seconds"]))
@@ -484,8 +484,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--ranks", type=int, default=2, help="mpiexec -n N (default 2)")
     p.add_argument("--out", type=Path, default=ROOT / "validation-runs",
                    help="derived configs and results files (default: validation-runs/)")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs",
-                   help="where validation.md, validation.json, validation/*.png go")
+    p.add_argument("--docs", type=Path,
+                   help="where validation.md, validation.json, validation/*.png go (default "
+                   "docs/, the committed report; required with --only or --replicas, whose "
+                   "partial report must not replace it)")
     p.add_argument("--only", help="comma-separated runs (default all): "
                    + ", ".join(r.name for r in RUNS))
     p.add_argument("--replicas", type=int, help="replicas of every run (overrides --quick's)")
@@ -503,6 +505,11 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(names) - {r.name for r in RUNS})
     if unknown:
         raise SystemExit(f"unknown run(s) {unknown}: choose from {[r.name for r in RUNS]}")
+    if args.docs is None:
+        if args.only or args.replicas:
+            raise SystemExit("--only and --replicas make a partial report: give --docs DIR "
+                             "(docs/validation.md is the whole report; it is not replaced)")
+        args.docs = ROOT / "docs"
     motions = args.motion.split(",")
     runs = [r for r in RUNS if r.name in names and (r.quick_replicas or not args.quick
                                                     or args.only)]

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from packbed.features import FEATURES, feature_estimates, jackknife, profile_features
+from packbed.features import (
+    FEATURES,
+    Estimate,
+    feature_estimates,
+    jackknife,
+    profile_features,
+)
 from packbed.stats import summarize
 
 SPACING = 0.01  # diameters
@@ -100,3 +106,19 @@ def test_jackknife_se_matches_the_spread_over_independent_ensembles():
             assert spread > 0.0
         typical = np.sqrt(np.mean(ses[:, i] ** 2))
         assert typical == pytest.approx(spread, rel=0.3), name
+
+
+def test_positions_carry_the_sampling_resolution():
+    """A position read off a profile sampled every dx is known to dx / sqrt(12) at best (the
+    parabola vertex of a cusp moves with dx); periods combine two positions. Values and
+    jackknife SEs are not changed by it."""
+    s = np.linspace(0.0, 4.0, 401)
+    rng = np.random.default_rng(3)
+    profiles = 0.42 + 0.3 * np.exp(-s) * np.cos(2.0 * np.pi * s) + 0.01 * rng.standard_normal(
+        (30, s.size))
+    found = feature_estimates(s, profiles, diameter=0.5, groups=10)
+    dx = 0.01 / 0.5
+    assert found["min1_position"].resolution == pytest.approx(dx / np.sqrt(12.0))
+    assert found["period_minima"].resolution == pytest.approx(dx / np.sqrt(6.0))
+    assert found["min1_value"].resolution == 0.0
+    assert Estimate(1.0, 0.03, 0.04).uncertainty == pytest.approx(0.05)
