@@ -150,16 +150,21 @@ def radial_profile(centers, radii, distances_d, *, axis, tube_radius, z, kind: s
     return RadialProfile(rho=rho, distance=t - rho, diameter=d, porosity=eps)
 
 
-def azimuthal_porosity(centers, radii, phis, *, rho, axis, tube_radius, z) -> np.ndarray:
-    """Porosity of the vertical segment at radius ``rho`` and each angle in ``phis`` (radians
-    from the +x direction about the axis) inside ``z``: the clipped chords of the spheres it
-    crosses over z1 - z0. Its mean over the full circle is ``surface_porosity`` at rho."""
+def _one_radius(rho, axis, tube_radius, z) -> tuple[float, float, float, float, float]:
+    """(cx, cy, rho, z0, z1) of a measurement on one coaxial radius, validated."""
     cx, cy = _axis(axis)
     t = _tube_radius(tube_radius)
     z0, z1 = _range(z, "z")
     if np.ndim(rho) != 0:
         raise ValueError(f"rho must be one radius, got {rho!r}")
-    p = float(_radii_in_tube(rho, t, "rho")[0])
+    return cx, cy, float(_radii_in_tube(rho, t, "rho")[0]), z0, z1
+
+
+def azimuthal_porosity(centers, radii, phis, *, rho, axis, tube_radius, z) -> np.ndarray:
+    """Porosity of the vertical segment at radius ``rho`` and each angle in ``phis`` (radians
+    from the +x direction about the axis) inside ``z``: the clipped chords of the spheres it
+    crosses over z1 - z0. Its mean over the full circle is ``surface_porosity`` at rho."""
+    cx, cy, p, z0, z1 = _one_radius(rho, axis, tube_radius, z)
     phi = np.atleast_1d(np.asarray(phis, dtype=np.float64))
     if phi.ndim != 1 or not np.all(np.isfinite(phi)):
         raise ValueError("phis must be a one-dimensional array of finite angles")
@@ -172,12 +177,7 @@ def sector_porosity(centers, radii, edges, *, rho, axis, tube_radius, z) -> np.n
     """Porosity of the cylinder of radius ``rho`` > 0 in each angular sector edges[k] <= phi <=
     edges[k + 1] (radians from +x, ascending, spanning at most 2 pi) inside ``z``: exact, and
     over sectors that cover the circle their mean is ``surface_porosity`` at rho."""
-    cx, cy = _axis(axis)
-    t = _tube_radius(tube_radius)
-    z0, z1 = _range(z, "z")
-    if np.ndim(rho) != 0:
-        raise ValueError(f"rho must be one radius, got {rho!r}")
-    p = float(_radii_in_tube(rho, t, "rho")[0])
+    cx, cy, p, z0, z1 = _one_radius(rho, axis, tube_radius, z)
     if p == 0.0:
         raise ValueError("rho must be positive for sectors (at rho = 0 use surface_porosity)")
     e = np.atleast_1d(np.asarray(edges, dtype=np.float64))
