@@ -1,9 +1,12 @@
-"""Published near-wall porosity correlations to compare simulated profiles with.
+"""Published porosity correlations to compare simulated beds with.
 
 Mueller's correlation (G. E. Mueller, "Radial void fraction distributions in randomly packed
 fixed beds of uniformly sized spheres in cylindrical containers", Powder Technol. 72 (1992) 269)
 for dense poured beds, and the Bessel function J0 it needs (numpy has none and scipy is not a
-dependency).
+dependency). The porosity of a mixture of sphere sizes by the linear packing model (A. B. Yu and
+N. Standish, Ind. Eng. Chem. Res. 30 (1991) 1372, with the interaction functions of A. B. Yu,
+R. P. Zou and N. Standish, Ind. Eng. Chem. Res. 35 (1996) 3730) and its ideal limit of
+infinitely different sizes (C. C. Furnas, Ind. Eng. Chem. 23 (1931) 1052; Westman & Hugill).
 """
 
 from __future__ import annotations
@@ -22,6 +25,11 @@ _J0_ASYMPTOTIC_TERMS = 30
 _MUELLER_A = (7.45, 11.25)
 _MUELLER_B = (0.315, 0.725)
 _MUELLER_BULK = (0.365, -0.220)
+
+# Yu, Zou & Standish (1996): the interaction functions of the linear packing model,
+# f(r) = (1 - r)^F0 + F1 r (1 - r)^F2 and g(r) = (1 - r)^G0 + G1 r (1 - r)^G2, r = d_small/d_large.
+_YZS_F = (3.3, 2.8, 2.7)
+_YZS_G = (2.0, 0.4, 3.7)
 
 
 def _j0_trapezoid(x: np.ndarray) -> np.ndarray:
@@ -104,3 +112,49 @@ def mueller_porosity(s, aspect: float = np.inf, *, bulk: float | None = None):
         eps_b = float(bulk)
     out = eps_b + (1.0 - eps_b) * np.asarray(j0(a * dist)) * np.exp(-b * dist)
     return float(out) if out.ndim == 0 else out
+
+
+def _interaction(r: float, exponents: tuple[float, float, float]) -> float:
+    a, b, c = exponents
+    return (1.0 - r) ** a + b * r * (1.0 - r) ** c
+
+
+def mixture_porosity(diameters, fractions, mono_porosity: float, *, ideal: bool = False
+                     ) -> float:
+    """Porosity of a random packing of spheres of the given diameters (any length unit) in the
+    given solid volume fractions, each size alone packing at ``mono_porosity``.
+
+    Linear packing model: with specific volumes V = 1/(1 - porosity), the mixture's V is the
+    largest over the sizes i of
+    V_i = sum_{d_j > d_i} [V0 - (V0 - 1) g(d_i/d_j)] X_j + V0 X_i
+          + sum_{d_j < d_i} V0 [1 - f(d_j/d_i)] X_j
+    (size i's bed, with the coarser spheres embedded in it and the finer in its voids), f and g
+    those of Yu, Zou & Standish (1996). ``ideal``: f = g = 1 for every pair of distinct sizes,
+    Furnas' limit of infinitely different sizes (fines fill the voids of the coarser exactly,
+    the coarser displace only their solid volume), the lowest porosity any such mixture reaches.
+    """
+    d = np.asarray(diameters, dtype=np.float64)
+    x = np.asarray(fractions, dtype=np.float64)
+    if d.ndim != 1 or d.shape != x.shape or d.size == 0:
+        raise ValueError("diameters and fractions must be 1-d arrays of the same length")
+    if not (np.all(np.isfinite(d)) and np.all(d > 0.0)):
+        raise ValueError("diameters must be finite and positive")
+    if np.any(x < 0.0) or not abs(x.sum() - 1.0) < 1e-9:
+        raise ValueError(f"fractions must be >= 0 and sum to 1, got {x.tolist()}")
+    if not 0.0 < mono_porosity < 1.0:
+        raise ValueError(f"mono_porosity must lie in (0, 1), got {mono_porosity}")
+    v0 = 1.0 / (1.0 - mono_porosity)
+    largest = 0.0
+    for i in range(d.size):
+        v = v0 * x[i]
+        for j in range(d.size):
+            if d[j] > d[i]:
+                g = 1.0 if ideal else _interaction(d[i] / d[j], _YZS_G)
+                v += (v0 - (v0 - 1.0) * g) * x[j]
+            elif d[j] < d[i]:
+                f = 1.0 if ideal else _interaction(d[j] / d[i], _YZS_F)
+                v += v0 * (1.0 - f) * x[j]
+            elif j != i:
+                v += v0 * x[j]  # the same size given twice packs as one
+        largest = max(largest, v)
+    return 1.0 - 1.0 / largest

@@ -31,7 +31,7 @@ import numpy as np
 import yaml
 
 from packbed import __version__
-from packbed.config import load_config
+from packbed.config import expand_cases, load_config
 from packbed.features import (
     DEFAULT_BULK_FROM,
     DEFAULT_GROUPS,
@@ -41,6 +41,7 @@ from packbed.features import (
     feature_estimates,
 )
 from packbed.io import read_results
+from packbed.reference import mixture_porosity
 
 ROOT = Path(__file__).resolve().parents[1]
 JOBS = ROOT / "jobs"
@@ -111,6 +112,15 @@ PAPER = (
     ("four-fraction", "four-fraction", "bulk_core", 0.23, "line 92 of " + PAPER_TEXT + ": \"the "
      "porosity abruptly descends from 1 at the container wall to 0.23\""),
 )
+# The mixtures whose best porosity the linear packing model and Furnas' limit bound: (run, job,
+# the paper's bulk porosity at K = 0 or its only one); one size alone packs at each of
+# MONO_POROSITIES (and at packbed's own fig2 bulk, when that run is in the report).
+BOUND_MIXTURES = (("fig4", "fig4.yaml", 0.25), ("four-fraction", "four-fraction.yaml", 0.23))
+MONO_POROSITIES = (
+    (0.42, ANCHORS + ": Visscher & Bolsterli, K = 0 sequential deposition"),
+    (0.36, ANCHORS + ": random close packing (solid fraction 0.64), the densest random packing"),
+)
+
 # Figures that are lengths: reported in radii (the paper's unit); features.py gives diameters.
 LENGTHS = {"min1_position", "max1_position", "min2_position", "max2_position", "period_minima",
            "period_maxima", "decay_length", "damping_length"}
@@ -293,6 +303,39 @@ def _difference(value: float, se: float, paper: float) -> tuple[str, str]:
             f"{abs(delta):.3f}"))
 
 
+def _mixture(job: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(radii, fractions) of a job's (first) case."""
+    sizes = expand_cases(load_config(JOBS / job))[0].params.sizes
+    return tuple(sizes.radii), tuple(sizes.fractions)
+
+
+def bound_table(runs: dict, motion: str) -> dict:
+    """The least porosity a random packing of each mixture of BOUND_MIXTURES can reach by the
+    linear packing model (Yu & Standish) and by Furnas' limit of infinitely different sizes
+    (packbed.reference.mixture_porosity), at each mono porosity, against the paper's value."""
+    monos = list(MONO_POROSITIES)
+    own = _find(runs, "fig2", motion, "fig2")
+    if own is not None:
+        monos.insert(0, (own["figures"]["bulk_core"]["value"],
+                         f"packbed's fig2 bulk ({motion}, K = 0)"))
+    rows = []
+    for run, job, paper in BOUND_MIXTURES:
+        radii, fractions = _mixture(job)
+        ratios = "/".join(f"{radii[0] / r:g}" for r in radii)
+        for mono, source in monos:
+            lpm = mixture_porosity(radii, fractions, mono)
+            ideal = mixture_porosity(radii, fractions, mono, ideal=True)
+            verdict = ("below the linear packing model's least porosity" if paper < lpm
+                       else "above the linear packing model's least porosity: within reach")
+            rows.append([f"{run} (jobs/{job})", ratios, "/".join(f"{x:g}" for x in fractions),
+                         f"{mono:.4f}", source, f"{lpm:.4f}", f"{ideal:.4f}", f"{paper:g}",
+                         verdict])
+    return {"title": "The mixtures' bounds: linear packing model and Furnas' limit",
+            "header": ["mixture", "r1/ri", "volume fractions", "mono porosity", "its source",
+                       "linear packing model", "Furnas' limit (sizes infinitely apart)",
+                       "paper", "the paper's value is"], "rows": rows}
+
+
 def build_report(runs: dict, meta: dict) -> dict:
     """The report's content: every table row as strings, from the runs' figures only."""
     tables = []
@@ -343,6 +386,7 @@ def build_report(runs: dict, meta: dict) -> dict:
                                       "first maximum", "at [r]", TITLES["bulk"],
                                       "minimum - paper [SE]", "maximum - paper [SE]"],
                            "rows": rows})
+        tables.append(bound_table(runs, motion))
         trend = _trend(runs.get(f"fig3-{motion}"))
         if trend:
             tables.append({"title": f"Fig. 3: the paper's trends with K ({motion})",

@@ -1,9 +1,10 @@
-"""J0 against tabulated values, and Mueller's correlation against its derived landmarks."""
+"""J0 against tabulated values, Mueller's correlation against its derived landmarks, and the
+linear packing model of mixtures against a binary case computed by hand."""
 
 import numpy as np
 import pytest
 
-from packbed.reference import j0, mueller_parameters, mueller_porosity
+from packbed.reference import j0, mixture_porosity, mueller_parameters, mueller_porosity
 
 # J0 values computed to 30 digits with mpmath.besselj (rounded to double); the zeros are
 # j_{0,1..3} of Abramowitz & Stegun table 9.5 (DLMF 10.21)
@@ -79,3 +80,35 @@ def test_mueller_rescaled_to_a_simulated_bulk():
         mueller_porosity(s, bulk=1.2)
     with pytest.raises(ValueError, match="non-negative"):
         mueller_porosity([-0.1])
+
+
+def test_linear_packing_model_of_a_binary_mixture_by_hand():
+    """d2/d1 = 0.1, 24 % fines, eps0 = 0.42 (V0 = 1/0.58 = 1.724138): by hand f(0.1) =
+    0.9^3.3 + 0.28 * 0.9^2.7 = 0.916993 and g(0.1) = 0.9^2 + 0.04 * 0.9^3.7 = 0.837087, so
+    V1 = V0 (0.76 + 0.24 (1 - f)) = 1.344693 (coarse bed, fines in its voids) exceeds
+    V2 = (V0 - (V0 - 1) g) 0.76 + 0.24 V0 = 1.263452, and eps = 1 - 1/V1 = 0.256336 (the anchors'
+    0.256)."""
+    assert mixture_porosity([1.0, 0.1], [0.76, 0.24], 0.42) == pytest.approx(0.256336, abs=2e-6)
+    # The order of the sizes does not matter; one size alone, or given twice, packs at eps0.
+    assert mixture_porosity([0.1, 1.0], [0.24, 0.76], 0.42) == pytest.approx(0.256336, abs=2e-6)
+    assert mixture_porosity([1.0], [1.0], 0.42) == pytest.approx(0.42, abs=1e-15)
+    assert mixture_porosity([1.0, 1.0], [0.3, 0.7], 0.42) == pytest.approx(0.42, abs=1e-15)
+
+
+def test_furnas_limit_of_a_binary_mixture():
+    """Infinitely different sizes: the least porosity eps0^2 at fines fraction eps0/(1 + eps0)
+    (0.176 at 0.296 for eps0 = 0.42); on either side it is higher."""
+    best = 0.42 / 1.42
+    assert mixture_porosity([1.0, 0.1], [1 - best, best], 0.42, ideal=True) == pytest.approx(
+        0.42**2, abs=1e-12)
+    for fines in (best - 0.05, best + 0.05):
+        assert mixture_porosity([1.0, 0.1], [1 - fines, fines], 0.42, ideal=True) > 0.42**2 + 0.01
+
+
+def test_mixture_porosity_refuses_bad_input():
+    with pytest.raises(ValueError, match="sum to 1"):
+        mixture_porosity([1.0, 0.1], [0.5, 0.6], 0.42)
+    with pytest.raises(ValueError, match="mono_porosity"):
+        mixture_porosity([1.0, 0.1], [0.5, 0.5], 1.0)
+    with pytest.raises(ValueError, match="positive"):
+        mixture_porosity([1.0, 0.0], [0.5, 0.5], 0.42)
