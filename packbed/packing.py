@@ -220,12 +220,23 @@ class ConstantAdhesion:
 
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
     K_wall: float = param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
+    classes: tuple[int, ...] | None = param(
+        None, "size classes (indices into sizes.radii, 0 first) between whose spheres K acts; "
+        "a pair with a sphere of any other class has K = 0 (null: every pair)",
+        tree.optional(tree.vector(tree.integer(0), what="class indices >= 0")), vector=True)
 
     def __post_init__(self):
         tree.check_leaves(self, "adhesion")
 
-    def as_array(self, max_radius: float) -> np.ndarray:
-        return np.array([ADHESION_CONSTANT, self.K, self.K_wall, 0.0, 0.0])
+    def as_array(self, max_radius: float, class_radii=None) -> np.ndarray:
+        """The kernel's adhesion array; with classes, the radii of those classes appended
+        (class_radii: the radius of each size class)."""
+        head = [ADHESION_CONSTANT, self.K, self.K_wall, 0.0, 0.0]
+        if self.classes is None:
+            return np.array(head)
+        if class_radii is None:
+            raise ValueError("adhesion.classes needs the radius of each size class")
+        return np.array(head + [float(class_radii[c]) for c in sorted(set(self.classes))])
 
 
 @dataclass(frozen=True)
@@ -332,6 +343,13 @@ class PackingSpec:
         for name in ("sizes", "box", "adhesion"):
             tree.check_block(self, name, getattr(self, name))
         tree.check_leaves(self, "")
+        classes = getattr(self.adhesion, "classes", None)
+        if classes is not None:
+            radii = getattr(self.sizes, "radii", ())
+            _require(isinstance(self.sizes, DiscreteSizes) and max(classes) < len(radii),
+                     "adhesion.classes", list(classes),
+                     f"must be indices of the discrete sizes' radii (0 to {len(radii) - 1})"
+                     if radii else "needs discrete sizes (sizes.radii)")
         d = 2.0 * self.sizes.max_radius
         limit = min(self.box.lx, self.box.ly, self.box.height)
         _require(
@@ -456,6 +474,14 @@ def _cell_sizes(spec: PackingSpec, class_rmax: np.ndarray) -> np.ndarray:
     return np.maximum(_CELL_FACTOR * class_rmax, floor_cell)
 
 
+def _adhesion_array(spec: PackingSpec) -> np.ndarray:
+    """The kernel's adhesion array of spec (a constant K limited to some classes knows their
+    radii from the discrete sizes)."""
+    if isinstance(spec.adhesion, ConstantAdhesion):
+        return spec.adhesion.as_array(spec.sizes.max_radius, getattr(spec.sizes, "radii", None))
+    return spec.adhesion.as_array(spec.sizes.max_radius)
+
+
 def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
     """The fixed inputs of the deposition kernel for spec: sizes, adhesion, box, walls, and the
     grids (with the layers a first sphere needs; build_packing grows them with the bed)."""
@@ -466,7 +492,7 @@ def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
     )
     return {
         "size_mode": size_mode, "size_cdf": size_cdf, "size_values": size_values,
-        "class_edges": class_edges, "adhesion": spec.adhesion.as_array(spec.sizes.max_radius),
+        "class_edges": class_edges, "adhesion": _adhesion_array(spec),
         "box": box, "wall_normals": wall_normals, "wall_offsets": wall_offsets,
         "grid_sizes": grid_sizes, "layout": layout, "head": head, "column_top": column_top,
         "grow_at": _grow_height(spec, _grid.covered_height(grid_sizes, layout)),

@@ -12,6 +12,7 @@ from engine_helpers import make_packing
 from packbed.check import check
 from packbed.packing import (
     ON_BOTTOM,
+    RESTED,
     STUCK,
     Box,
     ConstantAdhesion,
@@ -38,6 +39,11 @@ from packbed.packing import (
         (lambda: PackingSpec(max_spheres=0), "max_spheres"),
         (lambda: LogNormalSizes(0.01, 0.3, 0.02, 0.01), "sizes.lognormal.r_min"),
         (lambda: HamakerAdhesion(1e-20, 0.0, 2500.0, 1.0), "separation"),
+        (lambda: ConstantAdhesion(classes=(-1,)), "adhesion.classes: [-1]"),
+        (lambda: PackingSpec(sizes=DiscreteSizes((0.05, 0.01), (0.5, 0.5)),
+                             adhesion=ConstantAdhesion(classes=(2,))), "0 to 1"),
+        (lambda: PackingSpec(sizes=LogNormalSizes(0.01, 0.3, 0.005, 0.02),
+                             adhesion=ConstantAdhesion(classes=(0,))), "needs discrete sizes"),
     ],
 )
 def test_bad_input_names_the_parameter(make, words):
@@ -117,6 +123,29 @@ def test_hamaker_adhesion_makes_fines_stickier():
     )
     assert np.all((packing.status == STUCK) | (packing.status == ON_BOTTOM))
     assert check(packing).ok
+
+
+def test_constant_adhesion_between_chosen_classes_only():
+    """K = 1 between the coarse spheres only: every stuck sphere is coarse and stuck to a coarse
+    one; no fine sphere sticks. Listing every class is the same as every pair, packing for
+    packing."""
+    sizes = DiscreteSizes((0.05, 0.02), (0.8, 0.2))
+    box = Box(0.5, 0.5, 0.4)
+
+    def build(classes):
+        spec = PackingSpec(sizes=sizes, box=box, adhesion=ConstantAdhesion(1.0, classes=classes))
+        return build_packing(spec, np.random.default_rng(3))
+
+    coarse = build((0,))
+    stuck = coarse.status == STUCK
+    assert np.count_nonzero(stuck) > 10
+    assert np.all(coarse.size_class[stuck] == 0)
+    assert np.all(coarse.size_class[coarse.supports[stuck, 0]] == 0)
+    assert np.any((coarse.size_class == 1) & (coarse.status == RESTED))
+    assert check(coarse).ok
+    every, listed = build(None), build((1, 0))
+    assert np.array_equal(every.centers, listed.centers)
+    assert np.array_equal(every.status, listed.status)
 
 
 def test_interpreted_kernels_give_the_same_packing():

@@ -158,7 +158,8 @@ def test_fingerprint_ignores_formatting_but_not_values():
 
 BAD_CONFIGS = [
     # (config text, substrings the one-line message must hold)
-    ("adhesion: {k: 0.5}", ["adhesion.k", "unknown key", "did you mean K?", "K, K_wall, hamaker"]),
+    ("adhesion: {k: 0.5}", ["adhesion.k", "unknown key", "did you mean K?",
+                            "K, K_wall, classes, hamaker"]),
     ("replicas: three", ["replicas", "'three'", "an integer >= 1"]),
     ("adhesion: {K: 1.5}", ["adhesion.K", "1.5", "a number in [0, 1]"]),
     ("adhesion: {K: [0, 1.5]}", ["adhesion.K[1]", "1.5", "a number in [0, 1]"]),

@@ -8,9 +8,12 @@ import math
 
 from packbed.kernels.jit import kernel
 
-# Adhesion modes: the first entry of the adhesion array [mode, K, K_wall, beta, wall_flag].
+# Adhesion modes: the first entry of the adhesion array [mode, K, K_wall, beta, wall_flag,
+# r_1, ...]; a constant K that acts only between some size classes lists their radii r_1, ...
+# after the ADHESION_FIELDS fixed entries.
 ADHESION_CONSTANT = 0
 ADHESION_HAMAKER = 1
+ADHESION_FIELDS = 5
 
 
 @kernel
@@ -25,14 +28,31 @@ def hamaker_force_ratio(beta, r_moving, r_support):
 
 
 @kernel
+def _listed(r, adhesion):
+    """Whether radius r is one of the class radii after the fixed entries of adhesion (the
+    radii of a packing are copies of its class radii, so equality is exact)."""
+    k = ADHESION_FIELDS
+    while k < adhesion.size and adhesion[k] != r:
+        k += 1
+    return k < adhesion.size
+
+
+@kernel
 def adhesion_coefficient(r_moving, support, radii, adhesion):
     """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
 
-    adhesion = [mode, K, K_wall, beta, wall_flag]: constant K and K_wall, or eq. (2) of the paper
-    as K = min(1, F_ad / (m g)) (hamaker_force_ratio), for a wall only where wall_flag is set.
+    adhesion = [mode, K, K_wall, beta, wall_flag, r_1, ...]: constant K and K_wall, or eq. (2)
+    of the paper as K = min(1, F_ad / (m g)) (hamaker_force_ratio), for a wall only where
+    wall_flag is set. A constant K with radii r_1, ... acts only between two spheres of those
+    radii (size classes); any other sphere pair has K = 0.
     """
     if adhesion[0] == ADHESION_CONSTANT:
-        return adhesion[2] if support < 0 else adhesion[1]
+        if support < 0:
+            return adhesion[2]
+        if adhesion.size > ADHESION_FIELDS and not (
+                _listed(r_moving, adhesion) and _listed(radii[support], adhesion)):
+            return 0.0
+        return adhesion[1]
     if support < 0:
         if adhesion[4] == 0.0:
             return 0.0
