@@ -18,7 +18,7 @@ from packbed.stats import summarize
 # The figures profile_features measures, in the order reports list them.
 FEATURES = ("wall", "min1_value", "min1_position", "max1_value", "max1_position",
             "min2_position", "max2_position", "period_minima", "period_maxima",
-            "decay_length", "damping_length", "bulk")
+            "decay_length", "damping_length", "bulk", "min1_depth")
 # Jackknife groups by default: enough for the SE's own error to be about 11 % (1/sqrt(2(G-1))),
 # few enough that the figure is recomputed only G times.
 DEFAULT_GROUPS = 40
@@ -114,7 +114,8 @@ def profile_features(distance, mean, se=None, *, diameter: float,
     maximum within one diameter after it, min2/max2 the next ones alike (positions parabola-
     refined, in diameters); period_minima/maxima: their spacings; bulk: the mean from bulk_from
     diameters on; decay_length and damping_length: see _envelope (``se``, the profile's SE, is
-    the noise; its fit ends at bulk_from).
+    the noise; its fit ends at bulk_from); min1_depth: bulk - min1_value, how far the first
+    minimum dips below the bulk (jackknifed as one figure, so its SE sees their correlation).
     """
     s = np.asarray(distance, dtype=np.float64) / float(diameter)
     y = np.asarray(mean, dtype=np.float64)
@@ -134,6 +135,7 @@ def profile_features(distance, mean, se=None, *, diameter: float,
     tail = s >= bulk_from
     if np.count_nonzero(tail) and np.all(np.isfinite(y[tail])):
         out["bulk"] = float(np.mean(y[tail]))
+        out["min1_depth"] = out["bulk"] - out["min1_value"]
         finite = np.isfinite(y)
         out["decay_length"], out["damping_length"] = _envelope(
             s[finite], y[finite] - out["bulk"], noise[finite], bulk_from, tolerance)

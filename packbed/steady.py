@@ -256,8 +256,7 @@ def steady_range(edges, statistics, tops, cap_margin: float, names=None) -> Stea
             f"z = {fmt_z(edges[0])} and {cap_margin:.4g} below the mean bed top {mean_top:.4g} "
             "(the bed is too shallow for a steady range: a taller container, or a looser "
             "window)"), (0, k1))
-    r0 = candidates // 4
-    reference = (r0, max(r0 + 2, (candidates + 1) // 2))
+    reference = _reference(candidates)
     # The larger departure (in SE) of the statistics, band by band (all have the same dof).
     found = [_departures(np.asarray(v, dtype=np.float64), candidates, reference)
              for v in statistics]
@@ -291,6 +290,31 @@ def steady_range(edges, statistics, tops, cap_margin: float, names=None) -> Stea
     return SteadyRange(k0, k1, True, (
         f"steady from z = {fmt_z(edges[k0])} to {fmt_z(edges[k1])} (left out: {left_out}; "
         f"candidates end {cap_margin:.4g} below the mean bed top {mean_top:.4g})"), reference)
+
+
+def _reference(candidates: int) -> tuple[int, int]:
+    """The reference bands [r0, r1) of steady_range among its candidates: their second quarter,
+    at least two bands."""
+    r0 = candidates // 4
+    return r0, max(r0 + 2, (candidates + 1) // 2)
+
+
+def steady_height(floor_layers: float, loose_top: float, margin: float, band: float) -> float:
+    """The least bed height (top above the floor) at which steady_range can find a steady range,
+    for a bed whose floor layers reach up to z = floor_layers and whose loose top is loose_top
+    deep (as a taller bed's steady range shows them): the candidates, bands of height ``band``
+    from the floor margin to ``margin`` below the top, number at least MIN_CANDIDATE_BANDS,
+    and their reference (_reference) lies above the floor layers and below the loose top."""
+    if not (band > 0.0 and margin >= 0.0):
+        raise ValueError(f"band {band} must be > 0 and margin {margin} >= 0")
+    candidates = MIN_CANDIDATE_BANDS
+    while True:
+        r0, r1 = _reference(candidates)
+        top = 2.0 * margin + candidates * band
+        if margin + r0 * band >= floor_layers - 1e-12 and margin + r1 * band <= (
+                top - loose_top + 1e-12):
+            return top
+        candidates += 1
 
 
 def _not_uniform(edges, reference, bands, names, departures, t, departs: float) -> str:

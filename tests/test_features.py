@@ -55,6 +55,7 @@ def test_noise_free_damped_cosine():
     assert found["period_maxima"] == pytest.approx(PERIOD, abs=2e-4)
     assert found["min1_value"] == pytest.approx(_damped_cosine(first), abs=1e-5)
     assert found["bulk"] == pytest.approx(BULK, abs=2e-3)
+    assert found["min1_depth"] == pytest.approx(BULK - _damped_cosine(first), abs=2e-3)
     assert found["decay_length"] == pytest.approx(DECAY, rel=0.1)
     # The envelope 0.58 exp(-s) reaches 0.01 near ln(58) = 4.06 (its r.m.s.: somewhat sooner).
     assert 3.0 < found["damping_length"] < 4.1

@@ -60,6 +60,29 @@ def test_a_plateau_with_floor_layers_and_a_loose_top_is_cut_at_both():
     assert "loose top above z = 14" in found.reason
 
 
+def _layered(height: int, floor: int, loose: int) -> np.ndarray:
+    """Band statistics of a bed of ``height`` bands of height 1 above the floor margin: floor
+    layers in the first ``floor`` bands, a loose top in the last ``loose`` (both far off)."""
+    profile = np.full(height, 0.42)
+    profile[:floor] = 0.5
+    profile[height - loose:] = np.linspace(0.6, 0.9, loose)
+    return profile
+
+
+def test_steady_height_is_the_least_bed_height_with_a_steady_range():
+    """Floor layers up to z = 3 and a loose top 5 deep above a margin of 2: the least height
+    found is steady, one band less is not (its reference reaches into a departing layer)."""
+    margin, floor, loose = 2.0, 3.0, 5.0
+    height = st.steady_height(floor, loose, margin, 1.0)
+    assert height == pytest.approx(10.0)  # 6 candidates, the reference z = 3 to 5
+    for top, steady in ((height, True), (height - 1.0, False)):
+        bands = int(top - margin)  # bands from the margin to the top, the last ones loose
+        edges = margin + np.arange(bands + 1.0)
+        profile = _layered(bands, int(floor - margin), int(loose))
+        found = st.steady_range(edges, [_ensemble(profile)], np.full(200, top), margin)
+        assert found.steady is steady, (top, found.reason)
+
+
 def test_a_ramp_of_small_steps_ends_the_range():
     """Each band 2.5 SE above the last: none alone departs by 3 SE from its neighbour, but two
     in a row beyond 2 SE end the range."""
