@@ -41,7 +41,9 @@ from packbed.features import (
     feature_estimates,
 )
 from packbed.io import read_results
+from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
 from packbed.reference import mixture_porosity
+from packbed.steady import band_edges, steady_height
 
 ROOT = Path(__file__).resolve().parents[1]
 JOBS = ROOT / "jobs"
@@ -84,6 +86,12 @@ RUNS = (
     # 7.6 million spheres and 2.2 GB a packing, 100 s each: the full report only.
     Run("four-fraction", "four-fraction.yaml", 0, about="four fractions, K = 0.3",
         figure=True),
+    # About 5 million spheres a packing: 2 packings a reading, in --quick too.
+    Run("four-fraction-readings", "four-fraction-readings.yaml", 2,
+        about="four fractions in a 0.8 x 0.8 x 1 box: K = 0.3 on all pairs, on sand only, K = 0",
+        figure=True),
+    Run("k-sweep", "k-sweep.yaml", 20, about="beyond the paper: K = 0 to 1 in a container 4 "
+        "high", figure=True),
 )
 SENSITIVITY = ("fig2", "fig2-whole-width", "fig2-slab-0.005", "fig2-slab-0.01",
                "fig2-slab-0.02")
@@ -112,10 +120,23 @@ PAPER = (
     ("four-fraction", "four-fraction", "bulk_core", 0.23, "line 92 of " + PAPER_TEXT + ": \"the "
      "porosity abruptly descends from 1 at the container wall to 0.23\""),
 )
+# The literature's limits of the K sweep (anchors.md): (run, case label, figure, value, source).
+LITERATURE = (
+    ("k-sweep", "k-sweep: K=0.0", "bulk_core", 0.42, ANCHORS + ": Visscher & Bolsterli (1972), "
+     "K = 0 sequential deposition: packing fraction about 0.58 (porosity 1 - 0.58)"),
+    ("k-sweep", "k-sweep: K=1.0", "bulk_core", 0.85, ANCHORS + ": ballistic deposition (K = 1), "
+     "packing fraction about 0.15 (porosity 1 - 0.15)"),
+    ("k-sweep", "k-sweep: K=1.0", "coordination", 2.0, ANCHORS + ": ballistic deposition, mean "
+     "contact number about 2"),
+)
+# The K sweep's table, and the figures drawn against K.
+K_SWEEP_ROWS = ("bulk_core", "min1_value", "min1_depth", "damping_length", "coordination")
+
 # The mixtures whose best porosity the linear packing model and Furnas' limit bound: (run, job,
-# the paper's bulk porosity at K = 0 or its only one); one size alone packs at each of
-# MONO_POROSITIES (and at packbed's own fig2 bulk, when that run is in the report).
-BOUND_MIXTURES = (("fig4", "fig4.yaml", 0.25), ("four-fraction", "four-fraction.yaml", 0.23))
+# the paper's bulk porosity, at its K); one size alone packs at each of MONO_POROSITIES (and at
+# packbed's own monodisperse bulks at K = 0 and that K, when their runs are in the report).
+BOUND_MIXTURES = (("fig4", "fig4.yaml", 0.25, 0.0),
+                  ("four-fraction", "four-fraction.yaml", 0.23, 0.3))
 MONO_POROSITIES = (
     (0.42, ANCHORS + ": Visscher & Bolsterli, K = 0 sequential deposition"),
     (0.36, ANCHORS + ": random close packing (solid fraction 0.64), the densest random packing"),
@@ -131,9 +152,10 @@ TITLES = {
     "period_minima": "period, minima [r]", "period_maxima": "period, maxima [r]",
     "decay_length": "envelope decay length [r]", "damping_length": "damping length [r]",
     "bulk": f"profile beyond {DEFAULT_BULK_FROM:g} d", "bulk_core": "bulk (window core)",
+    "min1_depth": "first minimum's depth below the bulk", "coordination": "mean coordination",
 }
 ROWS = ("wall", "min1_value", "min1_position", "max1_value", "max1_position", "period_minima",
-        "period_maxima", "decay_length", "damping_length", "bulk", "bulk_core")
+        "period_maxima", "decay_length", "damping_length", "min1_depth", "bulk", "bulk_core")
 
 
 def load(path: Path) -> dict:
@@ -243,11 +265,17 @@ def figures_of(path: Path) -> tuple[list[dict], dict]:
                                          data[f"{group}/bulk_porosity_se"])
         figures["coordination"] = _estimate(data[f"{group}/mean_coordination_mean"],
                                             data[f"{group}/mean_coordination_se"])
+        window = data[f"{group}/window"][0]
         cases.append({
             "label": _case_label(data, group), "K": float(data[f"{group}/parameters/adhesion/K"]),
             "replicas": int(attrs["n_analysed"]), "diameter": diameter,
             "window_rule": str(attrs["window_rule"]),
+            "window_z": [float(window[2, 0]), float(window[2, 1])],
+            "bed_top": float(np.mean(data[f"{group}/bed_top"])),
             "max_profile_se": float(np.nanmax(data[f"{group}/porosity_folded_se"][1:])),
+            **({"class_fraction": [float(x) for x in data[f"{group}/class_fraction_mean"]],
+                "segregation_warning": bool(attrs["segregation_warning"])}
+               if f"{group}/class_fraction_mean" in data else {}),
             "figures": figures})
     return cases, sweep
 
@@ -272,6 +300,63 @@ def _figure_png(results: Path, png: Path, paper: list[tuple[float, float]]) -> N
     ax.set_xlabel("distance from the wall [radii of the largest spheres]")
     ax.set_ylabel("porosity")
     ax.legend(fontsize="small")
+    fig.savefig(png, dpi=100)
+
+
+def _k_sweep_png(cases: list, png: Path, motion: str) -> None:
+    """A small PNG of the K sweep's figures against K (+/- 1 SE), with the literature's limits
+    (LITERATURE) marked."""
+    from matplotlib.figure import Figure
+
+    cases = sorted(cases, key=lambda c: c["K"])
+    k = [c["K"] for c in cases]
+    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, name in zip(axes, ("bulk_core", "min1_depth", "damping_length", "coordination"),
+                        strict=True):
+        ax.errorbar(k, [c["figures"][name]["value"] for c in cases],
+                    [c["figures"][name]["se"] for c in cases], fmt="o-", ms=3, lw=1,
+                    label=f"packbed ({motion})")
+        limits = [(next(c["K"] for c in cases if c["label"] == label), value)
+                  for run, label, n, value, _ in LITERATURE if n == name]
+        if limits:
+            ax.plot(*zip(*limits, strict=True), "kx", ms=8, label="literature (anchors.md)")
+            ax.legend(fontsize="small")
+        ax.set_ylabel(TITLES[name] if name != "damping_length" else "wall layer [r]",
+                      fontsize="small")
+    for ax in axes[2:]:
+        ax.set_xlabel("adhesion coefficient K")
+    fig.savefig(png, dpi=100)
+
+
+def _height_png(results: Path, png: Path) -> None:
+    """A small PNG of the core porosity per height band (mean +/- 1 SE) of a run's cases, each
+    case's window drawn as a thick segment; the unit cube's top (z = 1) marked."""
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
+
+    data = load(results)
+    fig = Figure(figsize=(6.0, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    n_cases = int(data["/@attrs"]["n_cases"])
+    for index in range(n_cases):
+        group = f"/case_{index:03d}"
+        d = float(data[f"{group}@attrs"]["diameter"])
+        edges = band_edges(DEFAULT_MARGIN_DIAMETERS * d,
+                           float(data[f"{group}/parameters/box/height"]), d)
+        z = 0.5 * (edges[1:] + edges[:-1])
+        mean = data[f"{group}/bulk_porosity_bands_mean"]
+        se = data[f"{group}/bulk_porosity_bands_se"]
+        (line,) = ax.plot(z, mean, lw=1.0, label=_case_label(data, group),
+                          color=colormaps["viridis"](index / max(1, n_cases - 1)))
+        ax.fill_between(z, mean - se, mean + se, color=line.get_color(), alpha=0.3, lw=0)
+        z0, z1 = data[f"{group}/window"][0, 2]
+        inside = (z >= z0) & (z <= z1)
+        ax.plot(z[inside], mean[inside], color=line.get_color(), lw=3.0, alpha=0.6)
+    ax.axvline(1.0, color="k", ls=":", lw=1.0, label="top of the unit cube")
+    ax.set_xlabel("height z [L] (thick: the steady window)")
+    ax.set_ylabel("porosity of the core, per band")
+    ax.legend(fontsize="x-small", ncol=3)
     fig.savefig(png, dpi=100)
 
 
@@ -303,56 +388,195 @@ def _difference(value: float, se: float, paper: float) -> tuple[str, str]:
             f"{abs(delta):.3f}"))
 
 
+def filled_porosity(coarse: float, fines: float) -> float:
+    """Porosity of a coarse bed of porosity ``coarse`` whose voids are filled by a fines bed of
+    porosity ``fines`` (the fines' solid in the coarse voids only): coarse * fines."""
+    return coarse * fines
+
+
 def _mixture(job: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(radii, fractions) of a job's (first) case."""
     sizes = expand_cases(load_config(JOBS / job))[0].params.sizes
     return tuple(sizes.radii), tuple(sizes.fractions)
 
 
+def _mono_porosities(runs: dict, motion: str) -> list[tuple[float, str]]:
+    """MONO_POROSITIES, and packbed's own monodisperse bulks when their runs are in the report:
+    fig2 (K = 0, the paper's box) and the K sweep at K = 0 and 0.3 (the four-fraction K)."""
+    monos = list(MONO_POROSITIES)
+    own = [("fig2", "fig2", "K = 0, the unit cube")]
+    own += [("k-sweep", f"k-sweep: K={k}", f"K = {k}, 4 high") for k in ("0.0", "0.3")]
+    for run, label, about in own:
+        case = _find(runs, run, motion, label)
+        if case is not None:
+            monos.append((case["figures"]["bulk_core"]["value"],
+                          f"packbed's {run} bulk ({motion}, {about})"))
+    return monos
+
+
+def _at_k(source: str, k: float) -> bool:
+    """Whether a mono porosity of _mono_porosities is one for a mixture at adhesion K = k:
+    the literature's and packbed's K = 0 ones are the dense limit of any K."""
+    return "K = 0.3" not in source or k == 0.3
+
+
 def bound_table(runs: dict, motion: str) -> dict:
     """The least porosity a random packing of each mixture of BOUND_MIXTURES can reach by the
     linear packing model (Yu & Standish) and by Furnas' limit of infinitely different sizes
     (packbed.reference.mixture_porosity), at each mono porosity, against the paper's value."""
-    monos = list(MONO_POROSITIES)
-    own = _find(runs, "fig2", motion, "fig2")
-    if own is not None:
-        monos.insert(0, (own["figures"]["bulk_core"]["value"],
-                         f"packbed's fig2 bulk ({motion}, K = 0)"))
+    monos = _mono_porosities(runs, motion)
     rows = []
-    for run, job, paper in BOUND_MIXTURES:
+    for run, job, paper, k in BOUND_MIXTURES:
         radii, fractions = _mixture(job)
         ratios = "/".join(f"{radii[0] / r:g}" for r in radii)
-        for mono, source in monos:
+        for mono, source in (m for m in monos if _at_k(m[1], k)):
             lpm = mixture_porosity(radii, fractions, mono)
             ideal = mixture_porosity(radii, fractions, mono, ideal=True)
-            verdict = ("below the linear packing model's least porosity" if paper < lpm
-                       else "above the linear packing model's least porosity: within reach")
+            verdict = (f"{'below' if paper < lpm else 'above'} the linear packing model by "
+                       f"{abs(paper - lpm):.4f}")
             rows.append([f"{run} (jobs/{job})", ratios, "/".join(f"{x:g}" for x in fractions),
                          f"{mono:.4f}", source, f"{lpm:.4f}", f"{ideal:.4f}", f"{paper:g}",
                          verdict])
+    # The filtration reading: a sand bed whose voids the fines fill, packed as they pack alone.
+    radii, fractions = _mixture("four-fraction.yaml")
+    fines = np.asarray(fractions[1:]) / np.sum(fractions[1:])
+    paper = _paper("four-fraction", "bulk_core")
+    reading = "four-fraction, filtration reading: the sand bed's voids filled with the fines"
+    for mono, source in monos:
+        filled = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono))
+        ideal = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono, ideal=True))
+        verdict = (f"{'below' if filled > paper else 'above'} the linear packing model by "
+                   f"{abs(paper - filled):.4f}")
+        rows.append([reading, "/".join(f"{radii[0] / r:g}" for r in radii[1:]) + " (fines)",
+                     "/".join(f"{x:.4g}" for x in fines) + " (fines)", f"{mono:.4f}", source,
+                     f"{filled:.4f}", f"{ideal:.4f}", f"{paper:g}", verdict])
     return {"title": "The mixtures' bounds: linear packing model and Furnas' limit",
             "header": ["mixture", "r1/ri", "volume fractions", "mono porosity", "its source",
                        "linear packing model", "Furnas' limit (sizes infinitely apart)",
                        "paper", "the paper's value is"], "rows": rows}
 
 
+def _comparison_rows(runs: dict, motion: str, table) -> list[list[str]]:
+    """Rows of packbed against a reference number, for PAPER and LITERATURE entries."""
+    rows = []
+    for run, label, name, value, source in table:
+        case = _find(runs, run, motion, label)
+        if case is None:
+            continue
+        e = case["figures"][name]
+        units, sentence = _difference(e["value"], e["se"], value)
+        rows.append([label, TITLES[name], _fmt(e["value"], e["se"]), f"{value:g}", units,
+                     sentence, source])
+    return rows
+
+
+def k_sweep_table(cases: list, motion: str) -> dict:
+    """The K sweep: per K, the bulk, the first minimum and its depth, the wall layer's thickness
+    (the damping length), the mean coordination and the window."""
+    rows = [[f"{c['K']:g}"] + [_fmt(c["figures"][n]["value"], c["figures"][n]["se"])
+                               for n in K_SWEEP_ROWS]
+            + [f"{c['window_z'][0]:.4g} to {c['window_z'][1]:.4g} ({c['window_rule']})",
+               str(c["replicas"])] for c in sorted(cases, key=lambda c: c["K"])]
+    return {"title": f"Beyond the paper: K from 0 to 1 in a container 4 high ({motion})",
+            "header": ["K", *(TITLES[n] for n in K_SWEEP_ROWS[:3]),
+                       "wall-layer thickness (damping length) [r]", TITLES["coordination"],
+                       "window z", "packings"], "rows": rows}
+
+
+def height_table(runs: dict, motion: str) -> dict | None:
+    """The container height a steady bulk needs, per K: the tall bed's steady window shows where
+    the floor layers end and how deep the loose top is, and packbed.steady.steady_height turns
+    them into the least bed height; the unit cube's verdict (fig3) beside it."""
+    cases = runs.get(f"k-sweep-{motion}")
+    if not cases:
+        return None
+    rows = []
+    for c in sorted(cases, key=lambda c: c["K"]):
+        d = c["diameter"]
+        z0, z1 = c["window_z"]
+        loose = c["bed_top"] - z1
+        needed = steady_height(z0, loose, DEFAULT_MARGIN_DIAMETERS * d, d)
+        cube = next((x for x in runs.get(f"fig3-{motion}", []) if x["K"] == c["K"]), None)
+        rows.append([f"{c['K']:g}", c["window_rule"], f"{z0:.4g}", f"{loose:.4g}",
+                     f"{c['bed_top']:.4g}", f"{needed:.4g}",
+                     "not run" if cube is None else
+                     f"{cube['window_rule']}, window z = {cube['window_z'][0]:.4g} to "
+                     f"{cube['window_z'][1]:.4g}"])
+    return {"title": f"The container height a steady bulk needs ({motion})",
+            "header": ["K", "container 4 high: window rule", "floor layers up to z",
+                       "loose top's depth below the mean bed top", "mean bed top",
+                       "least bed height with a steady range (packbed.steady.steady_height)",
+                       "the unit cube (fig3)"], "rows": rows}
+
+
+def readings_table(runs: dict, motion: str) -> dict | None:
+    """The four-fraction bed under each reading of K: its bulk against the paper's 0.23, the
+    sand's share of the window's solid and whether the composition drifts with height."""
+    rows = []
+    for run in ("four-fraction-readings", "four-fraction"):
+        for c in runs.get(f"{run}-{motion}", []):
+            e = c["figures"]["bulk_core"]
+            units, sentence = _difference(e["value"], e["se"], _paper("four-fraction",
+                                                                     "bulk_core"))
+            sand = c.get("class_fraction")
+            rows.append([f"{run}: {c['label']}", _fmt(e["value"], e["se"]), units, sentence,
+                         "n/a" if sand is None else f"{sand[0]:.3f}",
+                         str(c.get("segregation_warning")), str(c["replicas"])])
+    if not rows:
+        return None
+    return {"title": f"The four-fraction readings against the paper's 0.23 ({motion})",
+            "header": ["reading", "bulk (window core)", "(packbed - 0.23)/SE", "difference",
+                       "sand's share of the window's solid (fed: 0.25)",
+                       "composition drifts with height", "packings"], "rows": rows}
+
+
+def conclusion_table(runs: dict, motion: str) -> dict:
+    """Which readings of the four-fraction bed can give the paper's 0.23 at all: the densest
+    well-mixed bound, each simulated reading, and the filtration reading's estimate."""
+    paper = _paper("four-fraction", "bulk_core")
+    radii, fractions = _mixture("four-fraction.yaml")
+    densest = min(mono for mono, _ in MONO_POROSITIES)
+    bound = mixture_porosity(radii, fractions, densest)
+    how = (f"linear packing model at mono porosity {densest:g} (random close packing); K > 0 "
+           "only loosens a bed")
+    rows = [["well mixed, any K", f"{bound:.4f}", how, "no" if bound > paper else "yes"]]
+    for run in ("four-fraction-readings", "four-fraction"):
+        for c in runs.get(f"{run}-{motion}", []):
+            e = c["figures"]["bulk_core"]
+            reach = e["value"] - AGREE_SE * e["se"] <= paper
+            rows.append([f"{run}: {c['label']}", _fmt(e["value"], e["se"]),
+                         f"simulated ({c['replicas']} packings)",
+                         "yes" if reach else f"no: {(e['value'] - paper) / e['se']:+.1f} SE"])
+    sand = _find(runs, "k-sweep", motion, "k-sweep: K=0.3")
+    if sand is not None:
+        mono = sand["figures"]["bulk_core"]["value"]
+        fines = np.asarray(fractions[1:]) / np.sum(fractions[1:])
+        filled = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono))
+        how = (f"estimate: packbed's mono bulk at K = 0.3 ({mono:.4f}) for the sand and in the "
+               "fines' linear packing model, the fines in the sand's voids only")
+        rows.append(["filtration: a sand bed at K = 0.3, its voids filled with the fines",
+                     f"{filled:.4f}", how,
+                     "yes (an estimate, not simulated)" if filled <= paper else "no"])
+    return {"title": f"Which readings can give the paper's {paper:g} ({motion})",
+            "header": ["reading", "porosity", "from", f"can it give {paper:g}?"],
+            "rows": rows}
+
+
 def build_report(runs: dict, meta: dict) -> dict:
     """The report's content: every table row as strings, from the runs' figures only."""
     tables = []
     for motion in meta["motions"]:
-        rows = []
-        for run, label, name, paper, source in PAPER:
-            case = _find(runs, run, motion, label)
-            if case is None:
-                continue
-            e = case["figures"][name]
-            units, sentence = _difference(e["value"], e["se"], paper)
-            rows.append([label, TITLES[name], _fmt(e["value"], e["se"]), f"{paper:g}",
-                         units, sentence, source])
+        rows = _comparison_rows(runs, motion, PAPER)
         tables.append({"title": f"The paper's numbers ({motion})",
                        "header": ["case", "figure", "packbed", "paper", "(packbed - paper)/SE",
                                   "difference", "paper's source"], "rows": rows})
-        for run in ("fig2", "fig3", "fig4", "four-fraction"):
+        rows = _comparison_rows(runs, motion, LITERATURE)
+        if rows:
+            tables.append({"title": f"The literature's limits ({motion})",
+                           "header": ["case", "figure", "packbed", "literature",
+                                      "(packbed - literature)/SE", "difference", "source"],
+                           "rows": rows})
+        for run in ("fig2", "fig3", "fig4", "four-fraction", "four-fraction-readings"):
             cases = runs.get(f"{run}-{motion}")
             if cases is None:
                 continue
@@ -387,6 +611,11 @@ def build_report(runs: dict, meta: dict) -> dict:
                                       "minimum - paper [SE]", "maximum - paper [SE]"],
                            "rows": rows})
         tables.append(bound_table(runs, motion))
+        extra = [readings_table(runs, motion), conclusion_table(runs, motion)]
+        if runs.get(f"k-sweep-{motion}"):
+            extra += [k_sweep_table(runs[f"k-sweep-{motion}"], motion),
+                      height_table(runs, motion)]
+        tables += [t for t in extra if t]
         trend = _trend(runs.get(f"fig3-{motion}"))
         if trend:
             tables.append({"title": f"Fig. 3: the paper's trends with K ({motion})",
@@ -474,6 +703,21 @@ def preamble(meta: dict) -> list[str]:
         "window, clear of the side walls), with its SE. Lengths in sphere radii r (the largest "
         f"spheres' for mixtures), as in the paper. 'Agrees' means within {AGREE_SE:g} SE."),
         "",
+        ("Beyond the paper's figures: first minimum's depth = profile beyond "
+        f"{DEFAULT_BULK_FROM:g} d - first minimum (jackknifed as one figure); wall-layer "
+        "thickness = the damping length; mean coordination = contacts per sphere (spheres, "
+        "walls, floor) whose centre lies in the window. The least bed height with a steady "
+        "range is `packbed.steady.steady_height`: the fewest bands of the steady-range test "
+        "whose reference bands (their second quarter) lie above the floor layers and below the "
+        "loose top, as the 4-high bed's steady window shows them (its packings resolve them; "
+        "more packings resolve smaller departures). Mixture bounds "
+        "(`packbed.reference.mixture_porosity`): the linear packing model of Yu & Standish "
+        "(1991) with the interaction functions of Yu, Zou & Standish (1996), every size alone "
+        "packing at the mono porosity given; Furnas' limit: the same with sizes infinitely "
+        "apart (fines fill the coarser voids exactly). The filtration reading's estimate: a "
+        "sand bed of the mono porosity whose voids the fines fill, packed as they pack alone "
+        "(no loosening by the sand's surfaces: optimistic), porosity = sand's x fines'."),
+        "",
     ]
 
 
@@ -496,10 +740,13 @@ def render(report: dict) -> str:
 MISSING = (
     ("the inertial motion model's column (issue 13: added to MOTIONS once the config accepts "
     "motion: inertial)"),
-    ("the four-fraction readings (K on all pairs or on sand only, the filtration reading, the "
-    "linear packing model and Furnas' bound)"),
-    ("the container-height study (at K >= 0.6 the unit cube is too shallow for a steady bulk) "
-    "and the K sweep from 0 to 1 in a taller container"),
+    ("the filtration reading simulated (a sand bed first, then the admixture fed onto it): the "
+     "engine feeds one size distribution from the first sphere to the last, and a staged feed "
+     "(build_packing continuing on a given bed with another distribution) is not written; the "
+     "report gives the linear packing model's estimate of that reading instead"),
+    ("the four-fraction readings at full size: four-fraction-readings uses a 0.8 x 0.8 x 1 box "
+     "and 2 packings a reading (the full report's four-fraction run is the unit cube, K = 0.3 "
+     "on all pairs)"),
 )
 
 
@@ -587,6 +834,13 @@ def main(argv: list[str] | None = None) -> int:
             pngs.append(f"{name}-{motion}")
     measured = {key: figures_of(output) for key, output in results.items()}
     runs_figures = {key: cases for key, (cases, _) in measured.items()}
+    for motion in motions:
+        if f"k-sweep-{motion}" in runs_figures:
+            _k_sweep_png(runs_figures[f"k-sweep-{motion}"],
+                         figures_dir / f"k-sweep-{motion}-against-K.png", motion)
+            _height_png(results[f"k-sweep-{motion}"],
+                        figures_dir / f"k-sweep-{motion}-height.png")
+            pngs += [f"k-sweep-{motion}-against-K", f"k-sweep-{motion}-height"]
     sweeps = {key: sweep for key, (_, sweep) in measured.items()}
     command = "python scripts/reproduce_paper.py " + " ".join(
         a if not a.startswith("/") else Path(a).name for a in (argv or sys.argv[1:]))
