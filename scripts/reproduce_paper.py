@@ -133,8 +133,8 @@ LITERATURE = (
 K_SWEEP_ROWS = ("bulk_core", "min1_value", "min1_depth", "damping_length", "coordination")
 
 # The mixtures whose best porosity the linear packing model and Furnas' limit bound: (run, job,
-# the paper's bulk porosity, at its K); one size alone packs at each of MONO_POROSITIES (and at
-# packbed's own monodisperse bulks at K = 0 and that K, when their runs are in the report).
+# the paper's bulk porosity, its K); one size alone packs at each of MONO_POROSITIES (and at
+# packbed's own monodisperse bulks at K = 0 and at that K, when their runs are in the report).
 BOUND_MIXTURES = (("fig4", "fig4.yaml", 0.25, 0.0),
                   ("four-fraction", "four-fraction.yaml", 0.23, 0.3))
 MONO_POROSITIES = (
@@ -400,24 +400,19 @@ def _mixture(job: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return tuple(sizes.radii), tuple(sizes.fractions)
 
 
-def _mono_porosities(runs: dict, motion: str) -> list[tuple[float, str]]:
-    """MONO_POROSITIES, and packbed's own monodisperse bulks when their runs are in the report:
-    fig2 (K = 0, the paper's box) and the K sweep at K = 0 and 0.3 (the four-fraction K)."""
-    monos = list(MONO_POROSITIES)
-    own = [("fig2", "fig2", "K = 0, the unit cube")]
-    own += [("k-sweep", f"k-sweep: K={k}", f"K = {k}, 4 high") for k in ("0.0", "0.3")]
-    for run, label, about in own:
+def _mono_porosities(runs: dict, motion: str) -> list[tuple[float, str, float]]:
+    """(porosity, source, K) of one size alone: MONO_POROSITIES (K = 0, the dense limit), and
+    packbed's own monodisperse bulks when their runs are in the report: fig2 (K = 0, the unit
+    cube) and the K sweep at K = 0 and 0.3 (the four-fraction bed's K)."""
+    monos = [(mono, source, 0.0) for mono, source in MONO_POROSITIES]
+    own = [("fig2", "fig2", 0.0, "the unit cube")]
+    own += [("k-sweep", f"k-sweep: K={k:.1f}", k, "4 high") for k in (0.0, 0.3)]
+    for run, label, k, about in own:
         case = _find(runs, run, motion, label)
         if case is not None:
             monos.append((case["figures"]["bulk_core"]["value"],
-                          f"packbed's {run} bulk ({motion}, {about})"))
+                          f"packbed's {run} bulk ({motion}, K = {k:g}, {about})", k))
     return monos
-
-
-def _at_k(source: str, k: float) -> bool:
-    """Whether a mono porosity of _mono_porosities is one for a mixture at adhesion K = k:
-    the literature's and packbed's K = 0 ones are the dense limit of any K."""
-    return "K = 0.3" not in source or k == 0.3
 
 
 def bound_table(runs: dict, motion: str) -> dict:
@@ -429,7 +424,7 @@ def bound_table(runs: dict, motion: str) -> dict:
     for run, job, paper, k in BOUND_MIXTURES:
         radii, fractions = _mixture(job)
         ratios = "/".join(f"{radii[0] / r:g}" for r in radii)
-        for mono, source in (m for m in monos if _at_k(m[1], k)):
+        for mono, source, _ in (m for m in monos if m[2] in (0.0, k)):
             lpm = mixture_porosity(radii, fractions, mono)
             ideal = mixture_porosity(radii, fractions, mono, ideal=True)
             verdict = (f"{'below' if paper < lpm else 'above'} the linear packing model by "
@@ -442,7 +437,7 @@ def bound_table(runs: dict, motion: str) -> dict:
     fines = np.asarray(fractions[1:]) / np.sum(fractions[1:])
     paper = _paper("four-fraction", "bulk_core")
     reading = "four-fraction, filtration reading: the sand bed's voids filled with the fines"
-    for mono, source in monos:
+    for mono, source, _ in monos:
         filled = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono))
         ideal = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono, ideal=True))
         verdict = (f"{'below' if filled > paper else 'above'} the linear packing model by "
@@ -547,14 +542,15 @@ def conclusion_table(runs: dict, motion: str) -> dict:
             rows.append([f"{run}: {c['label']}", _fmt(e["value"], e["se"]),
                          f"simulated ({c['replicas']} packings)",
                          "yes" if reach else f"no: {(e['value'] - paper) / e['se']:+.1f} SE"])
-    sand = _find(runs, "k-sweep", motion, "k-sweep: K=0.3")
+    k = next(m[3] for m in BOUND_MIXTURES if m[0] == "four-fraction")
+    sand = _find(runs, "k-sweep", motion, f"k-sweep: K={k:.1f}")
     if sand is not None:
         mono = sand["figures"]["bulk_core"]["value"]
         fines = np.asarray(fractions[1:]) / np.sum(fractions[1:])
         filled = filled_porosity(mono, mixture_porosity(radii[1:], fines, mono))
-        how = (f"estimate: packbed's mono bulk at K = 0.3 ({mono:.4f}) for the sand and in the "
-               "fines' linear packing model, the fines in the sand's voids only")
-        rows.append(["filtration: a sand bed at K = 0.3, its voids filled with the fines",
+        how = (f"estimate: packbed's mono bulk at K = {k:g} ({mono:.4f}) for the sand and in "
+               "the fines' linear packing model, the fines in the sand's voids only")
+        rows.append([f"filtration: a sand bed at K = {k:g}, its voids filled with the fines",
                      f"{filled:.4f}", how,
                      "yes (an estimate, not simulated)" if filled <= paper else "no"])
     return {"title": f"Which readings can give the paper's {paper:g} ({motion})",
