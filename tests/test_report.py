@@ -115,3 +115,29 @@ def test_features_of_a_real_sweep(tiny):
     assert found["min1_value"].se == pytest.approx(point_se, rel=0.5)
     assert found["bulk"].value == pytest.approx(float(data["/case_000/bulk_porosity_mean"]),
                                                 abs=0.02)
+
+
+def _case(label, k, bulk, *, window=(0.3, 0.6), top=1.0):
+    """A case of the script's figures_of, with the few figures the tables below read."""
+    figures = {name: {"value": bulk, "se": 0.001} for name in
+               ("bulk_core", "min1_value", "min1_depth", "damping_length", "coordination")}
+    return {"label": label, "K": k, "replicas": 4, "diameter": 0.1, "window_rule": "steady",
+            "window_z": list(window), "bed_top": top, "figures": figures}
+
+
+def test_height_and_readings_tables_follow_their_runs():
+    """The height table is steady_height of the tall bed's window; a reading within its SE of
+    0.23 can give it, one far above cannot; the well-mixed bound cannot."""
+    script = _script()
+    runs = {"k-sweep-quasistatic": [_case("k-sweep: K=0.3", 0.3, 0.48, window=(0.5, 3.0),
+                                          top=4.0)],
+            "four-fraction-readings-quasistatic": [_case("near", 0.3, 0.2305),
+                                                   _case("far", 0.3, 0.42)]}
+    height = script.height_table(runs, "quasistatic")
+    needed = script.steady_height(0.5, 1.0, 0.3, 0.1)
+    assert height["rows"][0][5] == f"{needed:.4g}"
+    verdicts = {row[0]: row[3] for row in script.conclusion_table(runs, "quasistatic")["rows"]}
+    assert verdicts["well mixed, any K"] == "no"
+    assert verdicts["four-fraction-readings: near"] == "yes"
+    assert verdicts["four-fraction-readings: far"].startswith("no: +190.0 SE")
+    assert any(name.startswith("filtration") for name in verdicts)
