@@ -11,6 +11,7 @@ line.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -90,6 +91,47 @@ def band_edges_of(case: Case) -> np.ndarray:
 def result_names(case: Case) -> tuple[str, ...]:
     """The names of the arrays analyse() returns for a packing of this case."""
     return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
+
+
+# What analyse() allocates per sphere beside the arrays it returns (the sort order along z,
+# band indices and masks, the z-sorted copies of the slab kernel, the coordination numbers),
+# with check()'s contacts that it reads: 112 + 8 B traced on a 1.06 M-sphere monodisperse bed
+# and on the Fig. 4 binary bed, up to 130 B in the process's peak (scripts/memory_with_check.py,
+# docs/performance.md); rounded up.
+ANALYSIS_BYTES_PER_SPHERE = 144
+# and per height band (edges, band indices, the areas the bands are divided by): 46 B measured
+# on 2000 spheres of r = 1e-4 in the unit cube (4,997 bands); rounded up.
+ANALYSIS_BYTES_PER_BAND = 64
+# Copies of the packings' result arrays rank 0 holds while it assembles a case: the rows read
+# from the checkpoint store and their stack (analysis.ensemble).
+ASSEMBLY_COPIES = 2
+
+
+def result_bytes(case: Case) -> int:
+    """Bytes of the arrays analyse() returns for one packing of the case, from the registry's
+    axes at the case's sizes: what a checkpoint record and rank 0's assembly hold per packing.
+    The band x profiles dominate for fine spheres in a tall container (bands times points)."""
+    sizes = {"band": band_edges_of(case).size - 1, "x": case.positions().size,
+             "class": n_classes(case), "sum_count": 2, "wall": len(BOX_WALLS),
+             "z": case.heights().size}
+    names = set(result_names(case))
+    return sum(np.dtype(q.dtype).itemsize * math.prod(sizes[axis] for axis in q.axes)
+               for q in of_stage("packing") if q.name in names)
+
+
+def packing_memory(case: Case) -> engine.MemoryEstimate:
+    """The memory a sweep's packing of the case holds on its rank: the engine's estimate of the
+    build and check(), with the analysis's arrays as a further phase beside the packing."""
+    estimate = engine.memory_estimate(case.packing_spec())
+    bands = band_edges_of(case).size - 1
+    analysis = (estimate.spheres * ANALYSIS_BYTES_PER_SPHERE + bands * ANALYSIS_BYTES_PER_BAND
+                + result_bytes(case))
+    return dataclasses.replace(estimate, analysis_bytes=analysis)
+
+
+def assembly_bytes(case: Case, packings: int) -> int:
+    """The memory rank 0 holds while it assembles a case of this many packings."""
+    return ASSEMBLY_COPIES * packings * result_bytes(case)
 
 
 def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:

@@ -541,28 +541,45 @@ def available_memory() -> int | None:
     return min(found) if found else None
 
 
+def resident_memory() -> int | None:
+    """Bytes this process holds in memory now (Linux VmRSS), None where it is not known."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
 @dataclass(frozen=True)
 class MemoryEstimate:
     """What a build of a spec and its check() are expected to hold: spheres, the rows of their
-    arrays (capacity), the search grids (during the build) and check()'s arrays (after it, beside
-    the packing). The peak is the larger of the two phases."""
+    arrays (capacity), the search grids (during the build), check()'s arrays (after it, beside
+    the packing) and, for a sweep, its analysis's arrays (after check, beside the packing; 0
+    outside a sweep: packbed.analysis.packing_memory). The peak is the largest phase."""
 
     spheres: int
     capacity: int
     grid_bytes: int
     check_bytes: int
+    analysis_bytes: int = 0
 
     @property
     def bytes(self) -> int:
         bed = self.capacity * BED_BYTES_PER_SPHERE
-        return bed + max(self.grid_bytes, self.check_bytes)
+        return bed + max(self.grid_bytes, self.check_bytes, self.analysis_bytes)
 
     def describe(self) -> str:
+        phases = [f"search grids, {format_bytes(self.grid_bytes)}",
+                  f"check()'s arrays, {format_bytes(self.check_bytes)}"]
+        if self.analysis_bytes:
+            phases.append(f"the analysis's arrays, {format_bytes(self.analysis_bytes)}")
         return (
             f"about {format_bytes(self.bytes)} (an estimated {self.spheres:,} spheres, arrays "
-            f"for {self.capacity:,} at {BED_BYTES_PER_SPHERE} B each, then the larger of the "
-            f"search grids, {format_bytes(self.grid_bytes)}, and check()'s arrays, "
-            f"{format_bytes(self.check_bytes)})"
+            f"for {self.capacity:,} at {BED_BYTES_PER_SPHERE} B each, then the largest of the "
+            f"{', '.join(phases[:-1])} and {phases[-1]})"
         )
 
 
@@ -604,11 +621,13 @@ class MemoryLimitError(MemoryError):
     """A packing refused before any work: its estimated memory exceeds what is available."""
 
 
-def memory_problem(spec: PackingSpec, available: int | None = None) -> str | None:
+def memory_problem(spec: PackingSpec, available: int | None = None,
+                   estimate: MemoryEstimate | None = None) -> str | None:
     """Why spec cannot be built in memory (one line with the estimate), or None if it fits.
 
-    available: the bytes to compare with (default: available_memory() of this machine)."""
-    estimate = memory_estimate(spec)
+    available: the bytes to compare with (default: available_memory() of this machine);
+    estimate: memory_estimate(spec), or one that adds a sweep's analysis."""
+    estimate = memory_estimate(spec) if estimate is None else estimate
     available = available_memory() if available is None else available
     limits = []
     if available is not None and estimate.bytes > available:

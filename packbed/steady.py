@@ -97,7 +97,6 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
     n_bands = edges.size - 1
     classes = np.zeros(r.size, dtype=np.int64) if size_class is None else np.asarray(size_class)
     positions = np.asarray(positions, dtype=np.float64)
-    porosity = np.ones((n_bands, positions.size))
     volume = np.zeros((n_bands, n_classes))
     coord = np.zeros((n_bands, 2))  # stays 0 without coordination numbers
     walls = np.zeros((n_bands, len(BOX_WALLS)))
@@ -112,11 +111,15 @@ def band_figures(centers, radii, box, edges, rect, core, positions, *, kind: str
             raise ValueError("bin_width applies to kind='slab' only")
         if np.any(np.diff(positions) < 0.0):
             raise ValueError("positions must be in ascending order")
-        areas = np.zeros((n_bands, positions.size))
+        # One (n_bands, n_points) array, turned into porosity in place: for fine spheres in a
+        # tall container the bands times the points are the analysis's largest array.
+        porosity = np.zeros((n_bands, positions.size))
         _bands.band_plane_areas(c[:, 0], c[:, 1], c[:, 2], r, positions, float(y0), float(y1),
-                                edges, areas)
-        porosity = 1.0 - areas / ((y1 - y0) * np.diff(edges))[:, None]
+                                edges, porosity)
+        porosity /= ((y1 - y0) * np.diff(edges))[:, None]
+        np.subtract(1.0, porosity, out=porosity)
     else:
+        porosity = np.ones((n_bands, positions.size))
         for k in range(n_bands):
             z0, z1 = float(edges[k]), float(edges[k + 1])
             cut = _in_band(c[:, 2] - r, c[:, 2] + r, z0, z1)

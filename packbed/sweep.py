@@ -31,11 +31,14 @@ from packbed import packing as engine
 from packbed.analysis import (
     BAND_ARRAYS,
     analyse,
+    assembly_bytes,
     band_edges_of,
     derived_adhesion,
     ensemble,
     estimate_spheres,
     margin,
+    packing_memory,
+    result_bytes,
     result_names,
     stack,
     target_figure,
@@ -124,15 +127,33 @@ def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
     return [cfg.base_seed, case.index, replica]
 
 
-def memory_problem(cases: list[Case]) -> str | None:
-    """The first case whose packings cannot fit in this rank's memory or under its max_memory
-    (packbed.packing.memory_problem), as one line; None if all fit."""
+def _case_name(case: Case) -> str:
+    label = "" if case.label == f"case {case.index}" else f" ({case.label})"
+    return f"case {case.index}{label}"
+
+
+def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
+    """The first case whose packings (build, check() and analysis) cannot fit in this rank's
+    memory or under its max_memory (packbed.packing.memory_problem), or, on the rank that
+    assembles the results (assembles), whose results cannot be assembled in its memory; as
+    one line; None if all fit."""
     available = engine.available_memory()
     for case in cases:
-        problem = engine.memory_problem(case.packing_spec(), available)
+        problem = engine.memory_problem(case.packing_spec(), available, packing_memory(case))
         if problem is not None:
-            label = "" if case.label == f"case {case.index}" else f" ({case.label})"
-            return f"case {case.index}{label}: {problem}"
+            return f"{_case_name(case)}: {problem}"
+    if assembles and available is not None:
+        for case in cases:
+            need = assembly_bytes(case, case.replicas)
+            if need > available:
+                return (f"{_case_name(case)}: assembling its {case.replicas:,} packings' "
+                        f"results needs about {format_bytes(need)} on rank 0 "
+                        f"({format_bytes(result_bytes(case))} a packing, most of it the x "
+                        f"profile of each height band: {band_edges_of(case).size - 1:,} bands "
+                        f"of {case.params.analysis.n_points:,} points), more than the "
+                        f"{format_bytes(available)} of memory available: use fewer replicas "
+                        "or profile points (analysis.n_points or dx), or a lower container "
+                        "(bands are one largest diameter high)")
     return None
 
 
@@ -633,7 +654,7 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
     auto = any(c.auto for c in cases)
     print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings"
           f"{' (expected)' if auto else ''}, about {spheres:,} spheres in all (estimated)")
-    memory = [engine.memory_estimate(c.packing_spec()).bytes for c in cases]
+    memory = [packing_memory(c).bytes for c in cases]
     print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'s/packing':>9}  "
           f"{'memory/packing':>14}  label")
     for c, e, n, p, mem in zip(cases, estimates, counts, pilots, memory, strict=True):
@@ -669,10 +690,17 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
         size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
     print(size)
     available = engine.available_memory()
-    problem = memory_problem(cases)
-    print(f"memory: up to {format_bytes(max(memory))} per rank (its largest packing; a rank "
-          f"builds one at a time), {format_bytes(max(memory) * ranks)} for {ranks} "
-          f"rank(s) on one node; available here: "
+    problem = memory_problem(cases, assembles=True)
+    held = engine.resident_memory()
+    per_rank = max(memory) + (held or 0)
+    assembly = max(assembly_bytes(c, n) for c, n in zip(cases, counts, strict=True))
+    print(f"memory: up to {format_bytes(max(memory))} per rank for its largest packing (build, "
+          "check() and analysis; a rank holds one at a time)"
+          + ("" if held is None else f" beside the {format_bytes(held)} a process holds "
+             "already (Python, numpy, the kernels; measured now)")
+          + f": {format_bytes(per_rank)} per rank, {format_bytes(per_rank * ranks)} for "
+          f"{ranks} rank(s) on one node; rank 0 then assembles each case's results: up to "
+          f"{format_bytes(assembly)}; available here: "
           f"{'unknown' if available is None else format_bytes(available)}"
           + (f"; refused: {problem}" if problem else ""))
     order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
@@ -816,7 +844,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     except ConfigError as exc:
         error = str(exc)
     if error is None and not args.dry_run:
-        error = memory_problem(cases)
+        error = memory_problem(cases, assembles=ctx.is_root)
     errors = ctx.gather(error)
     if not ctx.all_true(error is None):
         if ctx.is_root:

@@ -1,10 +1,14 @@
 """Memory follows the bed, not the container: grids grown with the bed, refusal before work."""
 
+import tracemalloc
+
 import numpy as np
 import pytest
 
 import packbed.packing as packing_module
 from packbed import sweep
+from packbed.analysis import analyse, assembly_bytes, packing_memory, result_bytes
+from packbed.check import check
 from packbed.config import ConfigError, config_fingerprint, expand_cases, load_config
 from packbed.kernels import grid
 from packbed.pack import main as pack_main
@@ -149,21 +153,23 @@ def test_the_sweep_refuses_before_any_work_and_dry_run_shows_the_estimate(tmp_pa
     _deposit_must_not_run(monkeypatch)
     config = tmp_path / "m.yaml"
     config.write_text("replicas: 2\nsizes: {radii: [0.0005]}\n"
-                      "stopping: {max_spheres: [1000, 200000], max_memory: 5MB}\n")
+                      "stopping: {max_spheres: [1000, 200000], max_memory: 20MB}\n")
     out = tmp_path / "m.h5"
     assert sweep.main([str(config), "-o", str(out)]) == sweep.EXIT_USAGE
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith("packbed.sweep: error: case 1 (max_spheres=200000): the packing "
                            "needs about ")
-    assert "more than max_memory = 5 MB" in line
+    assert "more than max_memory = 20 MB" in line
     assert list(tmp_path.iterdir()) == [config]
     monkeypatch.undo()  # --dry-run times pilot packings (capped at PILOT_MAX_SPHERES spheres)
     assert sweep.main([str(config), "--dry-run"]) == sweep.EXIT_OK
     printed = capsys.readouterr().out
-    big = memory_estimate(expand_cases(load_config(config))[1].packing_spec())
+    big = packing_memory(expand_cases(load_config(config))[1])
     assert big.spheres == 200_000
+    assert big.analysis_bytes > 0
     assert "memory/packing" in printed
     assert f"memory: up to {format_bytes(big.bytes)} per rank" in printed
+    assert "a process holds already" in printed
     assert "refused: case 1 (max_spheres=200000)" in printed
 
 
@@ -208,3 +214,37 @@ def test_the_estimate_covers_the_build_and_its_check():
     estimate, build, whole = (int(v) for v in done.stdout.split())
     assert build < whole <= estimate + 4 * 2**20, (estimate, build, whole)
     assert whole >= 0.5 * estimate, (estimate, build, whole)
+
+
+def test_the_sweeps_estimate_covers_the_analysis_of_fine_spheres_in_a_tall_box():
+    """2000 spheres of r = 1e-4 in the unit cube: 4,997 height bands of 1001 x-profile points,
+    40 MB a packing, against a bed of 0.1 MB. The estimate of analyse()'s arrays must cover
+    what it allocates (and not by orders of magnitude); rank 0's assembly holds two copies per
+    packing of what analyse() returns."""
+    case = expand_cases(load_config("replicas: 3\nsizes: {radii: [1.0e-4]}\n"
+                                    "stopping: {max_spheres: 2000}\n"))[0]
+    packing = build_packing(case.packing_spec(), np.random.default_rng(0))
+    report = check(packing)
+    tracemalloc.start()
+    try:
+        arrays = analyse(case, packing, report.contacts)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = packing_memory(case)
+    kept = sum(np.asarray(a).nbytes for a in arrays.values())
+    assert kept == result_bytes(case) > 35e6
+    assert peak <= estimate.analysis_bytes < 1.5 * peak
+    assert estimate.bytes >= estimate.analysis_bytes > estimate.check_bytes
+    assert assembly_bytes(case, 3) == 6 * kept
+
+
+def test_a_sweep_whose_results_cannot_be_assembled_is_refused_on_rank_0(monkeypatch):
+    cases = expand_cases(load_config("replicas: 50\nsizes: {radii: [1.0e-4]}\n"
+                                     "stopping: {max_spheres: 2000}\n"))
+    monkeypatch.setattr(packing_module, "available_memory", lambda: 10**9)
+    assert sweep.memory_problem(cases, assembles=False) is None
+    message = sweep.memory_problem(cases, assembles=True)
+    assert message.startswith("case 0: assembling its 50 packings' results needs about 4.03 GB "
+                              "on rank 0 (40.3 MB a packing")
+    assert "4,997 bands of 1,001 points" in message
