@@ -39,7 +39,8 @@ def peak():
 
 def case_of(radii, fractions, limit):
     sizes = f"sizes: {{radii: {list(radii)}, fractions: {list(fractions)}}}"
-    return expand_cases(load_config(f"{sizes}\\nstopping: {{max_spheres: {json.dumps(limit)}}}\\n"))[0]
+    stopping = f"stopping: {{max_spheres: {json.dumps(limit)}}}"
+    return expand_cases(load_config(f"{sizes}\\n{stopping}\\n"))[0]
 
 radii, fractions, limit = json.loads(sys.argv[1])
 warm = case_of(radii, fractions, 200)
