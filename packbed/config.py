@@ -751,16 +751,65 @@ def _sha256(obj: Any) -> str:
 _NOT_RESULTS = frozenset({"stopping.max_memory"})
 
 
-def config_fingerprint(cfg: SweepConfig) -> str:
-    """SHA-256 of everything that determines the results (not comments or formatting), so a
-    resumed run can tell whether its checkpoints belong to the same sweep."""
+def _fingerprinted(cfg: SweepConfig) -> dict[str, Any]:
+    """Everything that determines the results (not comments or formatting), as JSON values:
+    what config_fingerprint hashes."""
     cases = [[c.index, c.label, [[p, v] for p, v, _ in case_parameters(c)
                                  if p not in _NOT_RESULTS]]
              for c in expand_cases(cfg)]
     top = {"base_seed": cfg.base_seed, "output": dataclasses.asdict(cfg.output), "cases": cases}
     if cfg.length_unit != DEFAULT_LENGTH_UNIT:  # the fingerprints of earlier configs stay
         top["length_unit"] = cfg.length_unit
-    return _sha256(top)
+    return json.loads(json.dumps(top))
+
+
+def config_fingerprint(cfg: SweepConfig) -> str:
+    """SHA-256 of everything that determines the results (not comments or formatting), so a
+    resumed run can tell whether its checkpoints belong to the same sweep."""
+    return _sha256(_fingerprinted(cfg))
+
+
+def fingerprinted_parameters(cfg: SweepConfig) -> dict[str, Any]:
+    """What config_fingerprint hashes, flat: "base_seed", "output.<key>", "length_unit" and
+    "case <i>.<key path>" (with "case <i>.label") to their values; a checkpoint manifest keeps
+    it, so that a refused --resume can name what changed."""
+    top = _fingerprinted(cfg)
+    flat = {"base_seed": top["base_seed"], "length_unit": top.get("length_unit",
+                                                                    DEFAULT_LENGTH_UNIT)}
+    flat.update({f"output.{k}": v for k, v in top["output"].items()})
+    for index, label, params in top["cases"]:
+        flat[f"case {index}.label"] = label
+        flat.update({f"case {index}.{p}": v for p, v in params})
+    return flat
+
+
+def parameter_differences(stored: dict[str, Any] | None, cfg: SweepConfig,
+                          most: int = 6) -> str:
+    """The parameters in which cfg differs from stored (fingerprinted_parameters of another
+    config), as "key: old -> new" in one line, at most ``most`` of them and a count of the rest;
+    says so when stored is unknown (a manifest of an earlier packbed)."""
+    if stored is None:
+        return "which parameters differ is not recorded (checkpoints of an earlier packbed)"
+    now = fingerprinted_parameters(cfg)
+    missing = object()
+    changed = [f"{key}: {_shown(stored.get(key, missing))} -> {_shown(now.get(key, missing))}"
+               for key in sorted(set(stored) | set(now), key=_case_order)
+               if stored.get(key, missing) != now.get(key, missing)]
+    rest = f" (and {len(changed) - most} more)" if len(changed) > most else ""
+    return "; ".join(changed[:most]) + rest
+
+
+def _shown(value: Any) -> str:
+    return "(absent)" if not isinstance(value, (str, int, float, bool, list, type(None))) \
+        else json.dumps(value)
+
+
+def _case_order(key: str) -> tuple:
+    """Sort keys with the cases in their numeric order, after the sweep-wide keys."""
+    if key.startswith("case "):
+        index, _, rest = key[5:].partition(".")
+        return (1, int(index), rest)
+    return (0, 0, key)
 
 
 def packing_fingerprints(cfg: SweepConfig) -> dict[str, Any]:

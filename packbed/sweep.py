@@ -52,8 +52,10 @@ from packbed.config import (
     case_parameters,
     config_fingerprint,
     expand_cases,
+    fingerprinted_parameters,
     load_config,
     packing_fingerprints,
+    parameter_differences,
 )
 from packbed.io import (
     CHECKPOINT_SCHEMA_VERSION,
@@ -781,8 +783,10 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         if manifest.get("config_fingerprint") != fingerprint:
             kept = _same_packings(manifest, cfg)
             if kept is None:
-                raise SweepError(f"{store.directory} holds checkpoints of a different config: "
-                                 "use --overwrite to discard them and start afresh")
+                differences = parameter_differences(manifest.get("parameters"), cfg)
+                raise SweepError(f"{store.directory} holds checkpoints of a different config "
+                                 f"({differences}): use --overwrite to discard them and start "
+                                 "afresh")
             notes.append(kept)
         if manifest.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
             raise SweepError(f"{store.directory} is a checkpoint store of format "
@@ -801,7 +805,7 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         notes += [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
         manifest["sessions"].append(session_info)
         manifest.update(config_fingerprint=fingerprint, packings=packing_fingerprints(cfg),
-                        n_packings=n_tasks)
+                        parameters=fingerprinted_parameters(cfg), n_packings=n_tasks)
         store.write_manifest(manifest)
         done = store.keys()
         upto = "up to " if any(c.auto for c in expand_cases(cfg)) else ""
@@ -815,6 +819,7 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         store.remove()
     store.create({"packbed_version": __version__, "config_fingerprint": fingerprint,
                   "packings": packing_fingerprints(cfg),
+                  "parameters": fingerprinted_parameters(cfg),
                   "config_source": cfg.source, "n_packings": n_tasks,
                   "sessions": [session_info]})
     return _Prepared(notes=["nothing to resume: starting afresh"] if args.resume else [])

@@ -212,7 +212,9 @@ def test_resume_keeps_the_packings_when_only_the_replicas_grow_or_cases_are_appe
     # A different case is refused; more replicas and an appended case are accepted.
     config.write_text("adhesion: {K: [0.1]}\nreplicas: 6\nanalysis: {n_points: 21}\n")
     assert run(config, "-o", out, "--resume") == sweep.EXIT_USAGE
-    assert "holds checkpoints of a different config" in capsys.readouterr().err
+    assert ("holds checkpoints of a different config (case 0.adhesion.K: 0.0 -> 0.1; "
+            'case 0.label: "K=0.0" -> "K=0.1"; case 0.replicas: 4 -> 6): use --overwrite'
+            in capsys.readouterr().err)
     grown = "adhesion: {K: [0.0, 0.5]}\nreplicas: 6\nanalysis: {n_points: 21}\n"
     config.write_text(grown)
     assert run(config, "-o", out, "--resume", "-q") == sweep.EXIT_OK

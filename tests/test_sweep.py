@@ -154,7 +154,8 @@ def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, config, capsys)
     assert run(config, "-o", out, "-q") == sweep.EXIT_USAGE
     assert "holds an unfinished run: add --resume" in capsys.readouterr().err
     assert run(config, "-o", out, "-q", "--resume") == sweep.EXIT_USAGE
-    assert "checkpoints of a different config" in capsys.readouterr().err
+    assert ("checkpoints of a different config (which parameters differ is not recorded"
+            in capsys.readouterr().err)
     assert run(config, "-o", out, "-q", "--overwrite") == sweep.EXIT_OK
     assert out.exists()
 
