@@ -501,6 +501,14 @@ class StopSignals:
                     self._announce()
         return self.received is not None
 
+    def remove_honoured_file(self) -> Path | None:
+        """Remove the stop file if it is what stopped this run (else the resume command it
+        prints would stop again at once); return it, or None."""
+        if self.stop_file is None or self.received != f"stop file {self.stop_file}":
+            return None
+        self.stop_file.unlink(missing_ok=True)
+        return self.stop_file
+
 
 def _resume_command(ctx: parallel.Context, argv: list[str]) -> str:
     args = [a for a in argv if a != "--resume"] + ["--resume"]
@@ -946,7 +954,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     code = EXIT_OK
     # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
     if ctx.is_root:
-        code = _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall)
+        code = _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop)
     return ctx.bcast_int(code)
 
 
@@ -1042,14 +1050,16 @@ class _Stacks:
         return {name: a[:self.n] for name, a in self._arrays.items()}
 
 
-def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall) -> int:
+def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop) -> int:
     """On rank 0 after the tasks: write the results file, or say how to resume."""
     total = sum(plan.values())
     if status == "stopped":
         more = " so far" if any(c.auto for c in cases) else ""
+        removed = stop.remove_honoured_file()
+        note = f" (the stop file {removed} is removed)" if removed is not None else ""
         sys.stderr.write(
             f"packbed.sweep: stopped by a signal with {total - rounds.missing} of {total} "
-            f"packings{more} saved in {store.directory}; resume with:\n"
+            f"packings{more} saved in {store.directory}; resume with{note}:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
     _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)

@@ -269,7 +269,9 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     err = capsys.readouterr().err
     assert f"stop file {stop_file} received" in err
     assert "stopped by a signal with 0 of 8 packings saved" in err
-    stop_file.unlink()
+    # The stop file that stopped the run is removed: the resume command printed runs on.
+    assert f"resume with (the stop file {stop_file} is removed):" in err
+    assert not stop_file.exists()
     real = sweep.analyse
     count = [0]
 
@@ -284,6 +286,8 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == (
         sweep.EXIT_INTERRUPTED)
     assert len(CheckpointStore.for_output(out).keys()) == 2
+    assert not stop_file.exists()
+    assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == sweep.EXIT_OK
 
 
 def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,

@@ -94,7 +94,7 @@ def test_auto_replicas_stop_where_one_by_one_builds_do_and_resume_identically(
     argv = [str(config), "-o", str(out), "-q", "--stop-file", str(stop_file)]
     assert sweep.main(argv) == sweep.EXIT_INTERRUPTED
     if ctx.is_root:
-        stop_file.unlink()
+        assert not stop_file.exists()  # removed by the run it stopped
     ctx.all_true(True)
     assert sweep.main([*argv, "--resume"]) == sweep.EXIT_OK
     if not ctx.is_root:
