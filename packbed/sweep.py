@@ -414,8 +414,8 @@ class Progress:
             return
         # A line per interval while packings finish, a heartbeat every 10 intervals otherwise.
         wait = self.interval if done != self.shown else 10.0 * self.interval
-        if now - self.last < wait and not force:
-            return
+        if (now - self.last < wait and not force) or (force and done == self.shown):
+            return  # a forced line (a round's end) only when it says something new
         self.last, self.shown = now, done
         elapsed = now - self.start
         rate = work / elapsed if elapsed > 0 else 0.0
@@ -1187,7 +1187,7 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs["drift_warning"]:
             change, change_se = mean_se(data, g, "porosity_drift")
             lines.append(f"    WARNING: the porosity drifts with height by "
-                         f"{float(change):+.4f} +/- {float(change_se):.4f} across the window, more "
+                         f"{_signed_pm(change, change_se)} across the window, more "
                          "than its standard error: see the height profile (plot --height)")
         if f"{g}/{summary_names('class_fraction')[0]}" in data:
             fractions, fse = mean_se(data, g, "class_fraction")
@@ -1203,13 +1203,22 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs.get("segregation_warning"):
             fractions = mean_se(data, g, "class_fraction")[0]
             change, change_se = mean_se(data, g, "composition_drift")
-            parts = ", ".join(f"class {j} {f:.3f} ({c:+.3f} +/- {e:.3f})"
+            parts = ", ".join(f"class {j} {f:.3f} ({_signed_pm(c, e)})"
                               for j, (f, c, e) in enumerate(zip(fractions, change, change_se,
                                                                 strict=True)))
             lines.append("    WARNING: segregating: the volume fractions of the size classes "
                          f"change with height across the window ({parts}): its porosity "
                          "describes no one material (plot --height --by-class)")
     return lines
+
+
+def _signed_pm(value, se) -> str:
+    """A signed change +/- its standard error, with digits enough for the error's first two
+    significant figures (at least three decimals): a small significant change never reads as
+    "-0.000 +/- 0.000"."""
+    value, se = float(value), float(se)
+    decimals = 3 if not se > 0.0 or se >= 0.01 else 1 - math.floor(math.log10(se))
+    return f"{value:+.{decimals}f} +/- {se:.{decimals}f}"
 
 
 def _print_summary(output: Path, cases: list[Case], rounds: _Rounds, wall: float) -> None:

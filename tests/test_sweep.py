@@ -552,3 +552,16 @@ def test_ctrl_c_inside_a_kernel_is_an_interrupt_not_a_failed_packing(monkeypatch
     cfg = load_config(config)
     with pytest.raises(KeyboardInterrupt):
         sweep.build_and_analyse(cfg, expand_cases(cfg)[0], 0)
+
+
+def test_a_small_significant_change_is_printed_with_the_digits_of_its_error():
+    assert sweep._signed_pm(-1.234e-5, 2.1e-6) == "-0.0000123 +/- 0.0000021"
+    assert sweep._signed_pm(0.0123, 0.004) == "+0.0123 +/- 0.0040"
+    assert sweep._signed_pm(0.5, 0.02) == "+0.500 +/- 0.020"
+
+
+def test_a_rounds_forced_progress_line_is_not_repeated(capsys):
+    progress = sweep.Progress(1, 0, 10, enabled=True, interval=10.0)
+    progress(1, 100, 10)
+    progress(1, 100, 10, force=True)  # the round's end, with nothing new to say
+    assert capsys.readouterr().err.count("[1/1] 100.0%") == 1
