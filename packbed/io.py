@@ -289,6 +289,15 @@ FAILURE_INFO = {
 }
 
 
+# Units and descriptions of the run group's per-rank datasets (index: MPI rank).
+RUN_INFO = {
+    "rank_busy_seconds": ("s", "time each rank spent computing packings"),
+    "rank_wall_seconds": ("s", "time each rank spent in its task loop"),
+    "rank_idle_seconds": ("s", "wall - busy: waiting for tasks or for the others"),
+    "rank_packings": ("1", "packings each rank computed"),
+}
+
+
 # Those of them that depend on the run (which rank, which session, how long): failures/timing/.
 FAILURE_TIMING = ("build_seconds", "rank", "session")
 
@@ -430,7 +439,7 @@ def write_results(path, *, config_text: str, root_attrs: Mapping[str, Any],
         for key, value in run_attrs.items():
             run.attrs[key] = _attr_value(value)
         for name, values in run_datasets.items():
-            run.create_dataset(name, data=np.asarray(values))
+            _dataset(run, name, values, table=RUN_INFO)
         for case in cases:
             _write_case(f, case)
         if length_unit != LENGTH_UNIT:

@@ -131,6 +131,9 @@ def test_results_layout_units_and_dimension_scales(tmp_path):
         assert f.attrs["base_seed"] == 7
         assert f["config_yaml"].asstr()[()] == "replicas: 3\n"
         assert f["run"].attrs["slurm_job_id"] == ""
+        assert f["run/rank_busy_seconds"].attrs["units"] == "s"
+        assert f["run/rank_busy_seconds"].attrs["description"] == (
+            "time each rank spent computing packings")
         g = f["case_001"]
         assert g["parameters/adhesion/K"][()] == 0.3
         assert g["parameters/sizes/radii"].attrs["units"] == "L"
