@@ -53,6 +53,10 @@ CLASS_ARRAYS = tuple(q.name for q in of_stage("packing") if q.mixtures_only)
 BAND_ARRAYS = tuple(q.name for q in of_stage("packing") if not q.in_results)
 
 
+# The window rule of a case whose packings all failed (on_failure: record): no window, no figure.
+WINDOW_NO_PACKING = "no packing"
+
+
 def n_classes(case: Case) -> int:
     """Number of size classes the engine reports in size_class for this case."""
     if isinstance(case.params.sizes, LogNormalSizesConfig):

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from packbed.analysis import WINDOW_NO_PACKING
 from packbed.io import PACKING_SCHEMA, RESULTS_SCHEMA, open_results
 from packbed.packing import Box
 from packbed.profiles import Window, fold, fraction_diameter, porosity_profile
@@ -108,7 +109,12 @@ def _case_groups(data: Mapping[str, Any], cases) -> list[str]:
     for index in chosen:
         if not 0 <= index < n_cases:
             raise PlotError(f"unknown case {index}: the file has cases 0..{n_cases - 1}")
-    return [f"/case_{index:03d}" for index in chosen]
+    groups = [f"/case_{index:03d}" for index in chosen]
+    empty = [g for g in groups if data[f"{g}@attrs"].get("window_rule") == WINDOW_NO_PACKING]
+    if empty and (cases is not None or len(empty) == len(groups)):
+        raise PlotError(f"case {_label(data, empty[0])}: all its packings failed, there is "
+                        f"nothing to draw (see {empty[0]}/failures)")
+    return [g for g in groups if g not in empty]
 
 
 def _unit(data: Mapping[str, Any]) -> str:

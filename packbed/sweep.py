@@ -30,6 +30,7 @@ from packbed import __version__, parallel
 from packbed import packing as engine
 from packbed.analysis import (
     BAND_ARRAYS,
+    WINDOW_NO_PACKING,
     analyse,
     assembly_bytes,
     band_edges_of,
@@ -292,9 +293,21 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
                          "failed packing(s) recorded under on_failure: record, and this run has "
                          "on_failure: abort: resume with --on-failure record to keep them out of "
                          "the statistics, or --overwrite to start afresh")
-    if not rows:
-        raise SweepError(f"{case_name(case)}: all {len(failed)} packings failed, "
-                         f"so there is nothing to average; the first: {failed[0]['error']}")
+    spec = case.packing_spec()
+    common = {"index": case.index, "label": case.label, "parameters": case_parameters(case),
+              "x": case.positions(), "z": case.heights(), "bands": band_edges_of(case),
+              "datasets": derived_adhesion(case) or {},
+              "failures": failures_of(cfg, case, failed) if failed else None}
+    counts = {"replicas": n_packings, "n_analysed": len(rows), "n_failed": len(failed),
+              "diameter": 2.0 * spec.sizes.max_radius,
+              "swept": ", ".join(p for p, _ in case.swept)}
+    if not rows:  # every packing failed (on_failure: record): the failures and no figure
+        return CaseData(**common, per_packing={}, summaries={}, distance=None, particles=None,
+                        timing={name: np.zeros(0) for name in ("build_seconds",
+                                                               "analysis_seconds")},
+                        replica=np.zeros(0, dtype=np.int64),
+                        attrs={**counts, "window_rule": WINDOW_NO_PACKING,
+                               **auto_attrs(case, decision)})
     metas = [m for m, _ in rows]
     analysed = np.array([m["replica"] for m in metas], dtype=np.int64)
     results = ensemble(case, [a for _, a in rows])
@@ -308,23 +321,14 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         "rank": np.array([m["rank"] for m in metas], dtype=np.int64),
         "session": np.array([m["session"] for m in metas], dtype=np.int64),
     }
-    spec = case.packing_spec()
     particles = None
     if cfg.output.save_particles:
         def particles(replica: int, index: int = case.index):
             return store.load(index, replica, PARTICLE_ARRAYS)[1]
-    return CaseData(
-        index=case.index, label=case.label, parameters=case_parameters(case),
-        x=case.positions(), z=case.heights(),
-        per_packing=per_packing, summaries=results.summaries, timing=timing,
-        distance=results.distance, particles=particles,
-        bands=band_edges_of(case), datasets=derived_adhesion(case) or {},
-        replica=analysed, failures=failures_of(cfg, case, failed) if failed else None,
-        attrs={"replicas": n_packings, "n_analysed": analysed.size, "n_failed": len(failed),
-               "diameter": 2.0 * spec.sizes.max_radius,
-               "swept": ", ".join(p for p, _ in case.swept), **results.attrs,
-               **auto_attrs(case, decision)},
-    )
+    return CaseData(**common, per_packing=per_packing, summaries=results.summaries,
+                    timing=timing, distance=results.distance, particles=particles,
+                    replica=analysed,
+                    attrs={**counts, **results.attrs, **auto_attrs(case, decision)})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1062,25 +1066,36 @@ def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop
             f"packings{more} saved in {store.directory}; resume with{note}:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
-    _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)
+    empty = _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)
     store.remove()
     if not args.quiet:
         _print_summary(args.output, cases, rounds, wall)
-    return EXIT_OK
+    for case, first in empty:
+        sys.stderr.write(f"packbed.sweep: error: {case_name(case)}: all {plan[case.index]} "
+                         f"packings failed, so it has no figure (its failures are in "
+                         f"{args.output}); the first: {first}\n")
+    return EXIT_FAILED if empty else EXIT_OK
 
 
-def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> None:
+def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> list:
     """Assemble every case's rows (this run's from the gathers, earlier ones from the store):
-    packings 0..plan[c]-1 of each case c."""
+    packings 0..plan[c]-1 of each case c. Returns (case, first error) of each case whose
+    packings all failed (written with its failures only)."""
     manifest = store.read_manifest()
+    empty = []
 
     def rows(case: Case) -> list:
         names = result_names(case)
         return [rounds.fresh.get((case.index, r)) or store.load(case.index, r, names)
                 for r in range(plan[case.index])]
 
-    data = (case_data(cfg, case, rows(case), store, rounds.decisions.get(case.index))
-            for case in cases)
+    def assembled(case: Case) -> CaseData:
+        data = case_data(cfg, case, rows(case), store, rounds.decisions.get(case.index))
+        if not data.attrs["n_analysed"]:
+            empty.append((case, data.failures["error"][0]))
+        return data
+
+    data = (assembled(case) for case in cases)
     timings = rounds.timings or [parallel.RankTiming(0.0, 0.0, 0)] * ctx.size
     write_results(
         args.output,
@@ -1104,6 +1119,7 @@ def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> Non
         overwrite=args.overwrite,
         length_unit=cfg.length_unit,
     )
+    return empty
 
 
 def adhesion_lines(case: Case) -> list[str]:
@@ -1141,6 +1157,12 @@ def mean_se(data: Mapping, group: str, name: str) -> tuple:
     return data[f"{group}/{mean}"], data[f"{group}/{se}"]
 
 
+def _first_error(data: Mapping, group: str) -> str:
+    """The error of a case's first failed packing."""
+    errors = data[f"{group}/failures/error"]
+    return errors if isinstance(errors, str) else str(errors[0])
+
+
 def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
     """What the summary says of each case: its porosity with its error bar (not called bulk
     where there is no steady range), the window and the rule that chose it, and a warning for a
@@ -1150,6 +1172,11 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
     for case in cases:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
+        if attrs["window_rule"] == WINDOW_NO_PACKING:
+            lines.append(f"  {case_name(case)}: WARNING: all {attrs['n_failed']} packings "
+                         f"failed: no figure; seeds, errors and last positions in {g}/failures. "
+                         f"The first: {_first_error(data, g)}")
+            continue
         mean, se = mean_se(data, g, "bulk_porosity")
         n_rep = int(attrs["n_analysed"])
         spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
@@ -1169,11 +1196,9 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs["n_failed"]:
             failed = data[f"{g}/failures/replica"]
             shown = ", ".join(str(r) for r in failed[:10]) + (", ..." if failed.size > 10 else "")
-            first = data[f"{g}/failures/error"]
-            first = first if isinstance(first, str) else first[0]
             lines.append(f"    WARNING: {attrs['n_failed']} of {attrs['replicas']} packings failed "
                          f"(replicas {shown}) and are left out of every figure; seeds, errors and "
-                         f"last positions in {g}/failures. The first: {first}")
+                         f"last positions in {g}/failures. The first: {_first_error(data, g)}")
         if attrs.get("replicas_rule") == "auto":
             which = {"bulk": "the bulk porosity", "profile": "every point of the x profile",
                      "both": "the bulk porosity and every point of the x profile"}

@@ -6,6 +6,7 @@ the seeds below replicas 3 and 11 of 12 fail and the others are built: real fail
 mock, in the places a rare engine defect would appear.
 """
 
+import importlib.util
 import math
 import os
 import shutil
@@ -15,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from packbed import parallel, sweep
+from packbed import parallel, plot, sweep
 from packbed.config import ConfigError, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
 from packbed.packing import DepositionError, PackingSpec, build_packing, report_hint
@@ -135,19 +136,48 @@ def test_abort_then_resume_with_record_gives_what_record_gives_at_once(config, t
         assert a[f"/case_000/{name}"].tobytes() == b[f"/case_000/{name}"].tobytes(), name
 
 
-def test_a_case_whose_every_packing_fails_is_an_error_and_its_failures_are_kept(tmp_path, capfd):
+def test_a_case_whose_every_packing_fails_is_written_with_its_failures_and_fails_the_run(
+        tmp_path, capfd, monkeypatch):
+    """Case 0 (one event per sphere) fails every packing, case 1 builds: the results file holds
+    case 1's figures and case 0's failures, the summary says case 0 has no figure, and the run
+    ends with EXIT_FAILED. A resume under abort of a store with recorded failures refuses."""
     config = tmp_path / "all.yaml"
-    config.write_text(CONFIG.replace("max_events_per_sphere: 4", "max_events_per_sphere: 1")
+    config.write_text(CONFIG.replace("max_events_per_sphere: 4", "max_events_per_sphere: [1, 30]")
                       .replace("replicas: 12", "replicas: 3"))
     out = tmp_path / "all.h5"
-    assert _main(config, "-o", out, "-q", "--on-failure", "record") == sweep.EXIT_FAILED
-    assert "all 3 packings failed, so there is nothing to average" in capfd.readouterr().err
-    assert not out.exists()
-    assert len(CheckpointStore.for_output(out).keys()) == 3
-    # A resume under abort does not drop the recorded failures silently.
-    assert _main(config, "-o", out, "-q", "--resume") == sweep.EXIT_FAILED
+    assert _main(config, "-o", out, "--on-failure", "record") == sweep.EXIT_FAILED
+    captured = capfd.readouterr()
+    assert "all 3 packings failed: no figure" in captured.out
+    assert ("packbed.sweep: error: case 0 (max_events_per_sphere=1): all 3 packings failed"
+            in captured.err)
+    data = read_results(out)
+    assert data["/case_000/failures/replica"].tolist() == [0, 1, 2]
+    assert "/case_000/porosity" not in data
+    assert data["/case_001/porosity"].shape == (3, 51)
+    assert not CheckpointStore.for_output(out).directory.exists()
+    if importlib.util.find_spec("matplotlib") is not None:  # the plot draws case 1 alone
+        assert plot.main([str(out), "-o", str(tmp_path / "p.png")]) == plot.EXIT_OK
+        assert plot.main([str(out), "--case", "0", "-o", str(tmp_path / "q.png")]) == (
+            plot.EXIT_USAGE)
+        assert "all its packings failed, there is nothing to draw" in capfd.readouterr().err
+    # Stopped after three packings under record, then resumed under abort: refused.
+    stop_file, real, calls = tmp_path / "stop", sweep.build_and_analyse, [0]
+
+    def build_and_analyse(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == 3:
+            stop_file.touch()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
+    monkeypatch.setattr(sweep.StopSignals, "FILE_CHECK_SECONDS", 0.0)
+    again = tmp_path / "again.h5"
+    assert _main(config, "-o", again, "-q", "--on-failure", "record",
+                 "--stop-file", stop_file) == sweep.EXIT_INTERRUPTED
+    capfd.readouterr()
+    assert _main(config, "-o", again, "-q", "--resume") == sweep.EXIT_FAILED
     err = capfd.readouterr().err
-    assert "3 failed packing(s) recorded under on_failure: record" in err
+    assert "failed packing(s) recorded under on_failure: record" in err
     assert "--on-failure record" in err
     assert "Traceback" not in err
 
