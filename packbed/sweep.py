@@ -683,6 +683,14 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
                   f"falls as 1/sqrt(n); decided every {c.auto.batch}, {c.auto.min} to "
                   f"{c.auto.max}); the pilot's figure is uncertain by about "
                   f"{100 * spread:.0f} %, the packings expected by {200 * spread:.0f} %")
+            need = p.packings * (p.figure / c.auto.target_se) ** 2
+            if not need <= c.auto.max:  # nan (no figure) too
+                at_max = p.figure * math.sqrt(p.packings / c.auto.max)
+                print(f"    WARNING: the target is not expected within max = {c.auto.max} "
+                      + (f"packings: it needs about {math.ceil(need):,}, and max packings are "
+                         f"expected to give {at_max:.3g}" if math.isfinite(need) else
+                         "packings: the pilot gives no standard error")
+                      + " (raise max or target_se)")
         for line in adhesion_lines(c):
             print(line)
     core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))

@@ -2,6 +2,7 @@
 resuming a store whose config only asks for other replica counts."""
 
 import dataclasses
+import math
 import os
 import signal
 
@@ -245,10 +246,18 @@ def test_dry_run_expects_replicas_from_a_pilot_and_times_the_cases_here(tmp_path
     assert run(auto_config, "--dry-run", "--ranks", "3") == sweep.EXIT_OK
     out = capsys.readouterr().out
     cfg = load_config(AUTO)
+    unreachable = 0
     for case in expand_cases(cfg):
-        expected = sweep.expected_replicas(case, 4, _figure_after(cfg, case, 4))
+        figure = _figure_after(cfg, case, 4)
+        expected = sweep.expected_replicas(case, 4, figure)
         assert (f"over a pilot of 4 packings, so about {expected} packings expected"
                 in out)
+        if 4 * (figure / 0.004) ** 2 > 20:
+            unreachable += 1
+            assert (f"WARNING: the target is not expected within max = 20 packings: it needs "
+                    f"about {math.ceil(4 * (figure / 0.004) ** 2):,}, and max packings are "
+                    f"expected to give {figure * math.sqrt(4 / 20):.3g}") in out
+    assert out.count("not expected within max") == unreachable
     assert "calibrated on this machine from 8 pilot packing(s)" in out
     assert "on 3 rank(s) about" in out
     assert list(tmp_path.iterdir()) == [auto_config]
