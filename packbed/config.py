@@ -578,6 +578,16 @@ def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:
     return name or ", ".join(parts) or f"case {index}"
 
 
+def _repeated_value(sweeps) -> tuple[str, list, Any] | None:
+    """The first swept list that holds a value twice: (key path, its values, the value)."""
+    for path, sweep in sweeps:
+        values = [list(v) if isinstance(v, tuple) else v for v in sweep.values]
+        for k, value in enumerate(values):
+            if value in values[:k]:
+                return path, values, value
+    return None
+
+
 def expand_cases(cfg: SweepConfig) -> list[Case]:
     """All cases of the sweep in order (their index is part of each packing's seed).
 
@@ -595,6 +605,13 @@ def expand_cases(cfg: SweepConfig) -> list[Case]:
             label = _label(template.name, swept, index)
             if label in labelled:
                 # The label is how the output, the summary and plots tell the cases apart.
+                repeated = _repeated_value(sweeps)
+                if repeated is not None:
+                    path, values, value = repeated
+                    raise ConfigError(f"{path}: {show(values)} repeats {show(value)}: cases "
+                                      f"{labelled[label]} and {index} would be the same case "
+                                      "(give each value once; for more packings of it, raise "
+                                      "replicas)")
                 where = f"cases[{entry}]" if len(cfg.cases) > 1 else "name"
                 raise ConfigError(f"{where}: case {index} would be labelled {show(label)}, as "
                                   f"case {labelled[label]} is: give the cases different names")
