@@ -58,6 +58,21 @@ def _help(f: dataclasses.Field) -> str:
     return f"{f.metadata['doc']}{unit}; {f.metadata['check'].allowed} ({shown})"
 
 
+def _variant_help(path: str, variant: type) -> str:
+    """A variant option's help: the block's doc, each value it takes with its doc and unit, and
+    the keys left at their defaults."""
+    def unit(g: dataclasses.Field) -> str:
+        return f" [{g.metadata['unit']}]" if g.metadata["unit"] != "1" else ""
+
+    fields = dataclasses.fields(variant)
+    taken = "; ".join(f"{g.name.upper()}: {g.metadata['doc']}{unit(g)}"
+                      for g in fields if g.default is tree.REQUIRED)
+    rest = ", ".join(f"{g.name} = {tree.show(tree.default_of(g))}{unit(g)}"
+                     for g in fields if g.default is not tree.REQUIRED)
+    return (f"{path}: {variant.__doc__.splitlines()[0]} {taken}"
+            + (f"; the other keys at their defaults: {rest}" if rest else ""))
+
+
 def spec_options() -> list[tuple[str, str, dataclasses.Field | type]]:
     """(option, key path, leaf field or variant dataclass) of every option that sets a
     PackingSpec parameter: one per leaf (--radii, --K, --lx, --max-spheres), named by it, and
@@ -88,8 +103,7 @@ def _parser() -> argparse.ArgumentParser:
             parser.add_argument(
                 option, type=_scalar, nargs=len(required),
                 metavar=tuple(g.name.upper() for g in required),
-                help=f"{path}: {leaf.__doc__.splitlines()[0]} (the other keys take their "
-                     "defaults)")
+                help=_variant_help(path, leaf))
         else:
             parser.add_argument(option, type=_scalar,
                                 nargs="+" if leaf.metadata["vector"] else None,

@@ -219,7 +219,7 @@ class ConstantAdhesion:
     """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
-    K_wall: float = param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
+    K_wall: float = param(0.0, "sphere-wall adhesion coefficient", _wall_coefficient)
 
     def __post_init__(self):
         tree.check_leaves(self, "adhesion")

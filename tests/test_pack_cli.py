@@ -6,6 +6,7 @@ import xml.etree.ElementTree as ET
 
 import h5py
 import numpy as np
+import pytest
 
 from packbed.pack import main
 
@@ -145,3 +146,13 @@ def test_pack_variant_options_build_that_model(tmp_path):
         np.testing.assert_array_equal(params["sizes/fractions"][()], [0.5, 0.5])  # equal
         assert params["box/height"][()] == 0.5
         assert params["stopping/max_spheres"][()] == 30
+
+
+def test_a_variant_option_names_its_values_with_units_and_the_defaults_it_keeps(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert ("HAMAKER_CONSTANT: Hamaker constant A [J]; SEPARATION: intermolecular distance H0 [m]"
+            in text)
+    assert "the other keys at their defaults: gravity = 9.81 [m/s2], wall = false" in text
+    assert "MEDIAN_RADIUS: volume-weighted median radius [L]; SIGMA: standard deviation" in text
