@@ -16,7 +16,7 @@ import numpy as np
 
 from packbed.kernels import verify as _verify
 from packbed.packing import ON_BOTTOM, RESTED, STATUS_NAMES, Packing
-from packbed.profiles import DEFAULT_CONTACT_TOL
+from packbed.profiles import DEFAULT_CONTACT_TOL, cell_edge
 
 # Default tolerance, relative to the smaller radius (issue 2: 1e-9).
 RELATIVE_TOL = 1e-9
@@ -72,20 +72,6 @@ def _classes(radii: np.ndarray) -> Iterator[np.ndarray]:
         yield np.flatnonzero(cls == g)
 
 
-def _cell_edge(extent: np.ndarray, size: float, limit: float) -> float:
-    """Cell edge of at least size whose grid over extent has at most about limit cells.
-
-    Coarsened only along the axes the bed spans more than one cell of (a thin layer has one
-    cell in z: scaling all three edges alike would leave it with far more cells than limit)."""
-    for _ in range(3):
-        spans = extent / size
-        cells = float(np.prod(np.maximum(spans, 1.0)))
-        if cells <= limit:
-            break
-        size *= (cells / limit) ** (1.0 / max(1, int(np.count_nonzero(spans > 1.0))))
-    return size
-
-
 def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
     """Overlaps and contacts of every pair of spheres: (count of pairs overlapping by more than
     tol of the smaller radius, worst depth, i, j of the worst, contacts of each sphere).
@@ -101,7 +87,7 @@ def _scan(c: np.ndarray, r: np.ndarray, tol: float, contact_tol: float):
     grids = []
     for members in _classes(r):
         rmax = float(r[members].max())
-        size = _cell_edge(extent, (2.0 * rmax + contact_tol) * _CELL_MARGIN,
+        size = cell_edge(extent, (2.0 * rmax + contact_tol) * _CELL_MARGIN,
                           _verify.CELLS_PER_SPHERE * members.size)
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
         order, start = _verify.bin_class(c, origin, members, size, dims)

@@ -364,6 +364,20 @@ def _default_tol(radii: np.ndarray, tol: float | None) -> float:
     return float(tol)
 
 
+def cell_edge(extent: np.ndarray, size: float, limit: float) -> float:
+    """Cell edge of at least size whose grid over extent has at most about limit cells.
+
+    Coarsened only along the axes the bed spans more than one cell of (a thin layer has one
+    cell in z: scaling all three edges alike would leave it with far more cells than limit)."""
+    for _ in range(3):
+        spans = extent / size
+        cells = float(np.prod(np.maximum(spans, 1.0)))
+        if cells <= limit:
+            break
+        size *= (cells / limit) ** (1.0 / max(1, int(np.count_nonzero(spans > 1.0))))
+    return size
+
+
 def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
     """Pairs (i, j), i < j, of spheres with gap |c_i - c_j| - r_i - r_j <= tol, sorted.
 
@@ -381,10 +395,8 @@ def contact_pairs(centers, radii, *, tol: float | None = None) -> np.ndarray:
     grids = []
     for g, rmax in enumerate(tops):
         members = np.flatnonzero(cls == g).astype(np.int64)
-        size = 2.0 * rmax + tol
         # cells no smaller than a contact reach, and not many more cells than members
-        ncell = np.prod(np.maximum(extent / size, 1.0))
-        size *= max(1.0, (ncell / (_CELLS_PER_SPHERE * members.size)) ** (1.0 / 3.0))
+        size = cell_edge(extent, 2.0 * rmax + tol, _CELLS_PER_SPHERE * members.size)
         dims = np.maximum(np.floor(extent / size), 1).astype(np.int64)
         cell = np.maximum(extent / dims, size)
         grid, start = _contacts.build_grid(shifted, members, cell, dims)

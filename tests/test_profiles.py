@@ -449,6 +449,20 @@ def test_contact_pairs_against_brute_force():
     np.testing.assert_array_equal(loose, brute_pairs(c, r, 0.01))
 
 
+def test_a_thin_layer_gets_no_more_cells_than_its_limit_and_the_same_contacts():
+    """A floor of spheres one layer deep, 100 x 100 contact reaches wide: the cells are
+    coarsened in x and y only (scaled in three axes alike the layer kept 2.9 times its limit)."""
+    extent = np.array([100.0, 100.0, 0.0])
+    size = pr.cell_edge(extent, 1.0, 400.0)
+    assert np.prod(np.maximum(extent / size, 1.0)) <= 400.0 * (1.0 + 1e-12)
+    assert size == pytest.approx(5.0)
+    rng = np.random.default_rng(3)
+    c = np.column_stack((rng.uniform(0.0, 2.0, 300), rng.uniform(0.0, 2.0, 300),
+                         np.full(300, 0.01)))
+    r = np.full(300, 0.01)
+    np.testing.assert_array_equal(pr.contact_pairs(c, r, tol=0.05), brute_pairs(c, r, 0.05))
+
+
 def test_coordination_numbers_take_given_sphere_contacts():
     rng = np.random.default_rng(2)
     c, r = touching_cluster(rng, rng.choice([0.08, 0.05, 0.02, 0.006], size=300), (1.0,) * 3)
