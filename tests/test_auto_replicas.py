@@ -2,6 +2,7 @@
 resuming a store whose config only asks for other replica counts."""
 
 import dataclasses
+import math
 import os
 import signal
 
@@ -212,7 +213,9 @@ def test_resume_keeps_the_packings_when_only_the_replicas_grow_or_cases_are_appe
     # A different case is refused; more replicas and an appended case are accepted.
     config.write_text("adhesion: {K: [0.1]}\nreplicas: 6\nanalysis: {n_points: 21}\n")
     assert run(config, "-o", out, "--resume") == sweep.EXIT_USAGE
-    assert "holds checkpoints of a different config" in capsys.readouterr().err
+    assert ("holds checkpoints of a different config (case 0.adhesion.K: 0.0 -> 0.1; "
+            'case 0.label: "K=0.0" -> "K=0.1"; case 0.replicas: 4 -> 6): use --overwrite'
+            in capsys.readouterr().err)
     grown = "adhesion: {K: [0.0, 0.5]}\nreplicas: 6\nanalysis: {n_points: 21}\n"
     config.write_text(grown)
     assert run(config, "-o", out, "--resume", "-q") == sweep.EXIT_OK
@@ -243,10 +246,18 @@ def test_dry_run_expects_replicas_from_a_pilot_and_times_the_cases_here(tmp_path
     assert run(auto_config, "--dry-run", "--ranks", "3") == sweep.EXIT_OK
     out = capsys.readouterr().out
     cfg = load_config(AUTO)
+    unreachable = 0
     for case in expand_cases(cfg):
-        expected = sweep.expected_replicas(case, 4, _figure_after(cfg, case, 4))
+        figure = _figure_after(cfg, case, 4)
+        expected = sweep.expected_replicas(case, 4, figure)
         assert (f"over a pilot of 4 packings, so about {expected} packings expected"
                 in out)
+        if 4 * (figure / 0.004) ** 2 > 20:
+            unreachable += 1
+            assert (f"WARNING: the target is not expected within max = 20 packings: it needs "
+                    f"about {math.ceil(4 * (figure / 0.004) ** 2):,}, and max packings are "
+                    f"expected to give {figure * math.sqrt(4 / 20):.3g}") in out
+    assert out.count("not expected within max") == unreachable
     assert "calibrated on this machine from 8 pilot packing(s)" in out
     assert "on 3 rank(s) about" in out
     assert list(tmp_path.iterdir()) == [auto_config]

@@ -154,7 +154,8 @@ def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, config, capsys)
     assert run(config, "-o", out, "-q") == sweep.EXIT_USAGE
     assert "holds an unfinished run: add --resume" in capsys.readouterr().err
     assert run(config, "-o", out, "-q", "--resume") == sweep.EXIT_USAGE
-    assert "checkpoints of a different config" in capsys.readouterr().err
+    assert ("checkpoints of a different config (which parameters differ is not recorded"
+            in capsys.readouterr().err)
     assert run(config, "-o", out, "-q", "--overwrite") == sweep.EXIT_OK
     assert out.exists()
 
@@ -268,7 +269,9 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     err = capsys.readouterr().err
     assert f"stop file {stop_file} received" in err
     assert "stopped by a signal with 0 of 8 packings saved" in err
-    stop_file.unlink()
+    # The stop file that stopped the run is removed: the resume command printed runs on.
+    assert f"resume with (the stop file {stop_file} is removed):" in err
+    assert not stop_file.exists()
     real = sweep.analyse
     count = [0]
 
@@ -283,6 +286,8 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == (
         sweep.EXIT_INTERRUPTED)
     assert len(CheckpointStore.for_output(out).keys()) == 2
+    assert not stop_file.exists()
+    assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == sweep.EXIT_OK
 
 
 def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,
@@ -547,3 +552,16 @@ def test_ctrl_c_inside_a_kernel_is_an_interrupt_not_a_failed_packing(monkeypatch
     cfg = load_config(config)
     with pytest.raises(KeyboardInterrupt):
         sweep.build_and_analyse(cfg, expand_cases(cfg)[0], 0)
+
+
+def test_a_small_significant_change_is_printed_with_the_digits_of_its_error():
+    assert sweep._signed_pm(-1.234e-5, 2.1e-6) == "-0.0000123 +/- 0.0000021"
+    assert sweep._signed_pm(0.0123, 0.004) == "+0.0123 +/- 0.0040"
+    assert sweep._signed_pm(0.5, 0.02) == "+0.500 +/- 0.020"
+
+
+def test_a_rounds_forced_progress_line_is_not_repeated(capsys):
+    progress = sweep.Progress(1, 0, 10, enabled=True, interval=10.0)
+    progress(1, 100, 10)
+    progress(1, 100, 10, force=True)  # the round's end, with nothing new to say
+    assert capsys.readouterr().err.count("[1/1] 100.0%") == 1
