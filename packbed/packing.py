@@ -221,22 +221,24 @@ class ConstantAdhesion:
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
     K_wall: float = param(0.0, "sphere-wall adhesion coefficient", _wall_coefficient)
     classes: tuple[int, ...] | None = param(
-        None, "size classes (indices into sizes.radii, 0 first) between whose spheres K acts; "
-        "a pair with a sphere of any other class has K = 0 (null: every pair)",
+        None, "size classes (indices into sizes.radii, 0 first; consecutive in size) between "
+        "whose spheres K acts; a pair with a sphere of any other class has K = 0 (null: every "
+        "pair)",
         tree.optional(tree.vector(tree.integer(0), what="class indices >= 0")), vector=True)
 
     def __post_init__(self):
         tree.check_leaves(self, "adhesion")
 
     def as_array(self, max_radius: float, class_radii=None) -> np.ndarray:
-        """The kernel's adhesion array; with classes, the radii of those classes appended
-        (class_radii: the radius of each size class)."""
+        """The kernel's adhesion array; with classes, the least and largest radius of those
+        classes appended (class_radii: the radius of each size class)."""
         head = [ADHESION_CONSTANT, self.K, self.K_wall, 0.0, 0.0]
         if self.classes is None:
             return np.array(head)
         if class_radii is None:
             raise ValueError("adhesion.classes needs the radius of each size class")
-        return np.array(head + [float(class_radii[c]) for c in sorted(set(self.classes))])
+        chosen = [float(class_radii[c]) for c in self.classes]
+        return np.array([*head, min(chosen), max(chosen)])
 
 
 @dataclass(frozen=True)
@@ -350,6 +352,11 @@ class PackingSpec:
                      "adhesion.classes", list(classes),
                      f"must be indices of the discrete sizes' radii (0 to {len(radii) - 1})"
                      if radii else "needs discrete sizes (sizes.radii)")
+            chosen = [radii[c] for c in classes]
+            between = {c for c, r in enumerate(radii) if min(chosen) <= r <= max(chosen)}
+            _require(between == set(classes), "adhesion.classes", list(classes),
+                     "must be consecutive in size (every class whose radius lies between "
+                     f"theirs listed too: {sorted(between)})")
         d = 2.0 * self.sizes.max_radius
         limit = min(self.box.lx, self.box.ly, self.box.height)
         _require(

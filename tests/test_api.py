@@ -42,6 +42,8 @@ from packbed.packing import (
         (lambda: ConstantAdhesion(classes=(-1,)), "adhesion.classes: [-1]"),
         (lambda: PackingSpec(sizes=DiscreteSizes((0.05, 0.01), (0.5, 0.5)),
                              adhesion=ConstantAdhesion(classes=(2,))), "0 to 1"),
+        (lambda: PackingSpec(sizes=DiscreteSizes((0.05, 0.01, 0.02), (0.4, 0.3, 0.3)),
+                             adhesion=ConstantAdhesion(classes=(0, 1))), "consecutive in size"),
         (lambda: PackingSpec(sizes=LogNormalSizes(0.01, 0.3, 0.005, 0.02),
                              adhesion=ConstantAdhesion(classes=(0,))), "needs discrete sizes"),
     ],

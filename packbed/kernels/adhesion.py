@@ -6,11 +6,11 @@ packbed.packing.HamakerAdhesion and the sweep's report of the derived K per size
 
 import math
 
-from packbed.kernels.jit import kernel
+from packbed.kernels.jit import inlined, kernel
 
 # Adhesion modes: the first entry of the adhesion array [mode, K, K_wall, beta, wall_flag,
-# r_1, ...]; a constant K that acts only between some size classes lists their radii r_1, ...
-# after the ADHESION_FIELDS fixed entries.
+# r_lo, r_hi]; a constant K that acts only between some consecutive size classes gives the
+# range of their radii [r_lo, r_hi] after the ADHESION_FIELDS fixed entries.
 ADHESION_CONSTANT = 0
 ADHESION_HAMAKER = 1
 ADHESION_FIELDS = 5
@@ -27,37 +27,34 @@ def hamaker_force_ratio(beta, r_moving, r_support):
     return beta * r_star / (r_moving * r_moving * r_moving)
 
 
-@kernel
-def _listed(r, adhesion):
-    """Whether radius r is one of the class radii after the fixed entries of adhesion (the
-    radii of a packing are copies of its class radii, so equality is exact)."""
-    k = ADHESION_FIELDS
-    while k < adhesion.size and adhesion[k] != r:
-        k += 1
-    return k < adhesion.size
-
-
-@kernel
+@inlined
 def adhesion_coefficient(r_moving, support, radii, adhesion):
     """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
 
-    adhesion = [mode, K, K_wall, beta, wall_flag, r_1, ...]: constant K and K_wall, or eq. (2)
+    adhesion = [mode, K, K_wall, beta, wall_flag, r_lo, r_hi]: constant K and K_wall, or eq. (2)
     of the paper as K = min(1, F_ad / (m g)) (hamaker_force_ratio), for a wall only where
-    wall_flag is set. A constant K with radii r_1, ... acts only between two spheres of those
-    radii (size classes); any other sphere pair has K = 0.
+    wall_flag is set. A constant K with r_lo, r_hi acts only between two spheres whose radii
+    both lie in [r_lo, r_hi] (consecutive size classes); any other sphere pair has K = 0. One
+    way out, no loop and no call taking an array: the kernel inlines into the per-sphere loop
+    without reference counts (docs/performance.md).
     """
     if adhesion[0] == ADHESION_CONSTANT:
         if support < 0:
-            return adhesion[2]
-        if adhesion.size > ADHESION_FIELDS and not (
-                _listed(r_moving, adhesion) and _listed(radii[support], adhesion)):
-            return 0.0
-        return adhesion[1]
-    if support < 0:
-        if adhesion[4] == 0.0:
-            return 0.0
-        return min(1.0, hamaker_force_ratio(adhesion[3], r_moving, math.inf))
-    return min(1.0, hamaker_force_ratio(adhesion[3], r_moving, radii[support]))
+            k = adhesion[2]
+        else:
+            k = adhesion[1]
+            if adhesion.size > ADHESION_FIELDS:
+                lo, hi = adhesion[ADHESION_FIELDS], adhesion[ADHESION_FIELDS + 1]
+                r_support = radii[support]
+                if r_moving < lo or r_moving > hi or r_support < lo or r_support > hi:
+                    k = 0.0
+    elif support < 0:
+        k = 0.0
+        if adhesion[4] != 0.0:
+            k = min(1.0, hamaker_force_ratio(adhesion[3], r_moving, math.inf))
+    else:
+        k = min(1.0, hamaker_force_ratio(adhesion[3], r_moving, radii[support]))
+    return k
 
 
 @kernel
