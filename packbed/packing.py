@@ -230,11 +230,12 @@ class ConstantAdhesion:
         tree.check_leaves(self, "adhesion")
 
     def as_array(self, max_radius: float, class_radii=None) -> np.ndarray:
-        """The kernel's adhesion array; with classes, the least and largest radius of those
-        classes appended (class_radii: the radius of each size class)."""
+        """The kernel's adhesion array, ending with the range of radii between which K acts:
+        the least and largest radius of classes (class_radii: the radius of each size class),
+        or [0, inf] for every pair."""
         head = [ADHESION_CONSTANT, self.K, self.K_wall, 0.0, 0.0]
         if self.classes is None:
-            return np.array(head)
+            return np.array([*head, 0.0, math.inf])
         if class_radii is None:
             raise ValueError("adhesion.classes needs the radius of each size class")
         chosen = [float(class_radii[c]) for c in self.classes]
@@ -292,7 +293,8 @@ class HamakerAdhesion:
         return min(1.0, self.force_ratio(r_moving, r_support))
 
     def as_array(self, max_radius: float) -> np.ndarray:
-        return np.array([ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0])
+        return np.array([ADHESION_HAMAKER, 0.0, 0.0, self.beta, 1.0 if self.wall else 0.0, 0.0,
+                         math.inf])
 
 
 def _memory_size(value, path):

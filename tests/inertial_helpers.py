@@ -29,7 +29,7 @@ def drop_inertial(centers, radii, radius, x, y, box=(1.0, 1.0, 1.0), k=0.0, seed
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(dep.N_COUNTERS, dtype=np.int64)
     workspace = inertial.make_inertial_workspace(**motion)
-    adhesion = np.array([ADHESION_CONSTANT, k, 0.0, 0.0, 0.0])
+    adhesion = np.array([ADHESION_CONSTANT, k, 0.0, 0.0, 0.0, 0.0, np.inf])
     status = inertial.settle_sphere_inertial(
         np.random.default_rng(seed), radius, float(x), float(y), z, centers, radii, adhesion,
         box_array, wall_normals, wall_offsets, grid_sizes, layout, head, next_in_cell, final,

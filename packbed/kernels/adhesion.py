@@ -6,14 +6,13 @@ packbed.packing.HamakerAdhesion and the sweep's report of the derived K per size
 
 import math
 
-from packbed.kernels.jit import inlined, kernel
+from packbed.kernels.jit import kernel
 
 # Adhesion modes: the first entry of the adhesion array [mode, K, K_wall, beta, wall_flag,
-# r_lo, r_hi]; a constant K that acts only between some consecutive size classes gives the
-# range of their radii [r_lo, r_hi] after the ADHESION_FIELDS fixed entries.
+# r_lo, r_hi]; a constant K acts only between two spheres whose radii both lie in
+# [r_lo, r_hi] (some consecutive size classes; [0, inf]: every pair).
 ADHESION_CONSTANT = 0
 ADHESION_HAMAKER = 1
-ADHESION_FIELDS = 5
 
 
 @kernel
@@ -27,34 +26,36 @@ def hamaker_force_ratio(beta, r_moving, r_support):
     return beta * r_star / (r_moving * r_moving * r_moving)
 
 
-@inlined
+@kernel
+def pair_coefficient(mode, k, k_wall, beta, wall_flag, r_lo, r_hi, r_moving, r_support):
+    """K of a contact from the adhesion array's entries (adhesion_coefficient) and the two
+    radii (r_support infinite: a wall). Scalars only: where LLVM declines to inline it, the
+    call costs no reference counts."""
+    if math.isinf(r_support):
+        if mode == ADHESION_CONSTANT:
+            return k_wall
+        if wall_flag == 0.0:
+            return 0.0
+        return min(1.0, hamaker_force_ratio(beta, r_moving, math.inf))
+    if mode == ADHESION_CONSTANT:
+        if r_moving < r_lo or r_moving > r_hi or r_support < r_lo or r_support > r_hi:
+            return 0.0
+        return k
+    return min(1.0, hamaker_force_ratio(beta, r_moving, r_support))
+
+
+@kernel
 def adhesion_coefficient(r_moving, support, radii, adhesion):
     """K for the moving sphere touching a support (sphere index >= 0, or a wall id < 0).
 
     adhesion = [mode, K, K_wall, beta, wall_flag, r_lo, r_hi]: constant K and K_wall, or eq. (2)
     of the paper as K = min(1, F_ad / (m g)) (hamaker_force_ratio), for a wall only where
-    wall_flag is set. A constant K with r_lo, r_hi acts only between two spheres whose radii
-    both lie in [r_lo, r_hi] (consecutive size classes); any other sphere pair has K = 0. One
-    way out, no loop and no call taking an array: the kernel inlines into the per-sphere loop
-    without reference counts (docs/performance.md).
+    wall_flag is set. A constant K acts only between two spheres whose radii both lie in
+    [r_lo, r_hi] (consecutive size classes; [0, inf]: every pair); any other pair has K = 0.
     """
-    if adhesion[0] == ADHESION_CONSTANT:
-        if support < 0:
-            k = adhesion[2]
-        else:
-            k = adhesion[1]
-            if adhesion.size > ADHESION_FIELDS:
-                lo, hi = adhesion[ADHESION_FIELDS], adhesion[ADHESION_FIELDS + 1]
-                r_support = radii[support]
-                if r_moving < lo or r_moving > hi or r_support < lo or r_support > hi:
-                    k = 0.0
-    elif support < 0:
-        k = 0.0
-        if adhesion[4] != 0.0:
-            k = min(1.0, hamaker_force_ratio(adhesion[3], r_moving, math.inf))
-    else:
-        k = min(1.0, hamaker_force_ratio(adhesion[3], r_moving, radii[support]))
-    return k
+    r_support = math.inf if support < 0 else radii[support]
+    return pair_coefficient(adhesion[0], adhesion[1], adhesion[2], adhesion[3], adhesion[4],
+                            adhesion[5], adhesion[6], r_moving, r_support)
 
 
 @kernel
