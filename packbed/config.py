@@ -210,7 +210,7 @@ _replicas.allowed = (
 # The order of the case blocks, which is the order in which their lists are expanded (the first
 # varying slowest) and so fixes the case indices and seeds of a config; a PackingSpec field or
 # group not listed comes after these, in declaration order.
-_CASE_ORDER = ("motion", "box", "sizes", "adhesion", "stopping")
+_CASE_ORDER = ("motion", "box", "sizes", "adhesion", "stopping", "inertial")
 
 
 def _case_template():
@@ -224,7 +224,8 @@ def _case_template():
         elif tree.is_block(f):
             entries[f.name] = block(_TEMPLATES[f.metadata["block"]], f.metadata["doc"],
                                     variants={k: _TEMPLATES[v]
-                                              for k, v in f.metadata["variants"].items()})
+                                              for k, v in f.metadata["variants"].items()},
+                                    when=f.metadata["when"])
         else:
             entries[f.name] = dataclasses.field(default=f.default, metadata=f.metadata)
     keys = [k for k in _CASE_ORDER if k in entries] + [k for k in entries if k not in _CASE_ORDER]
@@ -732,6 +733,8 @@ def case_parameters(case: Case) -> list[tuple[str, Any, str]]:
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
             p = _join(path, f.name)
+            if not tree.applies(obj, f):
+                continue
             if tree.is_block(f):
                 variant = tree.variant_of(f, value)
                 walk(value, _join(p, variant) if variant else p)

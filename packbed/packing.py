@@ -19,6 +19,7 @@ from packbed.container import RectangularContainer
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
+from packbed.kernels import inertial as _inertial
 from packbed.kernels import verify as _verify
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.filling import MOTION_MODELS
@@ -296,6 +297,42 @@ _memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB
                         "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
 
 
+# Release rules of the inertial model, by the name the config uses.
+RELEASES = {"top": _inertial.RELEASE_AT_TOP, "above_bed": _inertial.RELEASE_ABOVE_BED}
+
+
+@dataclass(frozen=True)
+class InertialMotion:
+    """The inertial model's parameters (motion: inertial; docs/inertial.md)."""
+
+    release: str = param("top", "where a sphere is released at rest: top (the paper's: at the "
+                         "top of the container, so it lands at sqrt(2 g h)), or above_bed "
+                         "(release_height above the highest sphere under it; 0: just above)",
+                         tree.choice(*RELEASES))
+    release_height: float = param(0.0, "release: above_bed: the drop height above the local bed "
+                                  "top (h / d is the model's group)", tree.number(0.0), unit="L")
+    g: float = param(1.0, "gravitational acceleration: sets only the time unit (paths do not "
+                     "depend on it)", tree.number(0.0, lo_open=True), unit="L/T2")
+    rest_energy: float = param(_inertial.REST_ENERGY, "rest rule: a sphere on a statically "
+                               "stable set of contacts with kinetic energy below this fraction "
+                               "of m g r is at rest", tree.number(0.0))
+    collapse_rate: float = param(_inertial.COLLAPSE_RATE, "collapse rule: a contact left after "
+                                 "an impact slower than this times sqrt(g r) is kept",
+                                 tree.number(0.0))
+
+    def __post_init__(self):
+        tree.check_leaves(self, "inertial")
+        if self.release != "above_bed" and self.release_height != 0.0:
+            raise tree.bad("inertial.release_height", self.release_height,
+                           "0 unless inertial.release is above_bed")
+
+    def workspace(self) -> tuple:
+        """The inertial settle step's workspace with these parameters."""
+        return _inertial.make_inertial_workspace(
+            g=self.g, rest_energy=self.rest_energy, release_mode=RELEASES[self.release],
+            release_height=self.release_height, collapse_rate=self.collapse_rate)
+
+
 Sizes = DiscreteSizes | LogNormalSizes
 Adhesion = ConstantAdhesion | HamakerAdhesion
 
@@ -321,17 +358,23 @@ class PackingSpec:
                                        "takes more is a failure", tree.integer(1),
                                        group="stopping")
     motion: str = param("quasistatic", "the motion model that settles each sphere: "
-                        "quasistatic (steepest-descent rolling, docs/model.md)",
+                        "quasistatic (steepest-descent rolling, docs/model.md) or inertial "
+                        "(eqs. 4-5 with inertia, docs/inertial.md)",
                         tree.choice(*MOTION_MODELS))
+    inertial: InertialMotion = block(InertialMotion, "the inertial model (motion: inertial)",
+                                     when=("motion", "inertial"))
     max_memory: int | None = param(None, "refuse a packing whose estimated memory is above "
                                    "this (the memory available is always a limit)",
                                    tree.optional(_memory_size), unit="bytes", sweep=False,
                                    group="stopping")
 
     def __post_init__(self):
-        for name in ("sizes", "box", "adhesion"):
+        for name in ("sizes", "box", "adhesion", "inertial"):
             tree.check_block(self, name, getattr(self, name))
         tree.check_leaves(self, "")
+        if self.motion != "inertial" and self.inertial != InertialMotion():
+            raise tree.bad("inertial", self.inertial,
+                           "its defaults unless motion is inertial")
         d = 2.0 * self.sizes.max_radius
         limit = min(self.box.lx, self.box.ly, self.box.height)
         _require(
@@ -470,6 +513,7 @@ def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
         "box": box, "wall_normals": wall_normals, "wall_offsets": wall_offsets,
         "grid_sizes": grid_sizes, "layout": layout, "head": head, "column_top": column_top,
         "grow_at": _grow_height(spec, _grid.covered_height(grid_sizes, layout)),
+        "inertial_workspace": spec.inertial.workspace() if spec.motion == "inertial" else None,
     }
 
 
@@ -650,7 +694,7 @@ def _deposit_arguments(
         inputs["wall_offsets"], inputs["grid_sizes"], inputs["layout"], inputs["head"],
         inputs["column_top"], bed["next_in_cell"], inputs["grow_at"], solid_volume,
         spec.max_solid_volume or 0.0, spec.max_overflows, overflows, counters,
-        spec.max_events_per_sphere,
+        spec.max_events_per_sphere, inputs["inertial_workspace"],
     )
 
 
@@ -747,8 +791,28 @@ def build_packing(
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
             "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
             "level_snaps": int(counters[_dep.COUNT_LEVEL_SNAPS]),
+            **_inertial_counters(inputs["inertial_workspace"]),
         },
     )
+
+
+# The inertial model's counters in Packing.counters, by name (docs/inertial.md).
+INERTIAL_COUNTERS = {
+    "impacts": _inertial.COUNT_IMPACTS,
+    "lift_offs": _inertial.COUNT_LIFT_OFFS,
+    "turns": _inertial.COUNT_TURNS,
+    "rest_rule": _inertial.COUNT_REST_RULE,
+    "integrated_slides": _inertial.COUNT_PENDULUM,
+    "collapse_rule": _inertial.COUNT_COLLAPSE,
+}
+
+
+def _inertial_counters(workspace) -> dict:
+    """The inertial model's counters of a build (none for the quasi-static model)."""
+    if workspace is None:
+        return {}
+    counts = workspace[_inertial.WORKSPACE_COUNTERS]
+    return {name: int(counts[k]) for name, k in INERTIAL_COUNTERS.items()}
 
 
 @dataclass(frozen=True)

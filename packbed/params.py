@@ -174,15 +174,25 @@ def param(default, doc: str, check, *, unit: str = "1", sweep: bool = True, vect
     return dataclasses.field(default=default, metadata=meta)
 
 
-def block(cls, doc: str, *, variants: dict | None = None, default_factory=None):
+def block(cls, doc: str, *, variants: dict | None = None, default_factory=None,
+          when: tuple[str, Any] | None = None):
     """A nested dataclass of the tree (default: cls()); variants name the dataclasses that may
-    stand instead, each under its own key (sizes: {lognormal: ...})."""
-    meta = {"doc": doc, "block": cls, "variants": variants or {}}
+    stand instead, each under its own key (sizes: {lognormal: ...}). when = (leaf, value): the
+    block applies only while that sibling leaf has that value (the inertial model's parameters,
+    motion: inertial); otherwise it is left out of the stored parameters and fingerprints."""
+    meta = {"doc": doc, "block": cls, "variants": variants or {}, "when": when}
     return dataclasses.field(default_factory=default_factory or cls, metadata=meta)
 
 
 def is_block(f: dataclasses.Field) -> bool:
     return "block" in f.metadata
+
+
+def applies(obj, f: dataclasses.Field) -> bool:
+    """Whether field f of the dataclass obj applies: always, but for a block declared with
+    when = (leaf, value) only while obj's leaf has that value."""
+    when = f.metadata.get("when")
+    return when is None or getattr(obj, when[0]) == when[1]
 
 
 def default_of(f: dataclasses.Field):
@@ -225,9 +235,12 @@ def leaf_path(path: str, f: dataclasses.Field) -> str:
 
 def parameters(obj, path: str = "") -> Iterator[tuple[str, Any, str]]:
     """(key path, value, unit) of every leaf of the dataclass obj, depth-first in field order,
-    with the variant name in the path of a block that holds a variant (adhesion.hamaker.density)."""
+    with the variant name in the path of a block that holds a variant (adhesion.hamaker.density);
+    a block that does not apply (params.applies) is left out."""
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
+        if not applies(obj, f):
+            continue
         if is_block(f):
             variant = variant_of(f, value)
             sub = ".".join(p for p in (path, f.name, variant) if p)

@@ -2,9 +2,9 @@
 keeps it or stops.
 
 deposit() is the same for every motion model: it draws the radius (discrete or tabulated sizes)
-and the entry point, calls the model's settle step (today the one model of MOTION_MODELS, the
-quasi-static roller of packbed.kernels.deposition), and applies the stop rules (bed full, solid
-volume, event budget, grids to grow).
+and the entry point, calls the model's settle step (the quasi-static roller of
+packbed.kernels.deposition, or the inertial model of packbed.kernels.inertial), and applies the
+stop rules (bed full, solid volume, event budget, grids to grow).
 """
 
 import math
@@ -14,11 +14,13 @@ import numpy as np
 from packbed.kernels.container import entry_point
 from packbed.kernels.deposition import FAILED, _start_height, make_workspace, settle_sphere
 from packbed.kernels.grid import grid_insert
+from packbed.kernels.inertial import settle_sphere_inertial
 from packbed.kernels.jit import kernel
 
 # Motion models, by the name the API and the config use.
 MOTION_QUASISTATIC = 0
-MOTION_MODELS = {"quasistatic": MOTION_QUASISTATIC}
+MOTION_INERTIAL = 1
+MOTION_MODELS = {"quasistatic": MOTION_QUASISTATIC, "inertial": MOTION_INERTIAL}
 
 # Why a deposition call returned.
 STOP_CHUNK_DONE = 0
@@ -79,6 +81,7 @@ def deposit(
     overflows,
     counters,
     max_events,
+    inertial_workspace,
 ):
     """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met,
     or a centre at grow_at or above was put in the grids (STOP_GRID_FULL: the next sphere could
@@ -88,7 +91,10 @@ def deposit(
     when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
     the current run across calls. solid_volume[0] accumulates the deposited volume
     (max_solid_volume <= 0: no limit). A sphere not at rest within max_events events stops the
-    deposition with STOP_ERROR, its last position in centers[i].
+    deposition with STOP_ERROR, its last position in centers[i]. inertial_workspace: None for
+    the quasi-static model, else the inertial model's (inertial.make_inertial_workspace: its
+    parameters and counters). numba compiles one specialisation per model and prunes the other
+    model's branch (a test of `is None` on an argument), so the quasi-static one is unchanged.
     Returns (number of spheres now in the bed, stop reason).
     """
     final = np.empty(3)
@@ -106,31 +112,18 @@ def deposit(
             r, c = tabulated_radius(rng, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
         pz = _start_height(px, py, r, grid_sizes, layout, column_top)
-        # The motion model's settle step. A second model is a second branch here, calling its own
-        # step with these same arguments: each branch must use every array (see settle_sphere),
-        # or numba keeps the arrays' reference counts in this loop (measured: 25 increfs).
-        state = settle_sphere(
-            rng,
-            r,
-            px,
-            py,
-            pz,
-            centers,
-            radii,
-            adhesion,
-            box,
-            wall_normals,
-            wall_offsets,
-            grid_sizes,
-            layout,
-            head,
-            next_in_cell,
-            final,
-            sup,
-            counters,
-            workspace,
-            max_events,
-        )
+        # The motion model's settle step, each called with every array (see settle_sphere): numba
+        # keeps the arrays' reference counts in this loop for a branch that skips some (measured:
+        # 25 increfs); the branch not taken is pruned at compile time.
+        if inertial_workspace is None:
+            state = settle_sphere(rng, r, px, py, pz, centers, radii, adhesion, box, wall_normals,
+                                  wall_offsets, grid_sizes, layout, head, next_in_cell, final,
+                                  sup, counters, workspace, max_events)
+        else:
+            state = settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box,
+                                           wall_normals, wall_offsets, grid_sizes, layout, head,
+                                           next_in_cell, final, sup, counters,
+                                           inertial_workspace, max_events)
         if state == FAILED:
             centers[i, 0], centers[i, 1], centers[i, 2] = final[0], final[1], final[2]
             radii[i] = r

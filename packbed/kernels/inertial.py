@@ -31,6 +31,7 @@ from packbed.kernels.deposition import (
     RESTED,
     STUCK,
     _arc_sphere_event,
+    _tie_direction,
 )
 from packbed.kernels.flight import flight_state, plane_touch_time, sphere_touch_time
 from packbed.kernels.geometry import MAX_CONTACTS, REST, TWO_PI, entering_root, solve_supports
@@ -86,6 +87,9 @@ COUNT_REST_RULE = 3  # rests reached with kinetic energy left (the rest rule fir
 COUNT_PENDULUM = 4  # slides integrated (sideways velocity on one support)
 COUNT_COLLAPSE = 5  # contacts kept by the collapse rule
 N_INERTIAL_COUNTERS = 6
+# Where the parameters and the counters are in the workspace (make_inertial_workspace).
+WORKSPACE_MOTION = 8
+WORKSPACE_COUNTERS = 9
 
 # A sphere or wall within TOUCH_TOL radii of the moving sphere touches it at an event point.
 TOUCH_TOL = 1e-9
@@ -95,6 +99,8 @@ CARRY_TOL = 1e-10
 # A contact whose gap grows faster than SEPARATION_TOL (|v| + sqrt(g r)) leaves at first order.
 SEPARATION_TOL = 1e-10
 PLANAR_TOL = 1e-9
+# A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
+REST_SPEED = 1e-12
 # Obstacles gathered for one integrated slide (spheres within reach of the support).
 OBSTACLE_CAPACITY = 4096
 
@@ -429,6 +435,10 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         sphere = first if first >= 0 else second
         cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
         speed = math.sqrt(v2)
+        if speed <= REST_SPEED * math.sqrt(g * r):
+            # A velocity left by rounding (impacts on several contacts): at rest, so that the
+            # tie rule below, not the sign of the rounding, says where it goes.
+            vx, vy, vz, v2, speed = 0.0, 0.0, 0.0, 0.0, 0.0
         gx, gy, gz = 0.0, 0.0, 0.0  # the groove's axis (m == 2)
         if m == 1:
             # One support: the vertical plane through the normal holds the path if v does.
@@ -496,16 +506,23 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             if direction < 0.0:
                 tx, ty, tz = -tx, -ty, -tz
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
-        if tn <= 1e-9 * g and speed == 0.0:
-            # An unstable equilibrium (exactly on top of a support or a groove circle): leave
-            # it in a random direction from the packing's stream.
-            counters[COUNT_RANDOM_TIES] += 1
-            phi = TWO_PI * rng.random()
-            tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
-            if m == 2:
-                tx, ty, tz = gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux
-                if phi < math.pi:
-                    tx, ty, tz = -tx, -ty, -tz
+        if speed == 0.0 and (tn if m == 1 else abs(ax * tx + ay * ty + az * tz)) <= (
+                CARRY_TOL * g):
+            # An unstable equilibrium (on top of a support or of a groove circle, at rest): it
+            # leaves away from the contacts that carry no load (a wall whose plane holds the
+            # centres), as the quasi-static model does, else in a random direction from the
+            # packing's stream (deposition._tie_direction).
+            ox, oy, oz = 0.0, 0.0, 0.0
+            for a in range(n_c):
+                if a != i0 and not (m == 2 and a == i1):
+                    ox += normals[a, 0]
+                    oy += normals[a, 1]
+                    oz += normals[a, 2]
+            tx, ty, tz, decided = _tie_direction(m, ux, uy, uz, gx, gy, gz, ox, oy, oz, 0.0)
+            if not decided:
+                counters[COUNT_RANDOM_TIES] += 1
+                tx, ty, tz, _ = _tie_direction(m, ux, uy, uz, gx, gy, gz, ox, oy, oz,
+                                               rng.random())
         dot = tx * ux + ty * uy + tz * uz
         tx, ty, tz = tx - dot * ux, ty - dot * uy, tz - dot * uz
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
