@@ -9,8 +9,9 @@ spheres), draws sphere N as deposit() does, and runs its settle step with an eve
 1, 2, ... events, printing after each the position, the jump from the previous event, the
 status, the contacts and the counters, and flagging a position that overlaps a settled sphere
 or leaves the box. --bisect instead finds the smallest bed that fails check() (by bisection over
-max_spheres) and names the sphere. --motion picks the model (default inertial); --release and
---release-height set the inertial release.
+max_spheres) and names the sphere; --locals runs the inertial step interpreted and prints
+its state at every event (velocity, contacts, carrying supports). --motion picks the model
+(default inertial); --release and --release-height set the inertial release.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import inspect
+import sys
 
 import numpy as np
 
@@ -142,6 +145,50 @@ def trace(spec, seed, n, events, quiet=False):
     return first_bad
 
 
+# The settle step's locals printed per event by --locals.
+LOCALS = ("px", "py", "pz", "vx", "vy", "vz", "n_c", "m", "first", "second", "kind", "best_s",
+          "best_t")
+
+
+def trace_locals(spec, seed, n, events, skip=0):
+    """Run sphere n's inertial settle step interpreted (its Python body; the kernels it calls
+    stay compiled) and print its state at the top of every event from event skip on: the
+    position and velocity, the contacts, and the previous event's carrying supports (m, first,
+    second), circle event kind and step."""
+    _, rng, inputs, centers, radii, next_in_cell = rebuild(spec, seed, n)
+    r, px, py, pz = draw(rng, inputs)
+    body = inertial.settle_sphere_inertial.py_func
+    lines, start = inspect.getsourcelines(body)
+    top = start + next(i for i, line in enumerate(lines) if "n_events += 1" in line)
+    seen = []
+
+    def tracer(frame, event, arg):
+        if frame.f_code is not body.__code__:
+            return None
+        if event == "line" and frame.f_lineno == top:
+            state = frame.f_locals
+            seen.append({k: state.get(k) for k in ("n_events", *LOCALS)}
+                        | {"contacts": state["contacts"][:max(state["n_c"], 0)].tolist()})
+        return tracer
+
+    final = np.empty(3)
+    sup = np.empty(3, dtype=np.int64)
+    workspace = spec.inertial.workspace()
+    sys.settrace(tracer)
+    try:
+        status = body(rng, r, px, py, pz, centers, radii, inputs["adhesion"], inputs["box"],
+                      inputs["wall_normals"], inputs["wall_offsets"], inputs["grid_sizes"],
+                      inputs["layout"], inputs["head"], next_in_cell, final, sup,
+                      np.zeros(dep.N_COUNTERS, dtype=np.int64), workspace, events)
+    finally:
+        sys.settrace(None)
+    for state in seen[skip:]:
+        print("  " + ", ".join(f"{k} {v:.10g}" if isinstance(v, float) else f"{k} {v}"
+                               for k, v in state.items()))
+    print(f"status {status}, final {final.tolist()}, counters "
+          f"{workspace[inertial.WORKSPACE_COUNTERS].tolist()}")
+
+
 def bisect(spec, seed) -> int | None:
     """The smallest number of spheres whose bed fails check() (None: the full bed passes)."""
     full = eng.build_packing(spec, np.random.default_rng(seed))
@@ -178,10 +225,15 @@ def main(argv=None) -> None:
     p.add_argument("--events", type=int, default=60, help="events to trace at most")
     p.add_argument("--quiet", action="store_true", help="print only the events with a problem")
     p.add_argument("--bisect", action="store_true", help="find the first sphere to break")
+    p.add_argument("--locals", action="store_true",
+                   help="run the inertial settle step interpreted and print its state per event")
+    p.add_argument("--skip", type=int, default=0, help="--locals: events not printed")
     args = p.parse_args(argv)
     spec, seed = spec_and_seed(args)
     n = bisect(spec, seed) if args.bisect else args.sphere
-    if n is not None:
+    if n is not None and args.locals:
+        trace_locals(spec, seed, n, args.events, args.skip)
+    elif n is not None:
         trace(spec, seed, n, args.events, args.quiet)
 
 

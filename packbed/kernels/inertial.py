@@ -17,7 +17,13 @@ import math
 import numpy as np
 
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
-from packbed.kernels.container import N_WALLS, NO_SUPPORT, wall_arc_coefficients, wall_gap
+from packbed.kernels.container import (
+    N_WALLS,
+    NO_SUPPORT,
+    wall_arc_coefficients,
+    wall_gap,
+    wall_parallel,
+)
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.deposition import (
@@ -527,6 +533,13 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         tx, ty, tz = tx - dot * ux, ty - dot * uy, tz - dot * uz
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
         wx, wy, wz = tx / tn, ty / tn, tz / tn
+        # A wall the sphere touches while the circle runs along it within rounding (the
+        # support's centre in the same wall plane) gets the circle exactly parallel to it, as in
+        # the quasi-static model: else the drift closes on the wall at s ~ 1e-6, event after
+        # event.
+        for w in range(N_WALLS):
+            ux, uy, uz, wx, wy, wz = wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r,
+                                                   ux, uy, uz, wx, wy, wz)
         # Events along the circle: turning point and lift-off, floor, walls, spheres.
         d_s, a_s, b_s = speed2_coefficients(v2, g, rho, uz, wz)
         if m == 1:
