@@ -804,6 +804,7 @@ INERTIAL_COUNTERS = {
     "rest_rule": _inertial.COUNT_REST_RULE,
     "integrated_slides": _inertial.COUNT_PENDULUM,
     "collapse_rule": _inertial.COUNT_COLLAPSE,
+    "held_by_adhesion": _inertial.COUNT_HELD,
 }
 
 

@@ -92,7 +92,8 @@ COUNT_TURNS = 2  # turning points on a circle
 COUNT_REST_RULE = 3  # rests reached with kinetic energy left (the rest rule fired)
 COUNT_PENDULUM = 4  # slides integrated (sideways velocity on one support)
 COUNT_COLLAPSE = 5  # contacts kept by the collapse rule
-N_INERTIAL_COUNTERS = 6
+COUNT_HELD = 6  # rests held by adhesion pulls on three contacts (recorded as stuck)
+N_INERTIAL_COUNTERS = 7
 # Where the parameters and the counters are in the workspace (make_inertial_workspace).
 WORKSPACE_MOTION = 8
 WORKSPACE_COUNTERS = 9
@@ -141,11 +142,15 @@ def carrying_supports(n, count, curv, pull, g, excluded, separating):
     With a0 = -g e_z - sum_k pull_k n_k (gravity and every adhesion pull), the pushes N_k >= 0
     and the normal accelerations w_k = curv_k + n_k . a >= 0 of the gaps (curv_k = |v|^2 / rho_k
     for a sphere, 0 for a plane) are complementary, a = a0 + sum N_k n_k. Returns (m, i0, i1,
-    ax, ay, az): m = 0 (flight), 1 or 2 carrying contacts (indices i0, i1), or -1 if no subset
-    passes (degenerate input). Contacts in the bit mask excluded (just lifted off) carry not;
-    those in separating (leaving at first order, n_k . v > 0) take no part at all.
+    i2, ax, ay, az): m = 0 (flight), 1, 2 or 3 carrying contacts (indices i0, i1, i2; three hold
+    it with a = 0), or -1 if no subset passes (degenerate input). Contacts in the bit masks
+    excluded (just lifted off: their push fell to zero, so they leave at second order) and
+    separating (leaving at first order, n_k . v > 0) take no part at all: no push, no pull, no
+    constraint (a just-lifted contact that kept pulling held the sphere against the other
+    pulls' sum, and no subset passed).
     """
     tol = CARRY_TOL * g
+    separating |= excluded
     a0x, a0y, a0z = 0.0, 0.0, -g
     for k in range(count):
         if not separating & (1 << k):
@@ -157,7 +162,7 @@ def carrying_supports(n, count, curv, pull, g, excluded, separating):
         if not separating & (1 << k):
             ok = ok and curv[k] + n[k, 0] * a0x + n[k, 1] * a0y + n[k, 2] * a0z >= -tol
     if ok:
-        return 0, -1, -1, a0x, a0y, a0z
+        return 0, -1, -1, -1, a0x, a0y, a0z
     for i in range(count):
         if (excluded | separating) & (1 << i):
             continue
@@ -170,7 +175,7 @@ def carrying_supports(n, count, curv, pull, g, excluded, separating):
             if k != i and not separating & (1 << k):
                 ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
         if ok:
-            return 1, i, -1, ax, ay, az
+            return 1, i, -1, -1, ax, ay, az
     for i in range(count):
         for j in range(i + 1, count):
             if (excluded | separating) & ((1 << i) | (1 << j)):
@@ -193,8 +198,37 @@ def carrying_supports(n, count, curv, pull, g, excluded, separating):
                 if k != i and k != j and not separating & (1 << k):
                     ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
             if ok:
-                return 2, i, j, ax, ay, az
-    return -1, -1, -1, a0x, a0y, a0z
+                return 2, i, j, -1, ax, ay, az
+    # Three contacts holding it at rest (a = 0), which the pulls may need (held by adhesion on
+    # contacts that could not hold it by their pushes alone): N_i n_i + N_j n_j + N_k n_k = -a0.
+    for i in range(count):
+        for j in range(i + 1, count):
+            for k in range(j + 1, count):
+                if (excluded | separating) & ((1 << i) | (1 << j) | (1 << k)):
+                    continue
+                # Cramer's rule with the columns n_i, n_j, n_k.
+                cx = n[j, 1] * n[k, 2] - n[j, 2] * n[k, 1]
+                cy = n[j, 2] * n[k, 0] - n[j, 0] * n[k, 2]
+                cz = n[j, 0] * n[k, 1] - n[j, 1] * n[k, 0]
+                det = n[i, 0] * cx + n[i, 1] * cy + n[i, 2] * cz
+                if abs(det) < 1e-12:
+                    continue
+                fi = -(a0x * cx + a0y * cy + a0z * cz) / det
+                # det[n_i, b, n_k] = b . (n_k x n_i), det[n_i, n_j, b] = b . (n_i x n_j)
+                fj = -(a0x * (n[k, 1] * n[i, 2] - n[k, 2] * n[i, 1])
+                       + a0y * (n[k, 2] * n[i, 0] - n[k, 0] * n[i, 2])
+                       + a0z * (n[k, 0] * n[i, 1] - n[k, 1] * n[i, 0])) / det
+                fk = -(a0x * (n[i, 1] * n[j, 2] - n[i, 2] * n[j, 1])
+                       + a0y * (n[i, 2] * n[j, 0] - n[i, 0] * n[j, 2])
+                       + a0z * (n[i, 0] * n[j, 1] - n[i, 1] * n[j, 0])) / det
+                if fi >= -tol and fj >= -tol and fk >= -tol:
+                    ok = True
+                    for q in range(count):
+                        if q != i and q != j and q != k and not separating & (1 << q):
+                            ok = ok and curv[q] >= -tol
+                    if ok:
+                        return 3, i, j, k, 0.0, 0.0, 0.0
+    return -1, -1, -1, -1, a0x, a0y, a0z
 
 
 @kernel
@@ -419,10 +453,18 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             if cid == lifted:
                 excluded |= 1 << a
         lifted = NO_SUPPORT - 100
-        m, i0, i1, ax, ay, az = carrying_supports(normals, n_c, curv, pull, g, excluded,
-                                                  separating)
+        m, i0, i1, i2, ax, ay, az = carrying_supports(normals, n_c, curv, pull, g, excluded,
+                                                      separating)
         if m < 0:
             state = FAILED
+            continue
+        if m == 3:
+            # At rest on three contacts that hold it only with their adhesion pulls (eq. 5; the
+            # rest rule above found it not statically stable on their pushes): held by
+            # adhesion, recorded as stuck to the first.
+            supports[0], supports[1], supports[2] = contacts[i0], contacts[i1], contacts[i2]
+            icounters[COUNT_HELD] += 1
+            state = STUCK
             continue
         if m == 0:
             # Flight to the floor, a wall or a sphere.
