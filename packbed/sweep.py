@@ -30,12 +30,16 @@ from packbed import __version__, parallel
 from packbed import packing as engine
 from packbed.analysis import (
     BAND_ARRAYS,
+    WINDOW_NO_PACKING,
     analyse,
+    assembly_bytes,
     band_edges_of,
     derived_adhesion,
     ensemble,
     estimate_spheres,
     margin,
+    packing_memory,
+    result_bytes,
     result_names,
     stack,
     target_figure,
@@ -49,8 +53,10 @@ from packbed.config import (
     case_parameters,
     config_fingerprint,
     expand_cases,
+    fingerprinted_parameters,
     load_config,
     packing_fingerprints,
+    parameter_differences,
 )
 from packbed.io import (
     CHECKPOINT_SCHEMA_VERSION,
@@ -124,15 +130,33 @@ def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
     return [cfg.base_seed, case.index, replica]
 
 
-def memory_problem(cases: list[Case]) -> str | None:
-    """The first case whose packings cannot fit in this rank's memory or under its max_memory
-    (packbed.packing.memory_problem), as one line; None if all fit."""
+def _case_name(case: Case) -> str:
+    label = "" if case.label == f"case {case.index}" else f" ({case.label})"
+    return f"case {case.index}{label}"
+
+
+def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
+    """The first case whose packings (build, check() and analysis) cannot fit in this rank's
+    memory or under its max_memory (packbed.packing.memory_problem), or, on the rank that
+    assembles the results (assembles), whose results cannot be assembled in its memory; as
+    one line; None if all fit."""
     available = engine.available_memory()
     for case in cases:
-        problem = engine.memory_problem(case.packing_spec(), available)
+        problem = engine.memory_problem(case.packing_spec(), available, packing_memory(case))
         if problem is not None:
-            label = "" if case.label == f"case {case.index}" else f" ({case.label})"
-            return f"case {case.index}{label}: {problem}"
+            return f"{_case_name(case)}: {problem}"
+    if assembles and available is not None:
+        for case in cases:
+            need = assembly_bytes(case, case.replicas)
+            if need > available:
+                return (f"{_case_name(case)}: assembling its {case.replicas:,} packings' "
+                        f"results needs about {format_bytes(need)} on rank 0 "
+                        f"({format_bytes(result_bytes(case))} a packing, most of it the x "
+                        f"profile of each height band: {band_edges_of(case).size - 1:,} bands "
+                        f"of {case.params.analysis.n_points:,} points), more than the "
+                        f"{format_bytes(available)} of memory available: use fewer replicas "
+                        "or profile points (analysis.n_points or dx), or a lower container "
+                        "(bands are one largest diameter high)")
     return None
 
 
@@ -269,9 +293,21 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
                          "failed packing(s) recorded under on_failure: record, and this run has "
                          "on_failure: abort: resume with --on-failure record to keep them out of "
                          "the statistics, or --overwrite to start afresh")
-    if not rows:
-        raise SweepError(f"{case_name(case)}: all {len(failed)} packings failed, "
-                         f"so there is nothing to average; the first: {failed[0]['error']}")
+    spec = case.packing_spec()
+    common = {"index": case.index, "label": case.label, "parameters": case_parameters(case),
+              "x": case.positions(), "z": case.heights(), "bands": band_edges_of(case),
+              "datasets": derived_adhesion(case) or {},
+              "failures": failures_of(cfg, case, failed) if failed else None}
+    counts = {"replicas": n_packings, "n_analysed": len(rows), "n_failed": len(failed),
+              "diameter": 2.0 * spec.sizes.max_radius,
+              "swept": ", ".join(p for p, _ in case.swept)}
+    if not rows:  # every packing failed (on_failure: record): the failures and no figure
+        return CaseData(**common, per_packing={}, summaries={}, distance=None, particles=None,
+                        timing={name: np.zeros(0) for name in ("build_seconds",
+                                                               "analysis_seconds")},
+                        replica=np.zeros(0, dtype=np.int64),
+                        attrs={**counts, "window_rule": WINDOW_NO_PACKING,
+                               **auto_attrs(case, decision)})
     metas = [m for m, _ in rows]
     analysed = np.array([m["replica"] for m in metas], dtype=np.int64)
     results = ensemble(case, [a for _, a in rows])
@@ -285,23 +321,14 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
         "rank": np.array([m["rank"] for m in metas], dtype=np.int64),
         "session": np.array([m["session"] for m in metas], dtype=np.int64),
     }
-    spec = case.packing_spec()
     particles = None
     if cfg.output.save_particles:
         def particles(replica: int, index: int = case.index):
             return store.load(index, replica, PARTICLE_ARRAYS)[1]
-    return CaseData(
-        index=case.index, label=case.label, parameters=case_parameters(case),
-        x=case.positions(), z=case.heights(),
-        per_packing=per_packing, summaries=results.summaries, timing=timing,
-        distance=results.distance, particles=particles,
-        bands=band_edges_of(case), datasets=derived_adhesion(case) or {},
-        replica=analysed, failures=failures_of(cfg, case, failed) if failed else None,
-        attrs={"replicas": n_packings, "n_analysed": analysed.size, "n_failed": len(failed),
-               "diameter": 2.0 * spec.sizes.max_radius,
-               "swept": ", ".join(p for p, _ in case.swept), **results.attrs,
-               **auto_attrs(case, decision)},
-    )
+    return CaseData(**common, per_packing=per_packing, summaries=results.summaries,
+                    timing=timing, distance=results.distance, particles=particles,
+                    replica=analysed,
+                    attrs={**counts, **results.attrs, **auto_attrs(case, decision)})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -391,8 +418,8 @@ class Progress:
             return
         # A line per interval while packings finish, a heartbeat every 10 intervals otherwise.
         wait = self.interval if done != self.shown else 10.0 * self.interval
-        if now - self.last < wait and not force:
-            return
+        if (now - self.last < wait and not force) or (force and done == self.shown):
+            return  # a forced line (a round's end) only when it says something new
         self.last, self.shown = now, done
         elapsed = now - self.start
         rate = work / elapsed if elapsed > 0 else 0.0
@@ -477,6 +504,14 @@ class StopSignals:
                     self.received, self._at = f"stop file {self.stop_file}", now
                     self._announce()
         return self.received is not None
+
+    def remove_honoured_file(self) -> Path | None:
+        """Remove the stop file if it is what stopped this run (else the resume command it
+        prints would stop again at once); return it, or None."""
+        if self.stop_file is None or self.received != f"stop file {self.stop_file}":
+            return None
+        self.stop_file.unlink(missing_ok=True)
+        return self.stop_file
 
 
 def _resume_command(ctx: parallel.Context, argv: list[str]) -> str:
@@ -633,7 +668,7 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
     auto = any(c.auto for c in cases)
     print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings"
           f"{' (expected)' if auto else ''}, about {spheres:,} spheres in all (estimated)")
-    memory = [engine.memory_estimate(c.packing_spec()).bytes for c in cases]
+    memory = [packing_memory(c).bytes for c in cases]
     print(f"{'case':>4}  {'replicas':>8}  {'spheres/packing':>15}  {'s/packing':>9}  "
           f"{'memory/packing':>14}  label")
     for c, e, n, p, mem in zip(cases, estimates, counts, pilots, memory, strict=True):
@@ -648,6 +683,14 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
                   f"falls as 1/sqrt(n); decided every {c.auto.batch}, {c.auto.min} to "
                   f"{c.auto.max}); the pilot's figure is uncertain by about "
                   f"{100 * spread:.0f} %, the packings expected by {200 * spread:.0f} %")
+            need = p.packings * (p.figure / c.auto.target_se) ** 2
+            if not need <= c.auto.max:  # nan (no figure) too
+                at_max = p.figure * math.sqrt(p.packings / c.auto.max)
+                print(f"    WARNING: the target is not expected within max = {c.auto.max} "
+                      + (f"packings: it needs about {math.ceil(need):,}, and max packings are "
+                         f"expected to give {at_max:.3g}" if math.isfinite(need) else
+                         "packings: the pilot gives no standard error")
+                      + " (raise max or target_se)")
         for line in adhesion_lines(c):
             print(line)
     core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))
@@ -669,10 +712,17 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
         size += f" plus {spheres * _BYTES_PER_SPHERE / 1e6:,.0f} MB of particles"
     print(size)
     available = engine.available_memory()
-    problem = memory_problem(cases)
-    print(f"memory: up to {format_bytes(max(memory))} per rank (its largest packing; a rank "
-          f"builds one at a time), {format_bytes(max(memory) * ranks)} for {ranks} "
-          f"rank(s) on one node; available here: "
+    problem = memory_problem(cases, assembles=True)
+    held = engine.resident_memory()
+    per_rank = max(memory) + (held or 0)
+    assembly = max(assembly_bytes(c, n) for c, n in zip(cases, counts, strict=True))
+    print(f"memory: up to {format_bytes(max(memory))} per rank for its largest packing (build, "
+          "check() and analysis; a rank holds one at a time)"
+          + ("" if held is None else f" beside the {format_bytes(held)} a process holds "
+             "already (Python, numpy, the kernels; measured now)")
+          + f": {format_bytes(per_rank)} per rank, {format_bytes(per_rank * ranks)} for "
+          f"{ranks} rank(s) on one node; rank 0 then assembles each case's results: up to "
+          f"{format_bytes(assembly)}; available here: "
           f"{'unknown' if available is None else format_bytes(available)}"
           + (f"; refused: {problem}" if problem else ""))
     order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
@@ -753,8 +803,10 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         if manifest.get("config_fingerprint") != fingerprint:
             kept = _same_packings(manifest, cfg)
             if kept is None:
-                raise SweepError(f"{store.directory} holds checkpoints of a different config: "
-                                 "use --overwrite to discard them and start afresh")
+                differences = parameter_differences(manifest.get("parameters"), cfg)
+                raise SweepError(f"{store.directory} holds checkpoints of a different config "
+                                 f"({differences}): use --overwrite to discard them and start "
+                                 "afresh")
             notes.append(kept)
         if manifest.get("schema_version") != CHECKPOINT_SCHEMA_VERSION:
             raise SweepError(f"{store.directory} is a checkpoint store of format "
@@ -773,7 +825,7 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         notes += [f"{store.directory}/{tail} (computed again)" for tail in store.torn_tails()]
         manifest["sessions"].append(session_info)
         manifest.update(config_fingerprint=fingerprint, packings=packing_fingerprints(cfg),
-                        n_packings=n_tasks)
+                        parameters=fingerprinted_parameters(cfg), n_packings=n_tasks)
         store.write_manifest(manifest)
         done = store.keys()
         upto = "up to " if any(c.auto for c in expand_cases(cfg)) else ""
@@ -787,6 +839,7 @@ def _prepare_store(args, cfg: SweepConfig, fingerprint: str, ctx: parallel.Conte
         store.remove()
     store.create({"packbed_version": __version__, "config_fingerprint": fingerprint,
                   "packings": packing_fingerprints(cfg),
+                  "parameters": fingerprinted_parameters(cfg),
                   "config_source": cfg.source, "n_packings": n_tasks,
                   "sessions": [session_info]})
     return _Prepared(notes=["nothing to resume: starting afresh"] if args.resume else [])
@@ -816,7 +869,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     except ConfigError as exc:
         error = str(exc)
     if error is None and not args.dry_run:
-        error = memory_problem(cases)
+        error = memory_problem(cases, assembles=ctx.is_root)
     errors = ctx.gather(error)
     if not ctx.all_true(error is None):
         if ctx.is_root:
@@ -913,7 +966,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     code = EXIT_OK
     # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
     if ctx.is_root:
-        code = _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall)
+        code = _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop)
     return ctx.bcast_int(code)
 
 
@@ -1009,35 +1062,48 @@ class _Stacks:
         return {name: a[:self.n] for name, a in self._arrays.items()}
 
 
-def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall) -> int:
+def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop) -> int:
     """On rank 0 after the tasks: write the results file, or say how to resume."""
     total = sum(plan.values())
     if status == "stopped":
         more = " so far" if any(c.auto for c in cases) else ""
+        removed = stop.remove_honoured_file()
+        note = f" (the stop file {removed} is removed)" if removed is not None else ""
         sys.stderr.write(
             f"packbed.sweep: stopped by a signal with {total - rounds.missing} of {total} "
-            f"packings{more} saved in {store.directory}; resume with:\n"
+            f"packings{more} saved in {store.directory}; resume with{note}:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
-    _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)
+    empty = _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)
     store.remove()
     if not args.quiet:
         _print_summary(args.output, cases, rounds, wall)
-    return EXIT_OK
+    for case, first in empty:
+        sys.stderr.write(f"packbed.sweep: error: {case_name(case)}: all {plan[case.index]} "
+                         f"packings failed, so it has no figure (its failures are in "
+                         f"{args.output}); the first: {first}\n")
+    return EXIT_FAILED if empty else EXIT_OK
 
 
-def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> None:
+def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> list:
     """Assemble every case's rows (this run's from the gathers, earlier ones from the store):
-    packings 0..plan[c]-1 of each case c."""
+    packings 0..plan[c]-1 of each case c. Returns (case, first error) of each case whose
+    packings all failed (written with its failures only)."""
     manifest = store.read_manifest()
+    empty = []
 
     def rows(case: Case) -> list:
         names = result_names(case)
         return [rounds.fresh.get((case.index, r)) or store.load(case.index, r, names)
                 for r in range(plan[case.index])]
 
-    data = (case_data(cfg, case, rows(case), store, rounds.decisions.get(case.index))
-            for case in cases)
+    def assembled(case: Case) -> CaseData:
+        data = case_data(cfg, case, rows(case), store, rounds.decisions.get(case.index))
+        if not data.attrs["n_analysed"]:
+            empty.append((case, data.failures["error"][0]))
+        return data
+
+    data = (assembled(case) for case in cases)
     timings = rounds.timings or [parallel.RankTiming(0.0, 0.0, 0)] * ctx.size
     write_results(
         args.output,
@@ -1061,6 +1127,7 @@ def _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall) -> Non
         overwrite=args.overwrite,
         length_unit=cfg.length_unit,
     )
+    return empty
 
 
 def adhesion_lines(case: Case) -> list[str]:
@@ -1098,6 +1165,12 @@ def mean_se(data: Mapping, group: str, name: str) -> tuple:
     return data[f"{group}/{mean}"], data[f"{group}/{se}"]
 
 
+def _first_error(data: Mapping, group: str) -> str:
+    """The error of a case's first failed packing."""
+    errors = data[f"{group}/failures/error"]
+    return errors if isinstance(errors, str) else str(errors[0])
+
+
 def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
     """What the summary says of each case: its porosity with its error bar (not called bulk
     where there is no steady range), the window and the rule that chose it, and a warning for a
@@ -1107,6 +1180,11 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
     for case in cases:
         g = f"/case_{case.index:03d}"
         attrs = data[f"{g}@attrs"]
+        if attrs["window_rule"] == WINDOW_NO_PACKING:
+            lines.append(f"  {case_name(case)}: WARNING: all {attrs['n_failed']} packings "
+                         f"failed: no figure; seeds, errors and last positions in {g}/failures. "
+                         f"The first: {_first_error(data, g)}")
+            continue
         mean, se = mean_se(data, g, "bulk_porosity")
         n_rep = int(attrs["n_analysed"])
         spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
@@ -1126,11 +1204,9 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs["n_failed"]:
             failed = data[f"{g}/failures/replica"]
             shown = ", ".join(str(r) for r in failed[:10]) + (", ..." if failed.size > 10 else "")
-            first = data[f"{g}/failures/error"]
-            first = first if isinstance(first, str) else first[0]
             lines.append(f"    WARNING: {attrs['n_failed']} of {attrs['replicas']} packings failed "
                          f"(replicas {shown}) and are left out of every figure; seeds, errors and "
-                         f"last positions in {g}/failures. The first: {first}")
+                         f"last positions in {g}/failures. The first: {_first_error(data, g)}")
         if attrs.get("replicas_rule") == "auto":
             which = {"bulk": "the bulk porosity", "profile": "every point of the x profile",
                      "both": "the bulk porosity and every point of the x profile"}
@@ -1144,7 +1220,7 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs["drift_warning"]:
             change, change_se = mean_se(data, g, "porosity_drift")
             lines.append(f"    WARNING: the porosity drifts with height by "
-                         f"{float(change):+.4f} +/- {float(change_se):.4f} across the window, more "
+                         f"{_signed_pm(change, change_se)} across the window, more "
                          "than its standard error: see the height profile (plot --height)")
         if f"{g}/{summary_names('class_fraction')[0]}" in data:
             fractions, fse = mean_se(data, g, "class_fraction")
@@ -1160,13 +1236,22 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         if attrs.get("segregation_warning"):
             fractions = mean_se(data, g, "class_fraction")[0]
             change, change_se = mean_se(data, g, "composition_drift")
-            parts = ", ".join(f"class {j} {f:.3f} ({c:+.3f} +/- {e:.3f})"
+            parts = ", ".join(f"class {j} {f:.3f} ({_signed_pm(c, e)})"
                               for j, (f, c, e) in enumerate(zip(fractions, change, change_se,
                                                                 strict=True)))
             lines.append("    WARNING: segregating: the volume fractions of the size classes "
                          f"change with height across the window ({parts}): its porosity "
                          "describes no one material (plot --height --by-class)")
     return lines
+
+
+def _signed_pm(value, se) -> str:
+    """A signed change +/- its standard error, with digits enough for the error's first two
+    significant figures (at least three decimals): a small significant change never reads as
+    "-0.000 +/- 0.000"."""
+    value, se = float(value), float(se)
+    decimals = 3 if not se > 0.0 or se >= 0.01 else 1 - math.floor(math.log10(se))
+    return f"{value:+.{decimals}f} +/- {se:.{decimals}f}"
 
 
 def _print_summary(output: Path, cases: list[Case], rounds: _Rounds, wall: float) -> None:
