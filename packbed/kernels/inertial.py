@@ -139,96 +139,88 @@ def make_inertial_workspace(g=9.81, rest_energy=REST_ENERGY, release_mode=0,
 def carrying_supports(n, count, curv, pull, g, excluded, separating):
     """Which contacts carry a sphere moving tangentially to them, and its acceleration.
 
-    With a0 = -g e_z - sum_k pull_k n_k (gravity and every adhesion pull), the pushes N_k >= 0
-    and the normal accelerations w_k = curv_k + n_k . a >= 0 of the gaps (curv_k = |v|^2 / rho_k
-    for a sphere, 0 for a plane) are complementary, a = a0 + sum N_k n_k. Returns (m, i0, i1,
-    i2, ax, ay, az): m = 0 (flight), 1, 2 or 3 carrying contacts (indices i0, i1, i2; three hold
-    it with a = 0), or -1 if no subset passes (degenerate input). Contacts in the bit masks
-    excluded (just lifted off: their push fell to zero, so they leave at second order) and
-    separating (leaving at first order, n_k . v > 0) take no part at all: no push, no pull, no
-    constraint (a just-lifted contact that kept pulling held the sphere against the other
-    pulls' sum, and no subset passed).
+    A contact either carries (active: push N_k >= 0 and its adhesion pull pull_k, so the net
+    contact force f_k = N_k - pull_k >= -pull_k, and the gap's normal acceleration
+    w_k = curv_k + n_k . a = 0) or is leaving (no push, no pull, w_k >= 0), with curv_k =
+    |v|^2 / rho_k for a sphere, 0 for a plane and a = -g e_z + sum_active f_k n_k. A contact
+    that is not carrying exerts no pull: its push is zero, so it lifts off (an earlier form
+    that kept every pull let the pulls of leaving spheres press the sphere into a side wall,
+    which then "carried" it alone, and the motion was computed about no sphere at all). Side
+    walls carry no weight (horizontal normals: f_k = 0). Returns (m, i0, i1,
+    i2, ax, ay, az): m = 0 (flight), 1, 2 or 3 carrying contacts (indices i0, i1, i2; three
+    hold it with a = 0), or -1 if no subset passes (degenerate input). Contacts in the bit masks
+    excluded (just lifted off) and separating (leaving at first order, n_k . v > 0) take no
+    part.
     """
     tol = CARRY_TOL * g
-    separating |= excluded
-    a0x, a0y, a0z = 0.0, 0.0, -g
-    for k in range(count):
-        if not separating & (1 << k):
-            a0x -= pull[k] * n[k, 0]
-            a0y -= pull[k] * n[k, 1]
-            a0z -= pull[k] * n[k, 2]
+    skip = separating | excluded
     ok = True
     for k in range(count):
-        if not separating & (1 << k):
-            ok = ok and curv[k] + n[k, 0] * a0x + n[k, 1] * a0y + n[k, 2] * a0z >= -tol
+        if not skip & (1 << k):
+            ok = ok and curv[k] - g * n[k, 2] >= -tol
     if ok:
-        return 0, -1, -1, -1, a0x, a0y, a0z
+        return 0, -1, -1, -1, 0.0, 0.0, -g
     for i in range(count):
-        if (excluded | separating) & (1 << i):
+        if skip & (1 << i):
             continue
-        ni = -(curv[i] + n[i, 0] * a0x + n[i, 1] * a0y + n[i, 2] * a0z)
-        if ni <= tol:
+        fi = -(curv[i] - g * n[i, 2])
+        if fi + pull[i] <= tol:
             continue
-        ax, ay, az = a0x + ni * n[i, 0], a0y + ni * n[i, 1], a0z + ni * n[i, 2]
+        ax, ay, az = fi * n[i, 0], fi * n[i, 1], -g + fi * n[i, 2]
         ok = True
         for k in range(count):
-            if k != i and not separating & (1 << k):
+            if k != i and not skip & (1 << k):
                 ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
         if ok:
             return 1, i, -1, -1, ax, ay, az
     for i in range(count):
         for j in range(i + 1, count):
-            if (excluded | separating) & ((1 << i) | (1 << j)):
+            if skip & ((1 << i) | (1 << j)):
                 continue
             c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
             det = 1.0 - c * c
             if det < 1e-14:
                 continue
-            bi = -(curv[i] + n[i, 0] * a0x + n[i, 1] * a0y + n[i, 2] * a0z)
-            bj = -(curv[j] + n[j, 0] * a0x + n[j, 1] * a0y + n[j, 2] * a0z)
+            bi = -(curv[i] - g * n[i, 2])
+            bj = -(curv[j] - g * n[j, 2])
             fi = (bi - c * bj) / det
             fj = (bj - c * bi) / det
-            if fi <= tol or fj <= tol:
+            if fi + pull[i] <= tol or fj + pull[j] <= tol:
                 continue
-            ax = a0x + fi * n[i, 0] + fj * n[j, 0]
-            ay = a0y + fi * n[i, 1] + fj * n[j, 1]
-            az = a0z + fi * n[i, 2] + fj * n[j, 2]
+            ax = fi * n[i, 0] + fj * n[j, 0]
+            ay = fi * n[i, 1] + fj * n[j, 1]
+            az = -g + fi * n[i, 2] + fj * n[j, 2]
             ok = True
             for k in range(count):
-                if k != i and k != j and not separating & (1 << k):
+                if k != i and k != j and not skip & (1 << k):
                     ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
             if ok:
                 return 2, i, j, -1, ax, ay, az
-    # Three contacts holding it at rest (a = 0), which the pulls may need (held by adhesion on
-    # contacts that could not hold it by their pushes alone): N_i n_i + N_j n_j + N_k n_k = -a0.
+    # Three contacts holding it at rest (a = 0), which may need their pulls (held by adhesion
+    # on contacts that could not hold it by their pushes alone): sum f_k n_k = g e_z.
     for i in range(count):
         for j in range(i + 1, count):
             for k in range(j + 1, count):
-                if (excluded | separating) & ((1 << i) | (1 << j) | (1 << k)):
+                if skip & ((1 << i) | (1 << j) | (1 << k)):
                     continue
-                # Cramer's rule with the columns n_i, n_j, n_k.
+                # Cramer's rule with the columns n_i, n_j, n_k and the right-hand side g e_z.
                 cx = n[j, 1] * n[k, 2] - n[j, 2] * n[k, 1]
                 cy = n[j, 2] * n[k, 0] - n[j, 0] * n[k, 2]
                 cz = n[j, 0] * n[k, 1] - n[j, 1] * n[k, 0]
                 det = n[i, 0] * cx + n[i, 1] * cy + n[i, 2] * cz
                 if abs(det) < 1e-12:
                     continue
-                fi = -(a0x * cx + a0y * cy + a0z * cz) / det
-                # det[n_i, b, n_k] = b . (n_k x n_i), det[n_i, n_j, b] = b . (n_i x n_j)
-                fj = -(a0x * (n[k, 1] * n[i, 2] - n[k, 2] * n[i, 1])
-                       + a0y * (n[k, 2] * n[i, 0] - n[k, 0] * n[i, 2])
-                       + a0z * (n[k, 0] * n[i, 1] - n[k, 1] * n[i, 0])) / det
-                fk = -(a0x * (n[i, 1] * n[j, 2] - n[i, 2] * n[j, 1])
-                       + a0y * (n[i, 2] * n[j, 0] - n[i, 0] * n[j, 2])
-                       + a0z * (n[i, 0] * n[j, 1] - n[i, 1] * n[j, 0])) / det
-                if fi >= -tol and fj >= -tol and fk >= -tol:
+                fi = g * cz / det
+                fj = g * (n[k, 0] * n[i, 1] - n[k, 1] * n[i, 0]) / det
+                fk = g * (n[i, 0] * n[j, 1] - n[i, 1] * n[j, 0]) / det
+                if fi + pull[i] >= -tol and fj + pull[j] >= -tol and fk + pull[k] >= -tol:
                     ok = True
                     for q in range(count):
-                        if q != i and q != j and q != k and not separating & (1 << q):
+                        if q != i and q != j and q != k and not skip & (1 << q):
                             ok = ok and curv[q] >= -tol
                     if ok:
                         return 3, i, j, k, 0.0, 0.0, 0.0
-    return -1, -1, -1, -1, a0x, a0y, a0z
+    return -1, -1, -1, -1, 0.0, 0.0, -g
 
 
 @kernel
@@ -458,6 +450,9 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         if m < 0:
             state = FAILED
             continue
+        if (m == 1 or m == 2) and contacts[i0] < 0 and (m == 1 or contacts[i1] < 0):
+            # Only side walls carry (holding it by their pulls, f_k = 0): a flight along them.
+            m, ax, ay, az = 0, 0.0, 0.0, -g
         if m == 3:
             # At rest on three contacts that hold it only with their adhesion pulls (eq. 5; the
             # rest rule above found it not statically stable on their pushes): held by
