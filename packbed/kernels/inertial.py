@@ -98,7 +98,7 @@ N_INERTIAL_COUNTERS = 7
 WORKSPACE_MOTION = 8
 WORKSPACE_COUNTERS = 9
 
-# A sphere or wall within TOUCH_TOL radii of the moving sphere touches it at an event point.
+# A sphere or wall within TOUCH_TOL of the smaller radius touches it at an event point.
 TOUCH_TOL = 1e-9
 # Support-problem tolerances: forces and normal accelerations in units of g; a velocity within
 # PLANAR_TOL of the vertical plane through the normal is put into it (a closed-form circle).
@@ -106,6 +106,9 @@ CARRY_TOL = 1e-10
 # A contact whose gap grows faster than SEPARATION_TOL (|v| + sqrt(g r)) leaves at first order.
 SEPARATION_TOL = 1e-10
 PLANAR_TOL = 1e-9
+# A circle along a wall is snapped parallel to it if that moves its start by at most this
+# fraction of r (a tenth of the contact tolerance).
+WALL_SNAP_U_INERTIAL = 1e-10
 # A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
 REST_SPEED = 1e-12
 # Obstacles gathered for one integrated slide (spheres within reach of the support).
@@ -226,8 +229,9 @@ def carrying_supports(n, count, curv, pull, g, excluded, separating):
 @kernel
 def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_cell,
               wall_normals, wall_offsets, contacts):
-    """Contacts of a sphere at p (within TOUCH_TOL radii) into contacts; returns their number,
-    or -1 when there are more than MAX_CONTACTS."""
+    """Contacts of a sphere at p (gap within TOUCH_TOL of the smaller radius, as check() takes
+    it; a wall: of r) into contacts; returns their number, or -1 when there are more than
+    MAX_CONTACTS."""
     count = 0
     tol = TOUCH_TOL * r
     for c in range(grid_sizes.shape[0]):
@@ -242,7 +246,8 @@ def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_c
                     j = head[base + iy]
                     while j >= 0:
                         dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
-                        if math.sqrt(dx * dx + dy * dy + dz * dz) - r - radii[j] <= tol:
+                        gap = math.sqrt(dx * dx + dy * dy + dz * dz) - r - radii[j]
+                        if gap <= TOUCH_TOL * min(r, radii[j]):  # as check() measures it
                             if count == MAX_CONTACTS:
                                 return -1
                             contacts[count] = j
@@ -574,7 +579,18 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         # support's centre in the same wall plane) gets the circle exactly parallel to it, as in
         # the quasi-static model: else the drift closes on the wall at s ~ 1e-6, event after
         # event.
+        # The circle's start vector u is first put into the wall plane when that moves the
+        # start point by at most WALL_SNAP_U_INERTIAL r (the support's centre may lie 1e-13 off
+        # the plane, so that |n . u| ~ 1e-11 is beyond wall_parallel's 1e-12).
         for w in range(N_WALLS):
+            nu = wall_normals[w, 0] * ux + wall_normals[w, 1] * uy + wall_normals[w, 2] * uz
+            if (nu != 0.0 and abs(nu) * rho <= WALL_SNAP_U_INERTIAL * r
+                    and abs(wall_gap(wall_normals, wall_offsets, w, px, py, pz, r)) <= (
+                        TOUCH_TOL * r)):
+                ux, uy, uz = (ux - nu * wall_normals[w, 0], uy - nu * wall_normals[w, 1],
+                              uz - nu * wall_normals[w, 2])
+                un = math.sqrt(ux * ux + uy * uy + uz * uz)
+                ux, uy, uz = ux / un, uy / un, uz / un
             ux, uy, uz, wx, wy, wz = wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r,
                                                    ux, uy, uz, wx, wy, wz)
         # Events along the circle: turning point and lift-off, floor, walls, spheres.
