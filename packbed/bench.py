@@ -58,9 +58,11 @@ THIN = {
     "thin-r0.0001": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(), 200_000),
     "thin-r0.0001-wide": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(10.0, 10.0, 1.0), 200_000),
 }
-ALL = {**CASES, **SCALING, **{name: case[:2] for name, case in THIN.items()}}
+# The inertial model (motion: inertial, released at the top) on the mono and binary cases.
+INERTIAL = {"mono-inertial": CASES["mono"], "binary-inertial": CASES["binary"]}
+ALL = {**CASES, **SCALING, **{name: case[:2] for name, case in THIN.items()}, **INERTIAL}
 # Cases that take a minute or more: timed once unless --repeat says otherwise.
-LARGE = {"four-fraction", "mono-1e7"}
+LARGE = {"four-fraction", "mono-1e7", *INERTIAL}
 
 
 def _rss_mb() -> float:
@@ -80,10 +82,12 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
     box, max_spheres = THIN[name][2:] if name in THIN else (Box(), None)
     repeat = repeat or (1 if name in LARGE else 3)
     adhesion = ConstantAdhesion(k)
-    warm = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=200)
+    motion = "inertial" if name in INERTIAL else "quasistatic"
+    warm = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=200, motion=motion)
     build_packing(warm, np.random.default_rng(seed))
     base_mb = _current_rss_mb()
-    spec = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=max_spheres)
+    spec = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=max_spheres,
+                       motion=motion)
     seconds, walls, cpus = [], [], []
     packing = None
     for _ in range(repeat):
@@ -110,6 +114,7 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
         "cpu_seconds": round(float(np.median(cpus)), 4),
         "spheres_per_cpu_s": round(packing.n_spheres / float(np.median(cpus))),
         "K": k,
+        "motion": motion,
         "radii": list(sizes.radii),
         "box": [box.lx, box.ly, box.height],
         "estimated_bytes_per_sphere": round(memory_estimate(spec).bytes / packing.n_spheres, 1),
