@@ -641,23 +641,26 @@ def _process_age() -> float:
 
 
 def _dry_run(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case], ranks: int,
-             verbose: bool) -> None:
+             verbose: bool) -> str | None:
     """--dry-run: every rank of the run times its own pilots at once, so ranks that share a
     node's cores and memory are timed as they will run; rank 0 prints the means."""
     imports = _process_age()
     warm = _warm_up(cfg, cases)
     measured = ctx.gather((imports, warm, [pilot(cfg, c) for c in cases]))
     if ctx.is_root:
+        # Every rank builds the same pilot packings (the same seeds): their times are averaged,
+        # and a replicas: auto figure is that of one rank's pilot (rank 0's; all are equal).
         pilots = [dataclasses.replace(
-            mine, seconds=float(np.mean([m[2][k].seconds for m in measured])),
-            packings=sum(m[2][k].packings for m in measured))
+            mine, seconds=float(np.mean([m[2][k].seconds for m in measured])))
             for k, mine in enumerate(measured[0][2])]
-        _print_dry_run(cfg, cases, pilots, max(m[0] for m in measured),
-                       max(m[1] for m in measured), ranks, verbose, ctx.size)
+        return _print_dry_run(cfg, cases, pilots, max(m[0] for m in measured),
+                              max(m[1] for m in measured), ranks, verbose, ctx.size)
+    return None
 
 
 def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imports: float,
-                   warm: float, ranks: int, verbose: bool, timed_on: int) -> None:
+                   warm: float, ranks: int, verbose: bool, timed_on: int) -> str | None:
+    """Print the dry run's report; return the memory refusal the run would meet (None: none)."""
     estimates = [estimate_spheres(c) for c in cases]
     counts = [c.replicas if p.replicas is None else p.replicas
               for c, p in zip(cases, pilots, strict=True)]
@@ -698,7 +701,8 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
     per_rank = max(core_seconds / ranks, longest)
     cores = os.cpu_count() or 1
     on = f" on {timed_on} ranks at once" if timed_on > 1 else ""
-    print(f"time, calibrated on this machine from {sum(p.packings for p in pilots)} pilot "
+    timed = sum(p.packings for p in pilots) * timed_on
+    print(f"time, calibrated on this machine from {timed} pilot "
           f"packing(s) timed now{on}: about {_span(core_seconds)} of compute in all; on {ranks} "
           f"rank(s) about {math.ceil(n_packings / ranks)} packings and {_span(per_rank)} per "
           f"rank (the longest packing: {_span(longest)}), plus {_span(imports + warm)} "
@@ -723,8 +727,9 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
           + f": {format_bytes(per_rank)} per rank, {format_bytes(per_rank * ranks)} for "
           f"{ranks} rank(s) on one node; rank 0 then assembles each case's results: up to "
           f"{format_bytes(assembly)}; available here: "
-          f"{'unknown' if available is None else format_bytes(available)}"
-          + (f"; refused: {problem}" if problem else ""))
+          f"{'unknown' if available is None else format_bytes(available)}")
+    if problem:
+        print(f"REFUSED: {problem} (the run would stop here, before any work)")
     order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
                                                            strict=True)),
                    key=lambda t: (-t[0], t[1]))
@@ -736,6 +741,7 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
         else:
             print(f"  case {c.index} replicas 0..{n - 1}  seeds "
                   f"[{cfg.base_seed}, {c.index}, 0..{n - 1}]")
+    return problem
 
 
 # ---------------------------------------------------------------------------------------------
@@ -878,8 +884,8 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
             sys.stderr.write(f"packbed.sweep: error{where}: {message}\n")
         return EXIT_USAGE
     if args.dry_run:
-        _dry_run(ctx, cfg, cases, args.ranks or ctx.size, args.verbose)
-        return EXIT_OK
+        refused = _dry_run(ctx, cfg, cases, args.ranks or ctx.size, args.verbose)
+        return ctx.bcast_int(EXIT_USAGE if refused else EXIT_OK)
 
     args.output = args.output or _default_output(args.config)
     fingerprint = config_fingerprint(cfg)
@@ -1068,10 +1074,10 @@ def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop
     if status == "stopped":
         more = " so far" if any(c.auto for c in cases) else ""
         removed = stop.remove_honoured_file()
-        note = f" (the stop file {removed} is removed)" if removed is not None else ""
+        cause = "a signal" if removed is None else f"its stop file {removed} (now removed)"
         sys.stderr.write(
-            f"packbed.sweep: stopped by a signal with {total - rounds.missing} of {total} "
-            f"packings{more} saved in {store.directory}; resume with{note}:\n"
+            f"packbed.sweep: stopped by {cause} with {total - rounds.missing} of {total} "
+            f"packings{more} saved in {store.directory}; resume with:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
     empty = _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)

@@ -162,7 +162,7 @@ def test_the_sweep_refuses_before_any_work_and_dry_run_shows_the_estimate(tmp_pa
     assert "more than max_memory = 20 MB" in line
     assert list(tmp_path.iterdir()) == [config]
     monkeypatch.undo()  # --dry-run times pilot packings (capped at PILOT_MAX_SPHERES spheres)
-    assert sweep.main([str(config), "--dry-run"]) == sweep.EXIT_OK
+    assert sweep.main([str(config), "--dry-run"]) == sweep.EXIT_USAGE  # as the run would
     printed = capsys.readouterr().out
     big = packing_memory(expand_cases(load_config(config))[1])
     assert big.spheres == 200_000
@@ -170,7 +170,7 @@ def test_the_sweep_refuses_before_any_work_and_dry_run_shows_the_estimate(tmp_pa
     assert "memory/packing" in printed
     assert f"memory: up to {format_bytes(big.bytes)} per rank" in printed
     assert "a process holds already" in printed
-    assert "refused: case 1 (max_spheres=200000)" in printed
+    assert "\nREFUSED: case 1 (max_spheres=200000): the packing needs about" in printed
 
 
 _PEAK_SCRIPT = """

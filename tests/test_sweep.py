@@ -268,9 +268,9 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     assert run(config, "-o", out, "--stop-file", stop_file) == sweep.EXIT_INTERRUPTED
     err = capsys.readouterr().err
     assert f"stop file {stop_file} received" in err
-    assert "stopped by a signal with 0 of 8 packings saved" in err
     # The stop file that stopped the run is removed: the resume command printed runs on.
-    assert f"resume with (the stop file {stop_file} is removed):" in err
+    assert (f"stopped by its stop file {stop_file} (now removed) with 0 of 8 packings saved"
+            in err)
     assert not stop_file.exists()
     real = sweep.analyse
     count = [0]

@@ -108,7 +108,9 @@ def test_the_time_limit_stops_requeues_and_resumes_to_the_same_file(work, refere
     assert "second stop signal" not in log
     assert "MPI_Abort" not in log
     # Saved at each stop, found at each resume: nothing lost, nothing computed again.
-    saved = [int(n) for n in re.findall(rf"stopped by a signal with (\d+) of {total}", log)]
+    saved = [int(n) for n in re.findall(
+        rf"stopped by (?:a signal|its stop file \S+ \(now removed\)) with (\d+) of {total}",
+        log)]
     found = [int(n) for n in re.findall(rf"resuming: (\d+) of {total} packings found", log)]
     assert len(saved) == len(found) == runs - 1, log
     assert found == saved, log
@@ -131,7 +133,8 @@ def test_sigusr1_before_the_sweep_has_started_is_honoured(work, reference):
     info = wait_for(job, timeout=240)
     text = _log(work, job)
     assert (info["JobState"], info["ExitCode"], info["Restarts"]) == ("COMPLETED", "0:0", "1")
-    assert "stopped by a signal with 0 of 200 packings saved" in text, text
+    assert re.search(r"stopped by its stop file \S+ \(now removed\) with 0 of 200 packings "
+                     "saved", text), text
     assert "resuming: 0 of 200 packings found" in text
     assert result_differences(reference("medium"), out) == []
 
