@@ -114,7 +114,8 @@ def _parser() -> argparse.ArgumentParser:
                              "options above but --max-memory)")
     parser.add_argument("--case", type=int, help="--config: the case index (default 0)")
     parser.add_argument("--replica", type=int, help="--config: the replica (default 0)")
-    parser.add_argument("-o", "--output", required=True, metavar="FILE.h5")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.h5",
+                        help="the packing file to write (HDF5), with FILE.xdmf beside it")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing file")
     parser.add_argument("--no-check", action="store_true", help="skip the independent check")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -271,11 +272,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"packbed.pack: {exc}", file=sys.stderr)
         return 2
     counts = packing.status_counts()
+    checked = ("check() passed (no overlap, inside the container, every sphere held)"
+               if report is not None else "not checked (--no-check)")
     print(
         f"{packing.n_spheres} spheres ({', '.join(f'{n} {name}' for name, n in counts.items())}), "
         f"stopped: {packing.stop_reason}, "
         f"{packing.seconds:.2f} s deposition, {time.perf_counter() - started:.2f} s in all; "
-        f"wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
+        f"{checked}; wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
     )
     return 0
 
