@@ -19,6 +19,7 @@ from packbed.container import RectangularContainer
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
+from packbed.kernels import search as _search
 from packbed.kernels import verify as _verify
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.filling import MOTION_MODELS
@@ -809,7 +810,7 @@ def drop_sphere(
             column_top,
             next_in_cell,
         )
-    z = _dep._start_height(x, y, radius, grid_sizes, layout, column_top)
+    z = _search.start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from packbed.kernels import deposition as dep
-from packbed.kernels import inertial
+from packbed.kernels import inertial, search
 from packbed.kernels.adhesion import ADHESION_CONSTANT
 from packbed.kernels.container import box_walls
 from packbed.kernels.grid import grid_insert, make_grids
@@ -24,7 +24,7 @@ def drop_inertial(centers, radii, radius, x, y, box=(1.0, 1.0, 1.0), k=0.0, seed
         c = int(np.searchsorted(class_radii, radii[i]))
         grid_insert(i, c, *centers[i], grid_sizes, layout, head, column_top, next_in_cell)
     wall_normals, wall_offsets = box_walls(box[0], box[1])
-    z = dep._start_height(x, y, radius, grid_sizes, layout, column_top)
+    z = search.start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(dep.N_COUNTERS, dtype=np.int64)

@@ -9,6 +9,10 @@ of a great circle in the vertical plane), or rolling in the groove of two (an ar
 through them). The next event along each path (a new contact, a support whose normal force falls
 to zero, the floor) is the first root of a sinusoid, so no overlap is ever made and then corrected.
 It stops on the floor, when it sticks, or in a stable position on three supports.
+
+The event loop is here; its pieces are by job in packbed.kernels.search (the grid search for the
+first contact along a fall or an arc), arcs (the sinusoids' coefficients along an arc), ties (the
+tie-breaking and re-entry decisions) and contact_lists (the lists of contact ids).
 """
 
 import math
@@ -16,6 +20,8 @@ import math
 import numpy as np
 
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
+from packbed.kernels.arcs import groove_release_coefficients, normal_z_terms
+from packbed.kernels.contact_lists import add_released, member, remove
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
@@ -24,7 +30,6 @@ from packbed.kernels.container import (
     wall_gap,
     wall_normal,
     wall_parallel,
-    wall_reenters,
 )
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
@@ -33,25 +38,13 @@ from packbed.kernels.geometry import (
     FREE_FALL,
     MAX_CONTACTS,
     REST,
-    TWO_PI,
     entering_root,
     lowest_point_angle,
-    may_enter,
     solve_supports,
-    subset_bit,
 )
-from packbed.kernels.grid import (
-    CELL_SIZE,
-    CLASS_RMAX,
-    COLUMN_START,
-    HEAD_START,
-    NX,
-    NY,
-    NZ,
-    NZ_ALLOC,
-    cell_index,
-)
-from packbed.kernels.jit import inlined, kernel
+from packbed.kernels.jit import kernel
+from packbed.kernels.search import RELEASE_SKIP, arc_sphere_event, fall_event
+from packbed.kernels.ties import blocking_release, forbidden_mask, tie_direction
 
 # Final state of a sphere (Packing.status).
 ON_BOTTOM = 0
@@ -82,10 +75,6 @@ FLOOR_SNAP_OVERLAP = 1e-11
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
 
-# Roots of a just-released support closer than this (radians or diameters) to the start of the
-# next path are the release point itself, not a new touch.
-RELEASE_SKIP = 1e-9
-
 _EVENT_LOWEST = 0
 _EVENT_BOTTOM = 1
 _EVENT_CONTACT = 2
@@ -108,398 +97,6 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, r
         out[row, 0], out[row, 1], out[row, 2] = wall_normal(
             wall_normals, wall_offsets, _wall_index(cid), px, py, pz
         )
-
-
-@kernel
-def _member(cid, ids, count):
-    for k in range(count):  # noqa: SIM110 (numba compiles no generator inside any())
-        if ids[k] == cid:
-            return True
-    return False
-
-
-@kernel
-def _add_released(cid, released, count):
-    """Append a contact to the released list (once; the oldest entry goes when it is full)."""
-    if _member(cid, released, count):
-        return count
-    if count == released.size:
-        for k in range(count - 1):
-            released[k] = released[k + 1]
-        count -= 1
-    released[count] = cid
-    return count + 1
-
-
-@inlined
-def _remove(cid, ids, count):
-    """Remove a contact id from a list; returns the new length."""
-    kept = 0
-    for k in range(count):
-        if ids[k] != cid:
-            ids[kept] = ids[k]
-            kept += 1
-    return kept
-
-
-@kernel
-def _start_height(px, py, r, grid_sizes, layout, column_top):
-    """A height above every settled sphere the falling sphere could touch (at least the floor)."""
-    z = r
-    for c in range(grid_sizes.shape[0]):
-        h = grid_sizes[c, CELL_SIZE]
-        reach = r + grid_sizes[c, CLASS_RMAX]
-        nx, ny = layout[c, NX], layout[c, NY]
-        ix0 = cell_index(px - reach, h, nx)
-        ix1 = cell_index(px + reach, h, nx)
-        iy0 = cell_index(py - reach, h, ny)
-        iy1 = cell_index(py + reach, h, ny)
-        for ix in range(ix0, ix1 + 1):
-            base = layout[c, COLUMN_START] + ix * ny
-            for iy in range(iy0, iy1 + 1):
-                top = column_top[base + iy]
-                if top + reach > z:
-                    z = top + reach
-    return z
-
-
-@inlined
-def _fall_event(
-    px,
-    py,
-    pz,
-    r,
-    floor_z,
-    touching,
-    n_touching,
-    released,
-    n_released,
-    centers,
-    radii,
-    grid_sizes,
-    layout,
-    head,
-    next_in_cell,
-):
-    """First event of a vertical descent from (px, py, pz) to the centre height floor_z (r: the
-    floor): (height reached, sphere hit or -1 = none before floor_z), ignoring the spheres of
-    touching[:n_touching] (contacts kept during the descent).
-
-    The landing height is computed from the sphere hit (or floor_z) alone, not from pz, so that
-    where the fall started (which depends on the grid) leaves no trace in the result.
-    """
-    best_t = pz - floor_z
-    best_z = floor_z
-    best = -1
-    skip = RELEASE_SKIP * r
-    for c in range(grid_sizes.shape[0]):
-        h = grid_sizes[c, CELL_SIZE]
-        reach = r + grid_sizes[c, CLASS_RMAX]
-        nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-        ix0 = cell_index(px - reach, h, nx)
-        ix1 = cell_index(px + reach, h, nx)
-        iy0 = cell_index(py - reach, h, ny)
-        iy1 = cell_index(py + reach, h, ny)
-        # The layers above the allocated ones are empty: start from the highest allocated.
-        iz = min(cell_index(pz, h, nz), layout[c, NZ_ALLOC] - 1)
-        while iz >= 0:
-            # Every sphere of this layer is hit, if at all, at least this far down.
-            if pz - ((iz + 1) * h + reach) >= best_t:
-                break
-            for ix in range(ix0, ix1 + 1):
-                for iy in range(iy0, iy1 + 1):
-                    j = head[layout[c, HEAD_START] + (iz * nx + ix) * ny + iy]
-                    while j >= 0:
-                        dx = px - centers[j, 0]
-                        dy = py - centers[j, 1]
-                        rr = r + radii[j]
-                        h2 = rr * rr - dx * dx - dy * dy
-                        if h2 > 0.0 and not _member(j, touching, n_touching):
-                            z_touch = centers[j, 2] + math.sqrt(h2)
-                            t = pz - z_touch
-                            ok = t >= skip if _member(j, released, n_released) else t >= -1e-12 * rr
-                            if ok and t < best_t:
-                                best_t = max(t, 0.0)
-                                best_z = min(z_touch, pz)
-                                best = j
-                        j = next_in_cell[j]
-            iz -= 1
-    return best_z, best
-
-
-@kernel
-def _sphere_arc_coefficients(qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, cx, cy, cz, rr):
-    """(D, A, B) of |p(s) - c|^2 - rr^2 = D + A cos s + B sin s along p(s) = Q + rho (cos s u +
-    sin s v), for a sphere centred at c at contact distance rr."""
-    dx = qx - cx
-    dy = qy - cy
-    dz = qz - cz
-    D = dx * dx + dy * dy + dz * dz + rho * rho - rr * rr
-    A = 2.0 * rho * (ux * dx + uy * dy + uz * dz)
-    B = 2.0 * rho * (vx * dx + vy * dy + vz * dz)
-    return D, A, B
-
-
-@kernel
-def _arc_extent(q, rho, uk, vk, c0, n0, c1, n1):
-    """Range (lo, hi) of one coordinate q + rho (cos s uk + sin s vk) over an arc piece [s0, s1]
-    of at most half a turn, given the cosines and sines of its ends: an interior extreme exists
-    where the slope changes sign."""
-    a = q + rho * (c0 * uk + n0 * vk)
-    b = q + rho * (c1 * uk + n1 * vk)
-    lo = min(a, b)
-    hi = max(a, b)
-    slope0 = vk * c0 - uk * n0
-    slope1 = vk * c1 - uk * n1
-    if slope0 > 0.0 and slope1 < 0.0:
-        hi = q + rho * math.sqrt(uk * uk + vk * vk)
-    elif slope0 < 0.0 and slope1 > 0.0:
-        lo = q - rho * math.sqrt(uk * uk + vk * vk)
-    return lo, hi
-
-
-@inlined
-def _arc_sphere_event(
-    qx,
-    qy,
-    qz,
-    rho,
-    ux,
-    uy,
-    uz,
-    vx,
-    vy,
-    vz,
-    r,
-    s_limit,
-    contact0,
-    contact1,
-    released,
-    n_released,
-    centers,
-    radii,
-    grid_sizes,
-    layout,
-    head,
-    next_in_cell,
-):
-    """First new sphere contact along the arc before s_limit: (s, sphere) or (s_limit, -1).
-
-    The arc is Q + rho (cos s u + sin s v) and its one or two supports are contact0 and contact1
-    (NO_SUPPORT when unused), all given as scalars: arrays crossing this hot call cost two atomic
-    reference-count updates each.
-
-    The arc is searched in pieces of up to four diameters of the moving sphere (at most a radian),
-    nearest first, so a long arc over a large support visits only the cells near its early part
-    when a contact comes soon; each piece visits the cells of every size class within reach of it,
-    and spheres are first tested against a bounding sphere of the piece.
-    """
-    best_s = s_limit
-    best = -1
-    piece = min(max(8.0 * r / rho, 1e-3), 1.0)
-    cos_end, sin_end = math.cos(best_s), math.sin(best_s)
-    s0 = 0.0
-    c1, n1 = 1.0, 0.0  # cos and sin of s0, carried over from the piece before
-    searching = True
-    while searching and s0 < best_s:
-        s1 = min(s0 + piece, best_s)
-        # Each end's cosine and sine computed once: the start is the last piece's end, and an
-        # end at best_s has them in (cos_end, sin_end). The same values, fewer sincos calls.
-        c0, n0 = c1, n1
-        if s1 == best_s:
-            c1, n1 = cos_end, sin_end
-        else:
-            c1, n1 = math.cos(s1), math.sin(s1)
-        x_lo, x_hi = _arc_extent(qx, rho, ux, vx, c0, n0, c1, n1)
-        y_lo, y_hi = _arc_extent(qy, rho, uy, vy, c0, n0, c1, n1)
-        z_lo, z_hi = _arc_extent(qz, rho, uz, vz, c0, n0, c1, n1)
-        # The piece lies within bound of its middle point (mx, my, mz): cells and spheres farther
-        # than bound + reach from it cannot be touched on this piece.
-        s_mid = 0.5 * (s0 + s1)
-        cm, nm = math.cos(s_mid), math.sin(s_mid)
-        mx = qx + rho * (cm * ux + nm * vx)
-        my = qy + rho * (cm * uy + nm * vy)
-        mz = qz + rho * (cm * uz + nm * vz)
-        bound = 2.0 * rho * math.sin(0.25 * (s1 - s0)) * (1.0 + 1e-12)
-        for c in range(grid_sizes.shape[0]):
-            h = grid_sizes[c, CELL_SIZE]
-            reach = r + grid_sizes[c, CLASS_RMAX]
-            limit2 = (bound + reach) ** 2
-            nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-            ix0 = cell_index(x_lo - reach, h, nx)
-            ix1 = cell_index(x_hi + reach, h, nx)
-            iy0 = cell_index(y_lo - reach, h, ny)
-            iy1 = cell_index(y_hi + reach, h, ny)
-            iz0 = cell_index(z_lo - reach, h, nz)
-            # Layers above the allocated ones are empty: the same non-empty cells, in the same
-            # order, as in a grid over the whole box.
-            iz1 = min(cell_index(z_hi + reach, h, nz), layout[c, NZ_ALLOC] - 1)
-            for iz in range(iz0, iz1 + 1):
-                gz = max(0.0, iz * h - mz, mz - (iz + 1) * h)
-                for ix in range(ix0, ix1 + 1):
-                    gx = max(0.0, ix * h - mx, mx - (ix + 1) * h)
-                    gxz = gx * gx + gz * gz
-                    if gxz > limit2:
-                        continue
-                    base = layout[c, HEAD_START] + (iz * nx + ix) * ny
-                    for iy in range(iy0, iy1 + 1):
-                        gy = max(0.0, iy * h - my, my - (iy + 1) * h)
-                        if gxz + gy * gy > limit2:
-                            continue
-                        j = head[base + iy]
-                        while j >= 0:
-                            ex = mx - centers[j, 0]
-                            ey = my - centers[j, 1]
-                            ez = mz - centers[j, 2]
-                            rr = r + radii[j]
-                            if ex * ex + ey * ey + ez * ez > (bound + rr) ** 2:
-                                j = next_in_cell[j]
-                                continue
-                            D, A, B = _sphere_arc_coefficients(
-                                qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
-                                centers[j, 0], centers[j, 1], centers[j, 2], rr
-                            )
-                            h_tol = 1e-12 * rr * rr
-                            # Cheap bounds first: the gap never closes when D > |(A, B)|,
-                            # nor (over at most half a turn) when no root is before best_s.
-                            if (
-                                (D <= 0.0 or D * D < A * A + B * B)
-                                and (
-                                    best_s > math.pi or may_enter(D, A, B, cos_end, sin_end, h_tol)
-                                )
-                                and j != contact0
-                                and j != contact1
-                            ):
-                                skip = RELEASE_SKIP if _member(j, released, n_released) else 0.0
-                                s = entering_root(D, A, B, best_s, h_tol, skip)
-                                if s < best_s:
-                                    best_s = s
-                                    best = j
-                                    cos_end, sin_end = math.cos(s), math.sin(s)
-                            j = next_in_cell[j]
-        # One way out of the loop (no break): numba can then prune the arrays' reference counts.
-        searching = best < 0 or best_s > s1
-        s0 = s1
-    return best_s, best
-
-
-@kernel
-def _normal_z_terms(qz, rho, px, py, pz, cx, cy, cz):
-    """(alpha, beta) with the vertical component of the contact normal of a sphere support
-    centred at c equal to alpha + beta (cos s u_z + sin s v_z) along the arc through p."""
-    dist = math.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
-    return (qz - cz) / dist, rho / dist
-
-
-@kernel
-def _groove_release_coefficients(cos_gamma, uz, vz, alpha_k, beta_k, alpha_o, beta_o):
-    """(D, A, B) of the normal force on support k of a groove with support o along the arc.
-
-    The force is proportional (by a positive factor) to n_k,z - cos(gamma) n_o,z, with
-    cos(gamma) = n_k . n_o constant on the groove circle; each n_z is alpha + beta times the
-    arc's unit height (see _normal_z_terms; alpha = beta = 0 for a wall).
-    """
-    b = beta_k - cos_gamma * beta_o
-    return alpha_k - cos_gamma * alpha_o, b * uz, b * vz
-
-
-@inlined
-def _tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
-    """Direction (vx, vy, vz, decided) out of an unstable equilibrium (gravity balanced by one or
-    two supports), for the arc of unit start vector u (and groove axis a when m = 2).
-
-    On the top of a support (m = 1) or of a groove circle (m = 2) the sphere leaves towards the
-    contacts that carry no load (t: the sum of their normals; e.g. a wall whose plane holds all
-    three centres), as the least perturbation would make it. When t does not decide (decided is
-    False) the direction comes from draw, a uniform random number in [0, 1): the caller draws it
-    only then, so the random stream is the same as if it were drawn here.
-    """
-    if m == 1:
-        dot = tx * ux + ty * uy + tz * uz
-        tx -= dot * ux
-        ty -= dot * uy
-        tz -= dot * uz
-        norm = math.sqrt(tx * tx + ty * ty + tz * tz)
-        decided = norm > 1e-9
-        if not decided:
-            phi = TWO_PI * draw
-            tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
-            dot = tx * ux + ty * uy
-            tx -= dot * ux
-            ty -= dot * uy
-            tz -= dot * uz
-            norm = math.sqrt(tx * tx + ty * ty + tz * tz)
-        vx, vy, vz = tx / norm, ty / norm, tz / norm
-    else:
-        # Groove: the tangent is axis x u, up to sign.
-        wx = ay * uz - az * uy
-        wy = az * ux - ax * uz
-        wz = ax * uy - ay * ux
-        proj = tx * wx + ty * wy + tz * wz
-        decided = abs(proj) > 1e-9
-        sign = 1.0
-        if not decided:
-            if draw < 0.5:
-                sign = -1.0
-        elif proj < 0.0:
-            sign = -1.0
-        vx, vy, vz = sign * wx, sign * wy, sign * wz
-    return vx, vy, vz, decided
-
-
-@kernel
-def _blocking_release(
-    qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, released, n_released, centers, radii, wall_normals,
-    wall_offsets
-):
-    """A support released at this point that the new arc runs straight back into, or NO_SUPPORT.
-
-    The support problem is first order: a released support that the motion leaves at a rate
-    within the separation tolerance (it grazes it) is still entered at second order when the arc
-    curves towards it (h''(0) < 0) and the gap's next zero comes within RELEASE_SKIP, where the
-    event search takes it for the release point itself: such an arc must not be taken.
-    h(s) = D + A cos s + B sin s is the gap along the arc, about 0 at s = 0.
-    """
-    for k in range(n_released):
-        cid = released[k]
-        if cid >= 0:
-            rr = r + radii[cid]
-            D, A, B = _sphere_arc_coefficients(
-                qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
-                centers[cid, 0], centers[cid, 1], centers[cid, 2], rr
-            )
-            reenters = (
-                abs(D + A) <= 1e-9 * rr * rr and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP
-            )
-        else:
-            reenters = wall_reenters(
-                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
-                vz, r, RELEASE_SKIP
-            )
-        if reenters:
-            return cid
-    return NO_SUPPORT
-
-
-@inlined
-def _forbidden_mask(blocked, n_blocked, contacts, n_contacts):
-    """solve_supports' mask of the blocked subsets (pairs of contact ids) among the contacts."""
-    mask = 0
-    for f in range(n_blocked):
-        ia = -1
-        ib = -1
-        for a in range(n_contacts):
-            if contacts[a] == blocked[f, 0]:
-                ia = a
-            elif contacts[a] == blocked[f, 1]:
-                ib = a
-        if ia < 0:
-            continue
-        if blocked[f, 1] == NO_SUPPORT:
-            mask |= subset_bit(ia, -1)
-        elif ib >= 0:
-            mask |= subset_bit(min(ia, ib), max(ia, ib))
-    return mask
 
 
 @kernel
@@ -598,7 +195,7 @@ def settle_sphere(
                     and n_contacts < MAX_CONTACTS
                     and abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r))
                     <= WALL_TOUCH * r
-                    and not _member(cid, contacts, n_contacts)
+                    and not member(cid, contacts, n_contacts)
                 ):
                     contacts[n_contacts] = cid
                     n_contacts += 1
@@ -609,7 +206,7 @@ def settle_sphere(
             )
         forbidden = 0
         if n_blocked > 0:
-            forbidden = _forbidden_mask(blocked, n_blocked, contacts, n_contacts)
+            forbidden = forbidden_mask(blocked, n_blocked, contacts, n_contacts)
         m, active[0], active[1], active[2], _, _, _, dx, dy, dz = solve_supports(
             normals, n_contacts, forbidden
         )
@@ -640,7 +237,7 @@ def settle_sphere(
                 # The drop is a motion like any other: a sphere it does not touch yet may lie
                 # within it (one that fell from this same equator before, right below). Then it
                 # stops on that sphere, which becomes a new contact, instead of entering it.
-                z_hit, hit = _fall_event(
+                z_hit, hit = fall_event(
                     px,
                     py,
                     pz,
@@ -669,7 +266,7 @@ def settle_sphere(
                     pz = z_hit
                     contacts[n_contacts] = hit
                     n_contacts += 1
-                    n_released = _remove(hit, released, n_released)
+                    n_released = remove(hit, released, n_released)
                     pending = hit
                     continue
                 pz = level
@@ -688,8 +285,8 @@ def settle_sphere(
             continue
         # Contacts that carry no load are released here; the rest stay active.
         for a in range(n_contacts):
-            if not _member(a, active, m):
-                n_released = _add_released(contacts[a], released, n_released)
+            if not member(a, active, m):
+                n_released = add_released(contacts[a], released, n_released)
         for a in range(n_released):
             _contact_normal(
                 released[a], px, py, pz, centers, wall_normals, wall_offsets, released_normals, a
@@ -703,7 +300,7 @@ def settle_sphere(
         n_contacts = m
 
         if m == FREE_FALL:
-            z_land, hit = _fall_event(
+            z_land, hit = fall_event(
                 px,
                 py,
                 pz,
@@ -730,7 +327,7 @@ def settle_sphere(
                 continue
             contacts[0] = hit
             n_contacts = 1
-            n_released = _remove(hit, released, n_released)
+            n_released = remove(hit, released, n_released)
             pending = hit
             continue
 
@@ -768,12 +365,12 @@ def settle_sphere(
                 tx += released_normals[a, 0]
                 ty += released_normals[a, 1]
                 tz += released_normals[a, 2]
-            v[0], v[1], v[2], decided = _tie_direction(
+            v[0], v[1], v[2], decided = tie_direction(
                 m, u[0], u[1], u[2], axis[0], axis[1], axis[2], tx, ty, tz, 0.0
             )
             if not decided:
                 counters[COUNT_RANDOM_TIES] += 1
-                v[0], v[1], v[2], _ = _tie_direction(
+                v[0], v[1], v[2], _ = tie_direction(
                     m, u[0], u[1], u[2], axis[0], axis[1], axis[2], tx, ty, tz, rng.random()
                 )
         elif m == 1:
@@ -797,7 +394,7 @@ def settle_sphere(
                 wall_normals, wall_offsets, wall, px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
             )
         if n_released > 0:
-            blocker = _blocking_release(
+            blocker = blocking_release(
                 Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0], v[1], v[2], r, released,
                 n_released, centers, radii, wall_normals, wall_offsets
             )
@@ -811,7 +408,7 @@ def settle_sphere(
                 n_blocked += 1
                 contacts[n_contacts] = blocker
                 n_contacts += 1
-                n_released = _remove(blocker, released, n_released)
+                n_released = remove(blocker, released, n_released)
                 counters[COUNT_BLOCKED_ARCS] += 1
                 continue
 
@@ -823,7 +420,7 @@ def settle_sphere(
         if s < best_s:
             best_s, kind = s, _EVENT_BOTTOM
         # A support is released where its normal force falls to zero: on one support the force
-        # is n_z, in a groove see _groove_release_coefficients.
+        # is n_z, in a groove see groove_release_coefficients.
         if m == 1:
             s = entering_root(0.0, u[2], v[2], best_s, 1e-13, 0.0)
             if s < best_s:
@@ -837,21 +434,21 @@ def settle_sphere(
             alpha0, beta0, alpha1, beta1 = 0.0, 0.0, 0.0, 0.0
             if contacts[0] >= 0:
                 c0 = contacts[0]
-                alpha0, beta0 = _normal_z_terms(
+                alpha0, beta0 = normal_z_terms(
                     Q[2], rho, px, py, pz, centers[c0, 0], centers[c0, 1], centers[c0, 2]
                 )
             if contacts[1] >= 0:
                 c1 = contacts[1]
-                alpha1, beta1 = _normal_z_terms(
+                alpha1, beta1 = normal_z_terms(
                     Q[2], rho, px, py, pz, centers[c1, 0], centers[c1, 1], centers[c1, 2]
                 )
-            D, A, B = _groove_release_coefficients(
+            D, A, B = groove_release_coefficients(
                 cos_gamma, u[2], v[2], alpha0, beta0, alpha1, beta1
             )
             s = entering_root(D, A, B, best_s, 1e-13, 0.0)
             if s < best_s:
                 best_s, kind, who = s, _EVENT_RELEASE, 0
-            D, A, B = _groove_release_coefficients(
+            D, A, B = groove_release_coefficients(
                 cos_gamma, u[2], v[2], alpha1, beta1, alpha0, beta0
             )
             s = entering_root(D, A, B, best_s, 1e-13, 0.0)
@@ -859,16 +456,16 @@ def settle_sphere(
                 best_s, kind, who = s, _EVENT_RELEASE, 1
         for wall in range(N_WALLS):
             cid = _wall_id(wall)
-            if _member(cid, contacts, n_contacts):
+            if member(cid, contacts, n_contacts):
                 continue
-            skip = RELEASE_SKIP if _member(cid, released, n_released) else 0.0
+            skip = RELEASE_SKIP if member(cid, released, n_released) else 0.0
             s = wall_arc_root(
                 wall_normals, wall_offsets, wall, Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0],
                 v[1], v[2], r, best_s, 1e-12 * r, skip
             )
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
-        s, hit = _arc_sphere_event(
+        s, hit = arc_sphere_event(
             Q[0],
             Q[1],
             Q[2],
@@ -913,11 +510,11 @@ def settle_sphere(
         elif kind == _EVENT_CONTACT:
             contacts[n_contacts] = who
             n_contacts += 1
-            n_released = _remove(who, released, n_released)
+            n_released = remove(who, released, n_released)
             pending = who
             rejoin = best_s <= RELEASE_SKIP
         elif kind == _EVENT_RELEASE:
-            n_released = _add_released(contacts[who], released, n_released)
+            n_released = add_released(contacts[who], released, n_released)
             if who == 0 and m == 2:
                 contacts[0] = contacts[1]
             n_contacts = m - 1

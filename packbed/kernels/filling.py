@@ -12,9 +12,10 @@ import math
 import numpy as np
 
 from packbed.kernels.container import entry_point
-from packbed.kernels.deposition import FAILED, _start_height, make_workspace, settle_sphere
+from packbed.kernels.deposition import FAILED, make_workspace, settle_sphere
 from packbed.kernels.grid import grid_insert
 from packbed.kernels.jit import kernel
+from packbed.kernels.search import start_height
 
 # Motion models, by the name the API and the config use.
 MOTION_QUASISTATIC = 0
@@ -105,7 +106,7 @@ def deposit(
         else:
             r, c = tabulated_radius(rng, size_cdf, size_values, class_edges)
         px, py = entry_point(rng, r, box)
-        pz = _start_height(px, py, r, grid_sizes, layout, column_top)
+        pz = start_height(px, py, r, grid_sizes, layout, column_top)
         # The motion model's settle step. A second model is a second branch here, calling its own
         # step with these same arguments: each branch must use every array (see settle_sphere),
         # or numba keeps the arrays' reference counts in this loop (measured: 25 increfs).

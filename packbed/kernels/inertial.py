@@ -27,10 +27,8 @@ from packbed.kernels.deposition import (
     COUNT_RANDOM_TIES,
     FAILED,
     ON_BOTTOM,
-    RELEASE_SKIP,
     RESTED,
     STUCK,
-    _arc_sphere_event,
 )
 from packbed.kernels.flight import flight_state, plane_touch_time, sphere_touch_time
 from packbed.kernels.geometry import MAX_CONTACTS, REST, TWO_PI, entering_root, solve_supports
@@ -46,6 +44,8 @@ from packbed.kernels.grid import (
 )
 from packbed.kernels.impact import project_velocity
 from packbed.kernels.jit import kernel
+from packbed.kernels.search import RELEASE_SKIP
+from packbed.kernels.search import arc_sphere_event as _arc_sphere_event
 from packbed.kernels.sliding import (
     EVENT_FAILED,
     EVENT_LIFT_OFF,

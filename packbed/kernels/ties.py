@@ -1,0 +1,112 @@
+"""Decisions the support problem leaves open: the way out of an unstable equilibrium, a released
+support that the new arc would run straight back into, and the mask of the motions found
+blocked at the current point.
+"""
+
+import math
+
+from packbed.kernels.arcs import sphere_arc_coefficients
+from packbed.kernels.container import NO_SUPPORT, wall_reenters
+from packbed.kernels.container import wall_index as _wall_index
+from packbed.kernels.geometry import TWO_PI, subset_bit
+from packbed.kernels.jit import inlined, kernel
+from packbed.kernels.search import RELEASE_SKIP
+
+
+@inlined
+def tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
+    """Direction (vx, vy, vz, decided) out of an unstable equilibrium (gravity balanced by one or
+    two supports), for the arc of unit start vector u (and groove axis a when m = 2).
+
+    On the top of a support (m = 1) or of a groove circle (m = 2) the sphere leaves towards the
+    contacts that carry no load (t: the sum of their normals; e.g. a wall whose plane holds all
+    three centres), as the least perturbation would make it. When t does not decide (decided is
+    False) the direction comes from draw, a uniform random number in [0, 1): the caller draws it
+    only then, so the random stream is the same as if it were drawn here.
+    """
+    if m == 1:
+        dot = tx * ux + ty * uy + tz * uz
+        tx -= dot * ux
+        ty -= dot * uy
+        tz -= dot * uz
+        norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        decided = norm > 1e-9
+        if not decided:
+            phi = TWO_PI * draw
+            tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
+            dot = tx * ux + ty * uy
+            tx -= dot * ux
+            ty -= dot * uy
+            tz -= dot * uz
+            norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        vx, vy, vz = tx / norm, ty / norm, tz / norm
+    else:
+        # Groove: the tangent is axis x u, up to sign.
+        wx = ay * uz - az * uy
+        wy = az * ux - ax * uz
+        wz = ax * uy - ay * ux
+        proj = tx * wx + ty * wy + tz * wz
+        decided = abs(proj) > 1e-9
+        sign = 1.0
+        if not decided:
+            if draw < 0.5:
+                sign = -1.0
+        elif proj < 0.0:
+            sign = -1.0
+        vx, vy, vz = sign * wx, sign * wy, sign * wz
+    return vx, vy, vz, decided
+
+
+@kernel
+def blocking_release(
+    qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, released, n_released, centers, radii, wall_normals,
+    wall_offsets
+):
+    """A support released at this point that the new arc runs straight back into, or NO_SUPPORT.
+
+    The support problem is first order: a released support that the motion leaves at a rate
+    within the separation tolerance (it grazes it) is still entered at second order when the arc
+    curves towards it (h''(0) < 0) and the gap's next zero comes within RELEASE_SKIP, where the
+    event search takes it for the release point itself: such an arc must not be taken.
+    h(s) = D + A cos s + B sin s is the gap along the arc, about 0 at s = 0.
+    """
+    for k in range(n_released):
+        cid = released[k]
+        if cid >= 0:
+            rr = r + radii[cid]
+            D, A, B = sphere_arc_coefficients(
+                qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
+                centers[cid, 0], centers[cid, 1], centers[cid, 2], rr
+            )
+            reenters = (
+                abs(D + A) <= 1e-9 * rr * rr and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP
+            )
+        else:
+            reenters = wall_reenters(
+                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
+                vz, r, RELEASE_SKIP
+            )
+        if reenters:
+            return cid
+    return NO_SUPPORT
+
+
+@inlined
+def forbidden_mask(blocked, n_blocked, contacts, n_contacts):
+    """solve_supports' mask of the blocked subsets (pairs of contact ids) among the contacts."""
+    mask = 0
+    for f in range(n_blocked):
+        ia = -1
+        ib = -1
+        for a in range(n_contacts):
+            if contacts[a] == blocked[f, 0]:
+                ia = a
+            elif contacts[a] == blocked[f, 1]:
+                ib = a
+        if ia < 0:
+            continue
+        if blocked[f, 1] == NO_SUPPORT:
+            mask |= subset_bit(ia, -1)
+        elif ib >= 0:
+            mask |= subset_bit(min(ia, ib), max(ia, ib))
+    return mask
