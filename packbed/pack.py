@@ -58,6 +58,21 @@ def _help(f: dataclasses.Field) -> str:
     return f"{f.metadata['doc']}{unit}; {f.metadata['check'].allowed} ({shown})"
 
 
+def _variant_help(path: str, variant: type) -> str:
+    """A variant option's help: the block's doc, each value it takes with its doc and unit, and
+    the keys left at their defaults."""
+    def unit(g: dataclasses.Field) -> str:
+        return f" [{g.metadata['unit']}]" if g.metadata["unit"] != "1" else ""
+
+    fields = dataclasses.fields(variant)
+    taken = "; ".join(f"{g.name.upper()}: {g.metadata['doc']}{unit(g)}"
+                      for g in fields if g.default is tree.REQUIRED)
+    rest = ", ".join(f"{g.name} = {tree.show(tree.default_of(g))}{unit(g)}"
+                     for g in fields if g.default is not tree.REQUIRED)
+    return (f"{path}: {variant.__doc__.splitlines()[0]} {taken}"
+            + (f"; the other keys at their defaults: {rest}" if rest else ""))
+
+
 def spec_options() -> list[tuple[str, str, dataclasses.Field | type]]:
     """(option, key path, leaf field or variant dataclass) of every option that sets a
     PackingSpec parameter: one per leaf (--radii, --K, --lx, --max-spheres), named by it, and
@@ -88,8 +103,7 @@ def _parser() -> argparse.ArgumentParser:
             parser.add_argument(
                 option, type=_scalar, nargs=len(required),
                 metavar=tuple(g.name.upper() for g in required),
-                help=f"{path}: {leaf.__doc__.splitlines()[0]} (the other keys take their "
-                     "defaults)")
+                help=_variant_help(path, leaf))
         else:
             parser.add_argument(option, type=_scalar,
                                 nargs="+" if leaf.metadata["vector"] else None,
@@ -100,7 +114,8 @@ def _parser() -> argparse.ArgumentParser:
                              "options above but --max-memory)")
     parser.add_argument("--case", type=int, help="--config: the case index (default 0)")
     parser.add_argument("--replica", type=int, help="--config: the replica (default 0)")
-    parser.add_argument("-o", "--output", required=True, metavar="FILE.h5")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.h5",
+                        help="the packing file to write (HDF5), with FILE.xdmf beside it")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing file")
     parser.add_argument("--no-check", action="store_true", help="skip the independent check")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -257,11 +272,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"packbed.pack: {exc}", file=sys.stderr)
         return 2
     counts = packing.status_counts()
+    checked = ("check() passed (no overlap, inside the container, every sphere held)"
+               if report is not None else "not checked (--no-check)")
     print(
         f"{packing.n_spheres} spheres ({', '.join(f'{n} {name}' for name, n in counts.items())}), "
         f"stopped: {packing.stop_reason}, "
         f"{packing.seconds:.2f} s deposition, {time.perf_counter() - started:.2f} s in all; "
-        f"wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
+        f"{checked}; wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
     )
     return 0
 

@@ -20,6 +20,7 @@ from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
 from packbed.kernels import inertial as _inertial
+from packbed.kernels import search as _search
 from packbed.kernels import verify as _verify
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.filling import MOTION_MODELS
@@ -220,7 +221,7 @@ class ConstantAdhesion:
     """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
-    K_wall: float = param(0.0, "sphere-wall adhesion coefficient: 0 or 1", _wall_coefficient)
+    K_wall: float = param(0.0, "sphere-wall adhesion coefficient", _wall_coefficient)
 
     def __post_init__(self):
         tree.check_leaves(self, "adhesion")
@@ -893,7 +894,7 @@ def drop_sphere(
             column_top,
             next_in_cell,
         )
-    z = _dep._start_height(x, y, radius, grid_sizes, layout, column_top)
+    z = _search.start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)

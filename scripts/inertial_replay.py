@@ -27,7 +27,7 @@ import numpy as np
 from packbed import packing as eng
 from packbed.check import check
 from packbed.kernels import deposition as dep
-from packbed.kernels import filling, inertial
+from packbed.kernels import filling, inertial, search
 from packbed.kernels.container import entry_point
 from packbed.kernels.grid import grid_insert
 
@@ -81,7 +81,7 @@ def draw(rng, inputs):
         r, _ = filling.tabulated_radius(rng, inputs["size_cdf"], inputs["size_values"],
                                         inputs["class_edges"])
     px, py = entry_point(rng, r, inputs["box"])
-    pz = dep._start_height(px, py, r, inputs["grid_sizes"], inputs["layout"],
+    pz = search.start_height(px, py, r, inputs["grid_sizes"], inputs["layout"],
                            inputs["column_top"])
     return r, px, py, pz
 

@@ -33,11 +33,8 @@ from packbed.kernels.deposition import (
     COUNT_RANDOM_TIES,
     FAILED,
     ON_BOTTOM,
-    RELEASE_SKIP,
     RESTED,
     STUCK,
-    _arc_sphere_event,
-    _tie_direction,
 )
 from packbed.kernels.flight import flight_state, plane_touch_time, sphere_touch_time
 from packbed.kernels.geometry import MAX_CONTACTS, REST, TWO_PI, entering_root, solve_supports
@@ -53,6 +50,8 @@ from packbed.kernels.grid import (
 )
 from packbed.kernels.impact import project_velocity
 from packbed.kernels.jit import kernel
+from packbed.kernels.search import RELEASE_SKIP
+from packbed.kernels.search import arc_sphere_event as _arc_sphere_event
 from packbed.kernels.sliding import (
     EVENT_FAILED,
     EVENT_LIFT_OFF,
@@ -67,6 +66,7 @@ from packbed.kernels.sliding import (
     slide_on_sphere,
     speed2_coefficients,
 )
+from packbed.kernels.ties import tie_direction as _tie_direction
 
 # The model's parameters, in the workspace's `motion` array.
 # Drag-free: the flight and slide kernels take drag, the circles do not yet (docs/inertial.md).
