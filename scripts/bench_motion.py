@@ -1,6 +1,6 @@
 """Spheres per CPU second of the two motion models on the same bed, side by side in one run.
 
-    taskset -c 0 python scripts/bench_motion.py [--case mono] [--seed 0]
+    taskset -c 0 python scripts/bench_motion.py [--case mono] [--seed 0] [--max-spheres N]
 
 Builds packbed.bench's case (default mono: r = 0.01, K = 0, the unit cube) with
 motion: quasistatic and motion: inertial (released at the top, the paper's choice) in one
@@ -25,10 +25,12 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--case", default="mono", choices=list(CASES))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-spheres", type=int, help="stop both beds after this many spheres")
     args = p.parse_args(argv)
     sizes, k = CASES[args.case]
     for motion in ("quasistatic", "inertial"):
-        spec = PackingSpec(sizes=sizes, adhesion=ConstantAdhesion(k), motion=motion)
+        spec = PackingSpec(sizes=sizes, adhesion=ConstantAdhesion(k), motion=motion,
+                           max_spheres=args.max_spheres)
         build_packing(PackingSpec(sizes=sizes, adhesion=ConstantAdhesion(k), motion=motion,
                                   max_spheres=200), np.random.default_rng(args.seed))
         started = time.process_time()
