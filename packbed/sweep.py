@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from packbed import __version__, parallel
+from packbed import analysis as _analysis
 from packbed import packing as engine
 from packbed.analysis import (
     BAND_ARRAYS,
@@ -627,6 +628,22 @@ def _warm_up(cfg: SweepConfig, cases: list[Case]) -> float:
     return time.perf_counter() - started
 
 
+def _load_kernels(cases: list[Case]) -> float:
+    """Seconds a run takes to load (on a machine's first run: compile) the kernels: a packing
+    of 20 spheres of each case, checked and analysed, none of it a task of the run (a failure
+    is ignored: the case's own packings will report theirs)."""
+    started = time.perf_counter()
+    for case in cases:
+        try:
+            packing = engine.build_packing(
+                dataclasses.replace(case.packing_spec(), max_spheres=20, max_memory=None),
+                np.random.default_rng(0))
+        except engine.DepositionError:
+            continue
+        _analysis.analyse(case, packing, check(packing).contacts)
+    return time.perf_counter() - started
+
+
 def _process_age() -> float:
     """Seconds since this process started (Linux /proc; 0 where unknown): Python, numpy,
     numba and packbed imported, what every rank of a sweep spends before its first packing."""
@@ -945,6 +962,13 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
                              f"{packing.n_spheres} spheres in {packing.seconds:.2f} s\n")
         return parallel.TaskResult(meta=meta, arrays=arrays, work=packing.n_spheres)
 
+    # The kernels are loaded (on a machine's first run: compiled, minutes) before the tasks, so
+    # that no rank's busy time, rate or first packing carries them.
+    say("packbed.sweep: loading the compiled kernels (a first run on a machine compiles them: "
+        "a few minutes)")
+    loaded = _load_kernels(cases)
+    ctx.all_true(True)
+    say(f"packbed.sweep: kernels ready in {_span(loaded)}")
     started = time.perf_counter()
     status, outcome_count = "more", 0
     while status == "more":
