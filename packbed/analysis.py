@@ -33,6 +33,7 @@ from packbed.profiles import (
 from packbed.quantities import of_stage, summarized
 from packbed.stats import summarize
 from packbed.steady import (
+    MIN_CANDIDATE_BANDS,
     band_edges,
     band_figures,
     core_porosity_bands,
@@ -90,6 +91,26 @@ def band_edges_of(case: Case) -> np.ndarray:
     p, m = case.params, margin(case)
     z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.box.height)
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
+
+
+def shallow_bed(case: Case) -> str | None:
+    """Why the case's bed is expected to be too shallow for a steady range (one clause), or None:
+    with no analysis.window.z the window needs MIN_CANDIDATE_BANDS bands between the floor
+    margin and the margin below the bed top (steady.steady_range)."""
+    if case.params.analysis.window.z is not None:
+        return None
+    spec, m = case.packing_spec(), margin(case)
+    top = engine.estimated_bed_height(spec)
+    edges = band_edges_of(case)
+    candidates = int(np.count_nonzero(edges[1:] <= top - m))
+    if candidates >= MIN_CANDIDATE_BANDS:
+        return None
+    need = edges[0] + MIN_CANDIDATE_BANDS * (m / DEFAULT_MARGIN_DIAMETERS) + m
+    return (f"its bed is expected to be about {top:.3g} high, too shallow for a steady range "
+            f"(the window needs a bed top above about {need:.3g}: {MIN_CANDIDATE_BANDS} bands "
+            f"of one largest diameter between the floor margin and {m:.3g} below the top), so "
+            "its porosity will be no bulk value: more spheres (max_spheres, max_solid_volume), "
+            "or analysis.window.z")
 
 
 def result_names(case: Case) -> tuple[str, ...]:

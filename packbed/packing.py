@@ -448,6 +448,14 @@ def estimate_spheres(spec: PackingSpec) -> int:
     return max(1, round(n))
 
 
+def estimated_bed_height(spec: PackingSpec) -> float:
+    """Rough height of the bed of spec (the container's, unless max_spheres or max_solid_volume
+    stop it lower): estimate_spheres at the expected solid fraction over the floor."""
+    volume = estimate_spheres(spec) * spec.sizes.mean_sphere_volume()
+    return min(spec.box.height,
+               volume / (_estimated_fraction(spec) * spec.box.cross_section_area))
+
+
 def _cell_sizes(spec: PackingSpec, class_rmax: np.ndarray) -> np.ndarray:
     """Cell edge of each class grid: _CELL_FACTOR radii, or coarser so that its columns over the
     floor are at most max(_FLOOR_CELLS_MIN, estimated spheres / classes) (a bed that thin has

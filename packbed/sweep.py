@@ -42,6 +42,7 @@ from packbed.analysis import (
     packing_memory,
     result_bytes,
     result_names,
+    shallow_bed,
     stack,
     target_figure,
 )
@@ -713,6 +714,9 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
                       + " (raise max or target_se)")
         for line in adhesion_lines(c):
             print(line)
+        shallow = shallow_bed(c)
+        if shallow is not None:
+            print(f"    WARNING: {shallow}")
     core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))
     longest = max(p.seconds for p in pilots)
     per_rank = max(core_seconds / ranks, longest)

@@ -565,3 +565,15 @@ def test_a_rounds_forced_progress_line_is_not_repeated(capsys):
     progress(1, 100, 10)
     progress(1, 100, 10, force=True)  # the round's end, with nothing new to say
     assert capsys.readouterr().err.count("[1/1] 100.0%") == 1
+
+
+def test_the_dry_run_warns_of_a_bed_too_shallow_for_a_bulk_value():
+    shallow, = expand_cases(load_config("sizes: {radii: [0.01]}\nstopping: {max_spheres: 2000}\n"))
+    message = analysis.shallow_bed(shallow)
+    assert message.startswith("its bed is expected to be about 0.0")
+    assert "too shallow for a steady range" in message
+    deep, = expand_cases(load_config(""))
+    assert analysis.shallow_bed(deep) is None
+    given, = expand_cases(load_config("sizes: {radii: [0.01]}\nstopping: {max_spheres: 2000}\n"
+                                      "analysis: {window: {z: [0.0, 0.02]}}\n"))
+    assert analysis.shallow_bed(given) is None
