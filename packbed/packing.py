@@ -208,11 +208,11 @@ WALL_K_REASON = (
 def _wall_coefficient(value, path):
     """K_wall: 0 or 1 (see WALL_K_REASON)."""
     if not tree.is_number(value) or float(value) not in (0.0, 1.0):
-        raise tree.bad(path, value, _wall_coefficient.allowed)
+        raise tree.bad(path, value, f"{_wall_coefficient.allowed} ({WALL_K_REASON})")
     return float(value)
 
 
-_wall_coefficient.allowed = "0 or 1 (" + WALL_K_REASON + ")"
+_wall_coefficient.allowed = "0 or 1"
 
 
 @dataclass(frozen=True)
@@ -220,7 +220,9 @@ class ConstantAdhesion:
     """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
-    K_wall: float = param(0.0, "sphere-wall adhesion coefficient", _wall_coefficient)
+    K_wall: float = param(0.0, "sphere-wall adhesion coefficient (a value between 0 and 1 "
+                          "would act as 0: against a vertical wall sin(theta) = 1 in eq. (3))",
+                          _wall_coefficient)
 
     def __post_init__(self):
         tree.check_leaves(self, "adhesion")
