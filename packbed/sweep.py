@@ -403,16 +403,29 @@ def _hms(seconds: float) -> str:
 
 
 class Progress:
-    """Progress lines on rank 0: packings done / total, spheres per second, elapsed, ETA."""
+    """Progress lines on rank 0: packings done / total, spheres per second, elapsed, ETA.
 
-    def __init__(self, total: int, prior: int, total_cost: int, *, enabled: bool,
-                 interval: float):
-        self.total, self.prior, self.total_cost = total, prior, total_cost
-        self.enabled, self.interval = enabled, interval
+    One object spans a run's rounds (a replicas: auto sweep has one per batch): elapsed time and
+    rate count from the first round, and with auto cases the total is what is planned so far
+    (up to the cases' max), so a batch's end is not a run's 100 %."""
+
+    def __init__(self, *, enabled: bool, interval: float, auto_max: int | None = None):
+        self.enabled, self.interval, self.auto_max = enabled, interval, auto_max
         self.start = time.perf_counter()
         self.last = -math.inf
         self.shown = -1
-        self.first: tuple[float, int] | None = None  # (time, cost done) at the first line
+        self.total = self.prior = self.total_cost = 0
+        self.work_before = 0  # spheres of the rounds before this one
+        self.first: tuple[float, int] | None = None  # (time, cost done) at the round's first line
+
+    def round(self, total: int, prior: int, total_cost: int) -> None:
+        """A new round: total packings planned, prior of them done before it, its cost."""
+        self.total, self.prior, self.total_cost = total, prior, total_cost
+        self.first, self.shown = None, -1
+
+    def end_round(self, work: int) -> None:
+        """The round's spheres, counted in the rate of the rounds after it."""
+        self.work_before += work
 
     def __call__(self, done: int, work: int, cost: int, *, force: bool = False) -> None:
         now = time.perf_counter()
@@ -424,9 +437,9 @@ class Progress:
             return  # a forced line (a round's end) only when it says something new
         self.last, self.shown = now, done
         elapsed = now - self.start
-        rate = work / elapsed if elapsed > 0 else 0.0
-        # The remaining time from the pace since the first line, not since the start: the first
-        # packings include compiling the kernels (some 20 s on a fresh machine).
+        rate = (self.work_before + work) / elapsed if elapsed > 0 else 0.0
+        # The remaining time from the pace since the round's first line, not its start: the
+        # first packings of a run may wait for a slow rank's kernels.
         eta = "--"
         if self.first is None:
             self.first = (now, cost)
@@ -434,8 +447,13 @@ class Progress:
             pace = (now - self.first[0]) / (cost - self.first[1])
             eta = _hms(pace * (self.total_cost - cost))
         finished = self.prior + done
-        sys.stderr.write(f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%  "
-                         f"{rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  ETA {eta}\n")
+        if self.auto_max is None:
+            count = f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%"
+        else:
+            count = f"[{finished}/{self.total} planned so far, up to {self.auto_max}]"
+            eta += " (this batch)"
+        sys.stderr.write(f"{count}  {rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  "
+                         f"ETA {eta}\n")
         sys.stderr.flush()
 
 
@@ -975,6 +993,9 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     say(f"packbed.sweep: kernels ready in {_span(loaded)}")
     started = time.perf_counter()
     status, outcome_count = "more", 0
+    progress = Progress(enabled=not args.quiet, interval=1.0 if sys.stderr.isatty() else 10.0,
+                        auto_max=(sum(c.replicas for c in cases)
+                                  if any(c.auto for c in cases) else None))
     while status == "more":
         todo = [(by_index[i], r) for i, n in plan.items() for r in range(n) if (i, r) not in have]
         outcome = None
@@ -986,9 +1007,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
                     f"{' to begin with' if any(c.auto for c in cases) else ''}, {len(todo)} "
                     f"to compute on {ctx.size} rank(s); output {args.output}")
             outcome_count += 1
-            progress = Progress(scheduled, scheduled - len(todo), sum(costs),
-                                enabled=not args.quiet,
-                                interval=1.0 if sys.stderr.isatty() else 10.0)
+            progress.round(scheduled, scheduled - len(todo), sum(costs))
             outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
                                          on_progress=progress)
             have.update((case.index, r) for case, r in todo)
@@ -1020,8 +1039,10 @@ class _Rounds:
         """Take a round's outcome; return ("stopped" | "more" | "done", the next plan)."""
         if outcome is not None:
             if outcome.results:
-                progress(len(outcome.results), sum(r.work for r in outcome.results.values()),
-                         sum(costs[t] for t in outcome.results), force=True)
+                work = sum(r.work for r in outcome.results.values())
+                progress(len(outcome.results), work, sum(costs[t] for t in outcome.results),
+                         force=True)
+                progress.end_round(work)
             for t, result in outcome.results.items():
                 self.fresh[todo[t][0].index, todo[t][1]] = (result.meta, result.arrays)
             if self.timings:

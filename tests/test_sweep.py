@@ -561,10 +561,25 @@ def test_a_small_significant_change_is_printed_with_the_digits_of_its_error():
 
 
 def test_a_rounds_forced_progress_line_is_not_repeated(capsys):
-    progress = sweep.Progress(1, 0, 10, enabled=True, interval=10.0)
+    progress = sweep.Progress(enabled=True, interval=10.0)
+    progress.round(1, 0, 10)
     progress(1, 100, 10)
     progress(1, 100, 10, force=True)  # the round's end, with nothing new to say
     assert capsys.readouterr().err.count("[1/1] 100.0%") == 1
+
+
+def test_an_auto_sweeps_progress_counts_across_its_batches(capsys):
+    progress = sweep.Progress(enabled=True, interval=0.0, auto_max=40)
+    progress.round(8, 0, 80)
+    progress(8, 800, 80, force=True)
+    progress.end_round(800)
+    progress.round(11, 8, 30)
+    progress(3, 300, 30, force=True)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("[8/8 planned so far, up to 40]")
+    assert lines[1].startswith("[11/11 planned so far, up to 40]")
+    assert "100.0%" not in "".join(lines)
+    assert all(line.endswith("(this batch)") for line in lines)
 
 
 def test_the_dry_run_warns_of_a_bed_too_shallow_for_a_bulk_value():
