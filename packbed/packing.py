@@ -19,6 +19,8 @@ from packbed.container import RectangularContainer
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
+from packbed.kernels import inertial as _inertial
+from packbed.kernels import search as _search
 from packbed.kernels import verify as _verify
 from packbed.kernels.adhesion import ADHESION_CONSTANT, ADHESION_HAMAKER, hamaker_force_ratio
 from packbed.kernels.filling import MOTION_MODELS
@@ -207,11 +209,11 @@ WALL_K_REASON = (
 def _wall_coefficient(value, path):
     """K_wall: 0 or 1 (see WALL_K_REASON)."""
     if not tree.is_number(value) or float(value) not in (0.0, 1.0):
-        raise tree.bad(path, value, _wall_coefficient.allowed)
+        raise tree.bad(path, value, f"{_wall_coefficient.allowed} ({WALL_K_REASON})")
     return float(value)
 
 
-_wall_coefficient.allowed = "0 or 1 (" + WALL_K_REASON + ")"
+_wall_coefficient.allowed = "0 or 1"
 
 
 @dataclass(frozen=True)
@@ -219,7 +221,9 @@ class ConstantAdhesion:
     """Adhesion coefficients (eq. 3): 0 never sticks, 1 sticks at the first touch."""
 
     K: float = param(0.0, "sphere-sphere adhesion coefficient", tree.number(0.0, 1.0))
-    K_wall: float = param(0.0, "sphere-wall adhesion coefficient", _wall_coefficient)
+    K_wall: float = param(0.0, "sphere-wall adhesion coefficient (a value between 0 and 1 "
+                          "would act as 0: against a vertical wall sin(theta) = 1 in eq. (3))",
+                          _wall_coefficient)
     classes: tuple[int, ...] | None = param(
         None, "size classes (indices into sizes.radii, 0 first; consecutive in size) between "
         "whose spheres K acts; a pair with a sphere of any other class has K = 0 (null: every "
@@ -311,6 +315,42 @@ _memory_size.allowed = ("a number of bytes >= 1, or a string with a unit: kB, MB
                         "(powers of 1000), KiB, MiB, GiB, TiB (powers of 1024)")
 
 
+# Release rules of the inertial model, by the name the config uses.
+RELEASES = {"top": _inertial.RELEASE_AT_TOP, "above_bed": _inertial.RELEASE_ABOVE_BED}
+
+
+@dataclass(frozen=True)
+class InertialMotion:
+    """The inertial model's parameters (motion: inertial; docs/inertial.md)."""
+
+    release: str = param("top", "where a sphere is released at rest: top (the paper's: at the "
+                         "top of the container, so it lands at sqrt(2 g h)), or above_bed "
+                         "(release_height above the highest sphere under it; 0: just above)",
+                         tree.choice(*RELEASES))
+    release_height: float = param(0.0, "release: above_bed: the drop height above the local bed "
+                                  "top (h / d is the model's group)", tree.number(0.0), unit="L")
+    g: float = param(1.0, "gravitational acceleration: sets only the time unit (paths do not "
+                     "depend on it)", tree.number(0.0, lo_open=True), unit="L/T2")
+    rest_energy: float = param(_inertial.REST_ENERGY, "rest rule: a sphere on a statically "
+                               "stable set of contacts with kinetic energy below this fraction "
+                               "of m g r is at rest", tree.number(0.0))
+    collapse_rate: float = param(_inertial.COLLAPSE_RATE, "collapse rule: a contact left after "
+                                 "an impact slower than this times sqrt(g r) is kept",
+                                 tree.number(0.0))
+
+    def __post_init__(self):
+        tree.check_leaves(self, "inertial")
+        if self.release != "above_bed" and self.release_height != 0.0:
+            raise tree.bad("inertial.release_height", self.release_height,
+                           "0 unless inertial.release is above_bed")
+
+    def workspace(self) -> tuple:
+        """The inertial settle step's workspace with these parameters."""
+        return _inertial.make_inertial_workspace(
+            g=self.g, rest_energy=self.rest_energy, release_mode=RELEASES[self.release],
+            release_height=self.release_height, collapse_rate=self.collapse_rate)
+
+
 Sizes = DiscreteSizes | LogNormalSizes
 Adhesion = ConstantAdhesion | HamakerAdhesion
 
@@ -336,17 +376,23 @@ class PackingSpec:
                                        "takes more is a failure", tree.integer(1),
                                        group="stopping")
     motion: str = param("quasistatic", "the motion model that settles each sphere: "
-                        "quasistatic (steepest-descent rolling, docs/model.md)",
+                        "quasistatic (steepest-descent rolling, docs/model.md) or inertial "
+                        "(eqs. 4-5 with inertia, docs/inertial.md)",
                         tree.choice(*MOTION_MODELS))
+    inertial: InertialMotion = block(InertialMotion, "the inertial model (motion: inertial)",
+                                     when=("motion", "inertial"))
     max_memory: int | None = param(None, "refuse a packing whose estimated memory is above "
                                    "this (the memory available is always a limit)",
                                    tree.optional(_memory_size), unit="bytes", sweep=False,
                                    group="stopping")
 
     def __post_init__(self):
-        for name in ("sizes", "box", "adhesion"):
+        for name in ("sizes", "box", "adhesion", "inertial"):
             tree.check_block(self, name, getattr(self, name))
         tree.check_leaves(self, "")
+        if self.motion != "inertial" and self.inertial != InertialMotion():
+            raise tree.bad("inertial", self.inertial,
+                           "its defaults unless motion is inertial")
         classes = getattr(self.adhesion, "classes", None)
         if classes is not None:
             radii = getattr(self.sizes, "radii", ())
@@ -474,6 +520,14 @@ def estimate_spheres(spec: PackingSpec) -> int:
     return max(1, round(n))
 
 
+def estimated_bed_height(spec: PackingSpec) -> float:
+    """Rough height of the bed of spec (the container's, unless max_spheres or max_solid_volume
+    stop it lower): estimate_spheres at the expected solid fraction over the floor."""
+    volume = estimate_spheres(spec) * spec.sizes.mean_sphere_volume()
+    return min(spec.box.height,
+               volume / (_estimated_fraction(spec) * spec.box.cross_section_area))
+
+
 def _cell_sizes(spec: PackingSpec, class_rmax: np.ndarray) -> np.ndarray:
     """Cell edge of each class grid: _CELL_FACTOR radii, or coarser so that its columns over the
     floor are at most max(_FLOOR_CELLS_MIN, estimated spheres / classes) (a bed that thin has
@@ -505,6 +559,7 @@ def _kernel_inputs(spec: PackingSpec) -> dict[str, np.ndarray | int]:
         "box": box, "wall_normals": wall_normals, "wall_offsets": wall_offsets,
         "grid_sizes": grid_sizes, "layout": layout, "head": head, "column_top": column_top,
         "grow_at": _grow_height(spec, _grid.covered_height(grid_sizes, layout)),
+        "inertial_workspace": spec.inertial.workspace() if spec.motion == "inertial" else None,
     }
 
 
@@ -704,7 +759,7 @@ def _deposit_arguments(
         inputs["wall_offsets"], inputs["grid_sizes"], inputs["layout"], inputs["head"],
         inputs["column_top"], bed["next_in_cell"], inputs["grow_at"], solid_volume,
         spec.max_solid_volume or 0.0, spec.max_overflows, overflows, counters,
-        spec.max_events_per_sphere,
+        spec.max_events_per_sphere, inputs["inertial_workspace"],
     )
 
 
@@ -801,8 +856,29 @@ def build_packing(
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
             "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
             "level_snaps": int(counters[_dep.COUNT_LEVEL_SNAPS]),
+            **_inertial_counters(inputs["inertial_workspace"]),
         },
     )
+
+
+# The inertial model's counters in Packing.counters, by name (docs/inertial.md).
+INERTIAL_COUNTERS = {
+    "impacts": _inertial.COUNT_IMPACTS,
+    "lift_offs": _inertial.COUNT_LIFT_OFFS,
+    "turns": _inertial.COUNT_TURNS,
+    "rest_rule": _inertial.COUNT_REST_RULE,
+    "integrated_slides": _inertial.COUNT_PENDULUM,
+    "collapse_rule": _inertial.COUNT_COLLAPSE,
+    "held_by_adhesion": _inertial.COUNT_HELD,
+}
+
+
+def _inertial_counters(workspace) -> dict:
+    """The inertial model's counters of a build (none for the quasi-static model)."""
+    if workspace is None:
+        return {}
+    counts = workspace[_inertial.WORKSPACE_COUNTERS]
+    return {name: int(counts[k]) for name, k in INERTIAL_COUNTERS.items()}
 
 
 @dataclass(frozen=True)
@@ -863,7 +939,7 @@ def drop_sphere(
             column_top,
             next_in_cell,
         )
-    z = _dep._start_height(x, y, radius, grid_sizes, layout, column_top)
+    z = _search.start_height(x, y, radius, grid_sizes, layout, column_top)
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from packbed import __version__, parallel
+from packbed import analysis as _analysis
 from packbed import packing as engine
 from packbed.analysis import (
     BAND_ARRAYS,
@@ -41,6 +42,7 @@ from packbed.analysis import (
     packing_memory,
     result_bytes,
     result_names,
+    shallow_bed,
     stack,
     target_figure,
 )
@@ -401,16 +403,29 @@ def _hms(seconds: float) -> str:
 
 
 class Progress:
-    """Progress lines on rank 0: packings done / total, spheres per second, elapsed, ETA."""
+    """Progress lines on rank 0: packings done / total, spheres per second, elapsed, ETA.
 
-    def __init__(self, total: int, prior: int, total_cost: int, *, enabled: bool,
-                 interval: float):
-        self.total, self.prior, self.total_cost = total, prior, total_cost
-        self.enabled, self.interval = enabled, interval
+    One object spans a run's rounds (a replicas: auto sweep has one per batch): elapsed time and
+    rate count from the first round, and with auto cases the total is what is planned so far
+    (up to the cases' max), so a batch's end is not a run's 100 %."""
+
+    def __init__(self, *, enabled: bool, interval: float, auto_max: int | None = None):
+        self.enabled, self.interval, self.auto_max = enabled, interval, auto_max
         self.start = time.perf_counter()
         self.last = -math.inf
         self.shown = -1
-        self.first: tuple[float, int] | None = None  # (time, cost done) at the first line
+        self.total = self.prior = self.total_cost = 0
+        self.work_before = 0  # spheres of the rounds before this one
+        self.first: tuple[float, int] | None = None  # (time, cost done) at the round's first line
+
+    def round(self, total: int, prior: int, total_cost: int) -> None:
+        """A new round: total packings planned, prior of them done before it, its cost."""
+        self.total, self.prior, self.total_cost = total, prior, total_cost
+        self.first, self.shown = None, -1
+
+    def end_round(self, work: int) -> None:
+        """The round's spheres, counted in the rate of the rounds after it."""
+        self.work_before += work
 
     def __call__(self, done: int, work: int, cost: int, *, force: bool = False) -> None:
         now = time.perf_counter()
@@ -422,9 +437,9 @@ class Progress:
             return  # a forced line (a round's end) only when it says something new
         self.last, self.shown = now, done
         elapsed = now - self.start
-        rate = work / elapsed if elapsed > 0 else 0.0
-        # The remaining time from the pace since the first line, not since the start: the first
-        # packings include compiling the kernels (some 20 s on a fresh machine).
+        rate = (self.work_before + work) / elapsed if elapsed > 0 else 0.0
+        # The remaining time from the pace since the round's first line, not its start: the
+        # first packings of a run may wait for a slow rank's kernels.
         eta = "--"
         if self.first is None:
             self.first = (now, cost)
@@ -432,8 +447,13 @@ class Progress:
             pace = (now - self.first[0]) / (cost - self.first[1])
             eta = _hms(pace * (self.total_cost - cost))
         finished = self.prior + done
-        sys.stderr.write(f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%  "
-                         f"{rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  ETA {eta}\n")
+        if self.auto_max is None:
+            count = f"[{finished}/{self.total}] {100.0 * finished / self.total:5.1f}%"
+        else:
+            count = f"[{finished}/{self.total} planned so far, up to {self.auto_max}]"
+            eta += " (this batch)"
+        sys.stderr.write(f"{count}  {rate:,.0f} spheres/s  elapsed {_hms(elapsed)}  "
+                         f"ETA {eta}\n")
         sys.stderr.flush()
 
 
@@ -627,6 +647,22 @@ def _warm_up(cfg: SweepConfig, cases: list[Case]) -> float:
     return time.perf_counter() - started
 
 
+def _load_kernels(cases: list[Case]) -> float:
+    """Seconds a run takes to load (on a machine's first run: compile) the kernels: a packing
+    of 20 spheres of each case, checked and analysed, none of it a task of the run (a failure
+    is ignored: the case's own packings will report theirs)."""
+    started = time.perf_counter()
+    for case in cases:
+        try:
+            packing = engine.build_packing(
+                dataclasses.replace(case.packing_spec(), max_spheres=20, max_memory=None),
+                np.random.default_rng(0))
+        except engine.DepositionError:
+            continue
+        _analysis.analyse(case, packing, check(packing).contacts)
+    return time.perf_counter() - started
+
+
 def _process_age() -> float:
     """Seconds since this process started (Linux /proc; 0 where unknown): Python, numpy,
     numba and packbed imported, what every rank of a sweep spends before its first packing."""
@@ -641,23 +677,26 @@ def _process_age() -> float:
 
 
 def _dry_run(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case], ranks: int,
-             verbose: bool) -> None:
+             verbose: bool) -> str | None:
     """--dry-run: every rank of the run times its own pilots at once, so ranks that share a
     node's cores and memory are timed as they will run; rank 0 prints the means."""
     imports = _process_age()
     warm = _warm_up(cfg, cases)
     measured = ctx.gather((imports, warm, [pilot(cfg, c) for c in cases]))
     if ctx.is_root:
+        # Every rank builds the same pilot packings (the same seeds): their times are averaged,
+        # and a replicas: auto figure is that of one rank's pilot (rank 0's; all are equal).
         pilots = [dataclasses.replace(
-            mine, seconds=float(np.mean([m[2][k].seconds for m in measured])),
-            packings=sum(m[2][k].packings for m in measured))
+            mine, seconds=float(np.mean([m[2][k].seconds for m in measured])))
             for k, mine in enumerate(measured[0][2])]
-        _print_dry_run(cfg, cases, pilots, max(m[0] for m in measured),
-                       max(m[1] for m in measured), ranks, verbose, ctx.size)
+        return _print_dry_run(cfg, cases, pilots, max(m[0] for m in measured),
+                              max(m[1] for m in measured), ranks, verbose, ctx.size)
+    return None
 
 
 def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imports: float,
-                   warm: float, ranks: int, verbose: bool, timed_on: int) -> None:
+                   warm: float, ranks: int, verbose: bool, timed_on: int) -> str | None:
+    """Print the dry run's report; return the memory refusal the run would meet (None: none)."""
     estimates = [estimate_spheres(c) for c in cases]
     counts = [c.replicas if p.replicas is None else p.replicas
               for c, p in zip(cases, pilots, strict=True)]
@@ -693,12 +732,16 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
                       + " (raise max or target_se)")
         for line in adhesion_lines(c):
             print(line)
+        shallow = shallow_bed(c)
+        if shallow is not None:
+            print(f"    WARNING: {shallow}")
     core_seconds = sum(n * p.seconds for n, p in zip(counts, pilots, strict=True))
     longest = max(p.seconds for p in pilots)
     per_rank = max(core_seconds / ranks, longest)
     cores = os.cpu_count() or 1
     on = f" on {timed_on} ranks at once" if timed_on > 1 else ""
-    print(f"time, calibrated on this machine from {sum(p.packings for p in pilots)} pilot "
+    timed = sum(p.packings for p in pilots) * timed_on
+    print(f"time, calibrated on this machine from {timed} pilot "
           f"packing(s) timed now{on}: about {_span(core_seconds)} of compute in all; on {ranks} "
           f"rank(s) about {math.ceil(n_packings / ranks)} packings and {_span(per_rank)} per "
           f"rank (the longest packing: {_span(longest)}), plus {_span(imports + warm)} "
@@ -723,8 +766,9 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
           + f": {format_bytes(per_rank)} per rank, {format_bytes(per_rank * ranks)} for "
           f"{ranks} rank(s) on one node; rank 0 then assembles each case's results: up to "
           f"{format_bytes(assembly)}; available here: "
-          f"{'unknown' if available is None else format_bytes(available)}"
-          + (f"; refused: {problem}" if problem else ""))
+          f"{'unknown' if available is None else format_bytes(available)}")
+    if problem:
+        print(f"REFUSED: {problem} (the run would stop here, before any work)")
     order = sorted(((e, c.index, c, n) for c, e, n in zip(cases, estimates, counts,
                                                            strict=True)),
                    key=lambda t: (-t[0], t[1]))
@@ -736,6 +780,7 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
         else:
             print(f"  case {c.index} replicas 0..{n - 1}  seeds "
                   f"[{cfg.base_seed}, {c.index}, 0..{n - 1}]")
+    return problem
 
 
 # ---------------------------------------------------------------------------------------------
@@ -878,8 +923,8 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
             sys.stderr.write(f"packbed.sweep: error{where}: {message}\n")
         return EXIT_USAGE
     if args.dry_run:
-        _dry_run(ctx, cfg, cases, args.ranks or ctx.size, args.verbose)
-        return EXIT_OK
+        refused = _dry_run(ctx, cfg, cases, args.ranks or ctx.size, args.verbose)
+        return ctx.bcast_int(EXIT_USAGE if refused else EXIT_OK)
 
     args.output = args.output or _default_output(args.config)
     fingerprint = config_fingerprint(cfg)
@@ -939,8 +984,18 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
                              f"{packing.n_spheres} spheres in {packing.seconds:.2f} s\n")
         return parallel.TaskResult(meta=meta, arrays=arrays, work=packing.n_spheres)
 
+    # The kernels are loaded (on a machine's first run: compiled, minutes) before the tasks, so
+    # that no rank's busy time, rate or first packing carries them.
+    say("packbed.sweep: loading the compiled kernels (a first run on a machine compiles them: "
+        "a few minutes)")
+    loaded = _load_kernels(cases)
+    ctx.all_true(True)
+    say(f"packbed.sweep: kernels ready in {_span(loaded)}")
     started = time.perf_counter()
     status, outcome_count = "more", 0
+    progress = Progress(enabled=not args.quiet, interval=1.0 if sys.stderr.isatty() else 10.0,
+                        auto_max=(sum(c.replicas for c in cases)
+                                  if any(c.auto for c in cases) else None))
     while status == "more":
         todo = [(by_index[i], r) for i, n in plan.items() for r in range(n) if (i, r) not in have]
         outcome = None
@@ -952,9 +1007,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
                     f"{' to begin with' if any(c.auto for c in cases) else ''}, {len(todo)} "
                     f"to compute on {ctx.size} rank(s); output {args.output}")
             outcome_count += 1
-            progress = Progress(scheduled, scheduled - len(todo), sum(costs),
-                                enabled=not args.quiet,
-                                interval=1.0 if sys.stderr.isatty() else 10.0)
+            progress.round(scheduled, scheduled - len(todo), sum(costs))
             outcome = parallel.run_tasks(ctx, costs, compute, stop_requested=stop,
                                          on_progress=progress)
             have.update((case.index, r) for case, r in todo)
@@ -986,8 +1039,10 @@ class _Rounds:
         """Take a round's outcome; return ("stopped" | "more" | "done", the next plan)."""
         if outcome is not None:
             if outcome.results:
-                progress(len(outcome.results), sum(r.work for r in outcome.results.values()),
-                         sum(costs[t] for t in outcome.results), force=True)
+                work = sum(r.work for r in outcome.results.values())
+                progress(len(outcome.results), work, sum(costs[t] for t in outcome.results),
+                         force=True)
+                progress.end_round(work)
             for t, result in outcome.results.items():
                 self.fresh[todo[t][0].index, todo[t][1]] = (result.meta, result.arrays)
             if self.timings:
@@ -1068,10 +1123,10 @@ def _finish(cfg, cases, args, argv, ctx, store, rounds, plan, status, wall, stop
     if status == "stopped":
         more = " so far" if any(c.auto for c in cases) else ""
         removed = stop.remove_honoured_file()
-        note = f" (the stop file {removed} is removed)" if removed is not None else ""
+        cause = "a signal" if removed is None else f"its stop file {removed} (now removed)"
         sys.stderr.write(
-            f"packbed.sweep: stopped by a signal with {total - rounds.missing} of {total} "
-            f"packings{more} saved in {store.directory}; resume with{note}:\n"
+            f"packbed.sweep: stopped by {cause} with {total - rounds.missing} of {total} "
+            f"packings{more} saved in {store.directory}; resume with:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
     empty = _write_output(cfg, cases, args, argv, ctx, store, rounds, plan, wall)

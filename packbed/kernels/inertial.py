@@ -17,7 +17,13 @@ import math
 import numpy as np
 
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
-from packbed.kernels.container import N_WALLS, NO_SUPPORT, wall_arc_coefficients, wall_gap
+from packbed.kernels.container import (
+    N_WALLS,
+    NO_SUPPORT,
+    wall_arc_coefficients,
+    wall_gap,
+    wall_parallel,
+)
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.deposition import (
@@ -27,10 +33,8 @@ from packbed.kernels.deposition import (
     COUNT_RANDOM_TIES,
     FAILED,
     ON_BOTTOM,
-    RELEASE_SKIP,
     RESTED,
     STUCK,
-    _arc_sphere_event,
 )
 from packbed.kernels.flight import flight_state, plane_touch_time, sphere_touch_time
 from packbed.kernels.geometry import MAX_CONTACTS, REST, TWO_PI, entering_root, solve_supports
@@ -46,6 +50,8 @@ from packbed.kernels.grid import (
 )
 from packbed.kernels.impact import project_velocity
 from packbed.kernels.jit import kernel
+from packbed.kernels.search import RELEASE_SKIP
+from packbed.kernels.search import arc_sphere_event as _arc_sphere_event
 from packbed.kernels.sliding import (
     EVENT_FAILED,
     EVENT_LIFT_OFF,
@@ -60,6 +66,7 @@ from packbed.kernels.sliding import (
     slide_on_sphere,
     speed2_coefficients,
 )
+from packbed.kernels.ties import tie_direction as _tie_direction
 
 # The model's parameters, in the workspace's `motion` array.
 # Drag-free: the flight and slide kernels take drag, the circles do not yet (docs/inertial.md).
@@ -85,9 +92,13 @@ COUNT_TURNS = 2  # turning points on a circle
 COUNT_REST_RULE = 3  # rests reached with kinetic energy left (the rest rule fired)
 COUNT_PENDULUM = 4  # slides integrated (sideways velocity on one support)
 COUNT_COLLAPSE = 5  # contacts kept by the collapse rule
-N_INERTIAL_COUNTERS = 6
+COUNT_HELD = 6  # rests held by adhesion pulls on three contacts (recorded as stuck)
+N_INERTIAL_COUNTERS = 7
+# Where the parameters and the counters are in the workspace (make_inertial_workspace).
+WORKSPACE_MOTION = 8
+WORKSPACE_COUNTERS = 9
 
-# A sphere or wall within TOUCH_TOL radii of the moving sphere touches it at an event point.
+# A sphere or wall within TOUCH_TOL of the smaller radius touches it at an event point.
 TOUCH_TOL = 1e-9
 # Support-problem tolerances: forces and normal accelerations in units of g; a velocity within
 # PLANAR_TOL of the vertical plane through the normal is put into it (a closed-form circle).
@@ -95,6 +106,11 @@ CARRY_TOL = 1e-10
 # A contact whose gap grows faster than SEPARATION_TOL (|v| + sqrt(g r)) leaves at first order.
 SEPARATION_TOL = 1e-10
 PLANAR_TOL = 1e-9
+# A circle along a wall is snapped parallel to it if that moves its start by at most this
+# fraction of r (a tenth of the contact tolerance).
+WALL_SNAP_U_INERTIAL = 1e-10
+# A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
+REST_SPEED = 1e-12
 # Obstacles gathered for one integrated slide (spheres within reach of the support).
 OBSTACLE_CAPACITY = 4096
 
@@ -126,70 +142,96 @@ def make_inertial_workspace(g=9.81, rest_energy=REST_ENERGY, release_mode=0,
 def carrying_supports(n, count, curv, pull, g, excluded, separating):
     """Which contacts carry a sphere moving tangentially to them, and its acceleration.
 
-    With a0 = -g e_z - sum_k pull_k n_k (gravity and every adhesion pull), the pushes N_k >= 0
-    and the normal accelerations w_k = curv_k + n_k . a >= 0 of the gaps (curv_k = |v|^2 / rho_k
-    for a sphere, 0 for a plane) are complementary, a = a0 + sum N_k n_k. Returns (m, i0, i1,
-    ax, ay, az): m = 0 (flight), 1 or 2 carrying contacts (indices i0, i1), or -1 if no subset
-    passes (degenerate input). Contacts in the bit mask excluded (just lifted off) carry not;
-    those in separating (leaving at first order, n_k . v > 0) take no part at all.
+    A contact either carries (active: push N_k >= 0 and its adhesion pull pull_k, so the net
+    contact force f_k = N_k - pull_k >= -pull_k, and the gap's normal acceleration
+    w_k = curv_k + n_k . a = 0) or is leaving (no push, no pull, w_k >= 0), with curv_k =
+    |v|^2 / rho_k for a sphere, 0 for a plane and a = -g e_z + sum_active f_k n_k. A contact
+    that is not carrying exerts no pull: its push is zero, so it lifts off (an earlier form
+    that kept every pull let the pulls of leaving spheres press the sphere into a side wall,
+    which then "carried" it alone, and the motion was computed about no sphere at all). Side
+    walls carry no weight (horizontal normals: f_k = 0). Returns (m, i0, i1,
+    i2, ax, ay, az): m = 0 (flight), 1, 2 or 3 carrying contacts (indices i0, i1, i2; three
+    hold it with a = 0), or -1 if no subset passes (degenerate input). Contacts in the bit masks
+    excluded (just lifted off) and separating (leaving at first order, n_k . v > 0) take no
+    part.
     """
     tol = CARRY_TOL * g
-    a0x, a0y, a0z = 0.0, 0.0, -g
-    for k in range(count):
-        if not separating & (1 << k):
-            a0x -= pull[k] * n[k, 0]
-            a0y -= pull[k] * n[k, 1]
-            a0z -= pull[k] * n[k, 2]
+    skip = separating | excluded
     ok = True
     for k in range(count):
-        if not separating & (1 << k):
-            ok = ok and curv[k] + n[k, 0] * a0x + n[k, 1] * a0y + n[k, 2] * a0z >= -tol
+        if not skip & (1 << k):
+            ok = ok and curv[k] - g * n[k, 2] >= -tol
     if ok:
-        return 0, -1, -1, a0x, a0y, a0z
+        return 0, -1, -1, -1, 0.0, 0.0, -g
     for i in range(count):
-        if (excluded | separating) & (1 << i):
+        if skip & (1 << i):
             continue
-        ni = -(curv[i] + n[i, 0] * a0x + n[i, 1] * a0y + n[i, 2] * a0z)
-        if ni <= tol:
+        fi = -(curv[i] - g * n[i, 2])
+        if fi + pull[i] <= tol:
             continue
-        ax, ay, az = a0x + ni * n[i, 0], a0y + ni * n[i, 1], a0z + ni * n[i, 2]
+        ax, ay, az = fi * n[i, 0], fi * n[i, 1], -g + fi * n[i, 2]
         ok = True
         for k in range(count):
-            if k != i and not separating & (1 << k):
+            if k != i and not skip & (1 << k):
                 ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
         if ok:
-            return 1, i, -1, ax, ay, az
+            return 1, i, -1, -1, ax, ay, az
     for i in range(count):
         for j in range(i + 1, count):
-            if (excluded | separating) & ((1 << i) | (1 << j)):
+            if skip & ((1 << i) | (1 << j)):
                 continue
             c = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
             det = 1.0 - c * c
             if det < 1e-14:
                 continue
-            bi = -(curv[i] + n[i, 0] * a0x + n[i, 1] * a0y + n[i, 2] * a0z)
-            bj = -(curv[j] + n[j, 0] * a0x + n[j, 1] * a0y + n[j, 2] * a0z)
+            bi = -(curv[i] - g * n[i, 2])
+            bj = -(curv[j] - g * n[j, 2])
             fi = (bi - c * bj) / det
             fj = (bj - c * bi) / det
-            if fi <= tol or fj <= tol:
+            if fi + pull[i] <= tol or fj + pull[j] <= tol:
                 continue
-            ax = a0x + fi * n[i, 0] + fj * n[j, 0]
-            ay = a0y + fi * n[i, 1] + fj * n[j, 1]
-            az = a0z + fi * n[i, 2] + fj * n[j, 2]
+            ax = fi * n[i, 0] + fj * n[j, 0]
+            ay = fi * n[i, 1] + fj * n[j, 1]
+            az = -g + fi * n[i, 2] + fj * n[j, 2]
             ok = True
             for k in range(count):
-                if k != i and k != j and not separating & (1 << k):
+                if k != i and k != j and not skip & (1 << k):
                     ok = ok and curv[k] + n[k, 0] * ax + n[k, 1] * ay + n[k, 2] * az >= -tol
             if ok:
-                return 2, i, j, ax, ay, az
-    return -1, -1, -1, a0x, a0y, a0z
+                return 2, i, j, -1, ax, ay, az
+    # Three contacts holding it at rest (a = 0), which may need their pulls (held by adhesion
+    # on contacts that could not hold it by their pushes alone): sum f_k n_k = g e_z.
+    for i in range(count):
+        for j in range(i + 1, count):
+            for k in range(j + 1, count):
+                if skip & ((1 << i) | (1 << j) | (1 << k)):
+                    continue
+                # Cramer's rule with the columns n_i, n_j, n_k and the right-hand side g e_z.
+                cx = n[j, 1] * n[k, 2] - n[j, 2] * n[k, 1]
+                cy = n[j, 2] * n[k, 0] - n[j, 0] * n[k, 2]
+                cz = n[j, 0] * n[k, 1] - n[j, 1] * n[k, 0]
+                det = n[i, 0] * cx + n[i, 1] * cy + n[i, 2] * cz
+                if abs(det) < 1e-12:
+                    continue
+                fi = g * cz / det
+                fj = g * (n[k, 0] * n[i, 1] - n[k, 1] * n[i, 0]) / det
+                fk = g * (n[i, 0] * n[j, 1] - n[i, 1] * n[j, 0]) / det
+                if fi + pull[i] >= -tol and fj + pull[j] >= -tol and fk + pull[k] >= -tol:
+                    ok = True
+                    for q in range(count):
+                        if q != i and q != j and q != k and not skip & (1 << q):
+                            ok = ok and curv[q] >= -tol
+                    if ok:
+                        return 3, i, j, k, 0.0, 0.0, 0.0
+    return -1, -1, -1, -1, 0.0, 0.0, -g
 
 
 @kernel
 def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_cell,
               wall_normals, wall_offsets, contacts):
-    """Contacts of a sphere at p (within TOUCH_TOL radii) into contacts; returns their number,
-    or -1 when there are more than MAX_CONTACTS."""
+    """Contacts of a sphere at p (gap within TOUCH_TOL of the smaller radius, as check() takes
+    it; a wall: of r) into contacts; returns their number, or -1 when there are more than
+    MAX_CONTACTS."""
     count = 0
     tol = TOUCH_TOL * r
     for c in range(grid_sizes.shape[0]):
@@ -204,7 +246,8 @@ def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_c
                     j = head[base + iy]
                     while j >= 0:
                         dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
-                        if math.sqrt(dx * dx + dy * dy + dz * dz) - r - radii[j] <= tol:
+                        gap = math.sqrt(dx * dx + dy * dy + dz * dz) - r - radii[j]
+                        if gap <= TOUCH_TOL * min(r, radii[j]):  # as check() measures it
                             if count == MAX_CONTACTS:
                                 return -1
                             contacts[count] = j
@@ -407,10 +450,21 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             if cid == lifted:
                 excluded |= 1 << a
         lifted = NO_SUPPORT - 100
-        m, i0, i1, ax, ay, az = carrying_supports(normals, n_c, curv, pull, g, excluded,
-                                                  separating)
+        m, i0, i1, i2, ax, ay, az = carrying_supports(normals, n_c, curv, pull, g, excluded,
+                                                      separating)
         if m < 0:
             state = FAILED
+            continue
+        if (m == 1 or m == 2) and contacts[i0] < 0 and (m == 1 or contacts[i1] < 0):
+            # Only side walls carry (holding it by their pulls, f_k = 0): a flight along them.
+            m, ax, ay, az = 0, 0.0, 0.0, -g
+        if m == 3:
+            # At rest on three contacts that hold it only with their adhesion pulls (eq. 5; the
+            # rest rule above found it not statically stable on their pushes): held by
+            # adhesion, recorded as stuck to the first.
+            supports[0], supports[1], supports[2] = contacts[i0], contacts[i1], contacts[i2]
+            icounters[COUNT_HELD] += 1
+            state = STUCK
             continue
         if m == 0:
             # Flight to the floor, a wall or a sphere.
@@ -429,6 +483,10 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         sphere = first if first >= 0 else second
         cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
         speed = math.sqrt(v2)
+        if speed <= REST_SPEED * math.sqrt(g * r):
+            # A velocity left by rounding (impacts on several contacts): at rest, so that the
+            # tie rule below, not the sign of the rounding, says where it goes.
+            vx, vy, vz, v2, speed = 0.0, 0.0, 0.0, 0.0, 0.0
         gx, gy, gz = 0.0, 0.0, 0.0  # the groove's axis (m == 2)
         if m == 1:
             # One support: the vertical plane through the normal holds the path if v does.
@@ -496,20 +554,45 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             if direction < 0.0:
                 tx, ty, tz = -tx, -ty, -tz
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
-        if tn <= 1e-9 * g and speed == 0.0:
-            # An unstable equilibrium (exactly on top of a support or a groove circle): leave
-            # it in a random direction from the packing's stream.
-            counters[COUNT_RANDOM_TIES] += 1
-            phi = TWO_PI * rng.random()
-            tx, ty, tz = math.cos(phi), math.sin(phi), 0.0
-            if m == 2:
-                tx, ty, tz = gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux
-                if phi < math.pi:
-                    tx, ty, tz = -tx, -ty, -tz
+        if speed == 0.0 and (tn if m == 1 else abs(ax * tx + ay * ty + az * tz)) <= (
+                CARRY_TOL * g):
+            # An unstable equilibrium (on top of a support or of a groove circle, at rest): it
+            # leaves away from the contacts that carry no load (a wall whose plane holds the
+            # centres), as the quasi-static model does, else in a random direction from the
+            # packing's stream (deposition._tie_direction).
+            ox, oy, oz = 0.0, 0.0, 0.0
+            for a in range(n_c):
+                if a != i0 and not (m == 2 and a == i1):
+                    ox += normals[a, 0]
+                    oy += normals[a, 1]
+                    oz += normals[a, 2]
+            tx, ty, tz, decided = _tie_direction(m, ux, uy, uz, gx, gy, gz, ox, oy, oz, 0.0)
+            if not decided:
+                counters[COUNT_RANDOM_TIES] += 1
+                tx, ty, tz, _ = _tie_direction(m, ux, uy, uz, gx, gy, gz, ox, oy, oz,
+                                               rng.random())
         dot = tx * ux + ty * uy + tz * uz
         tx, ty, tz = tx - dot * ux, ty - dot * uy, tz - dot * uz
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
         wx, wy, wz = tx / tn, ty / tn, tz / tn
+        # A wall the sphere touches while the circle runs along it within rounding (the
+        # support's centre in the same wall plane) gets the circle exactly parallel to it, as in
+        # the quasi-static model: else the drift closes on the wall at s ~ 1e-6, event after
+        # event.
+        # The circle's start vector u is first put into the wall plane when that moves the
+        # start point by at most WALL_SNAP_U_INERTIAL r (the support's centre may lie 1e-13 off
+        # the plane, so that |n . u| ~ 1e-11 is beyond wall_parallel's 1e-12).
+        for w in range(N_WALLS):
+            nu = wall_normals[w, 0] * ux + wall_normals[w, 1] * uy + wall_normals[w, 2] * uz
+            if (nu != 0.0 and abs(nu) * rho <= WALL_SNAP_U_INERTIAL * r
+                    and abs(wall_gap(wall_normals, wall_offsets, w, px, py, pz, r)) <= (
+                        TOUCH_TOL * r)):
+                ux, uy, uz = (ux - nu * wall_normals[w, 0], uy - nu * wall_normals[w, 1],
+                              uz - nu * wall_normals[w, 2])
+                un = math.sqrt(ux * ux + uy * uy + uz * uz)
+                ux, uy, uz = ux / un, uy / un, uz / un
+            ux, uy, uz, wx, wy, wz = wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r,
+                                                   ux, uy, uz, wx, wy, wz)
         # Events along the circle: turning point and lift-off, floor, walls, spheres.
         d_s, a_s, b_s = speed2_coefficients(v2, g, rho, uz, wz)
         if m == 1:
