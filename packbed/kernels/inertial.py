@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
+from packbed.kernels.contact_lists import member as _member
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
@@ -331,14 +332,6 @@ def _gather_obstacles(cx, cy, cz, reach_out, support, r, centers, radii, grid_si
                             count += 1
                         j = next_in_cell[j]
     return count
-
-
-@kernel
-def _member(cid, ids, count):
-    for k in range(count):  # noqa: SIM110 (numba compiles no generator inside any())
-        if ids[k] == cid:
-            return True
-    return False
 
 
 @kernel
