@@ -206,7 +206,8 @@ def test_a_rank_that_raises_ends_the_job_in_seconds(workdir):
 
 @pytest.mark.parametrize(("text", "expected"), [
     ("replicas: 4\nadhesion: {K_wal: 0.1}\n", ("adhesion.K_wal: unknown key (did you mean "
-                                              "K_wall?); allowed keys: K, K_wall, classes, hamaker")),
+                                              "K_wall?); allowed keys: K, K_wall, classes, "
+                                              "hamaker")),
     ("replicas: four\n", ("replicas: 'four' is not allowed: an integer >= 1, or {auto: "
                           "{target_se: SE, quantity: bulk|profile|both, min: 8, max: 2000, "
                           "batch: 8}}")),
