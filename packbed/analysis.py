@@ -40,6 +40,7 @@ from packbed.steady import (
     drift,
     fmt_z,
     significant,
+    steady_height,
     steady_range,
     wall_zone_porosity_bands,
     window_profile,
@@ -96,16 +97,15 @@ def band_edges_of(case: Case) -> np.ndarray:
 def shallow_bed(case: Case) -> str | None:
     """Why the case's bed is expected to be too shallow for a steady range (one clause), or None:
     with no analysis.window.z the window needs MIN_CANDIDATE_BANDS bands between the floor
-    margin and the margin below the bed top (steady.steady_range)."""
+    margin and the margin below the bed top (steady.steady_height of a bed with no floor layers
+    or loose top)."""
     if case.params.analysis.window.z is not None:
         return None
-    spec, m = case.packing_spec(), margin(case)
-    top = engine.estimated_bed_height(spec)
-    edges = band_edges_of(case)
-    candidates = int(np.count_nonzero(edges[1:] <= top - m))
-    if candidates >= MIN_CANDIDATE_BANDS:
+    m = margin(case)
+    top = engine.estimated_bed_height(case.packing_spec())
+    need = steady_height(0.0, 0.0, m, m / DEFAULT_MARGIN_DIAMETERS)
+    if top >= need:
         return None
-    need = edges[0] + MIN_CANDIDATE_BANDS * (m / DEFAULT_MARGIN_DIAMETERS) + m
     return (f"its bed is expected to be about {top:.3g} high, too shallow for a steady range "
             f"(the window needs a bed top above about {need:.3g}: {MIN_CANDIDATE_BANDS} bands "
             f"of one largest diameter between the floor margin and {m:.3g} below the top), so "

@@ -811,17 +811,15 @@ def parameter_differences(stored: dict[str, Any] | None, cfg: SweepConfig,
     if stored is None:
         return "which parameters differ is not recorded (checkpoints of an earlier packbed)"
     now = fingerprinted_parameters(cfg)
-    missing = object()
-    changed = [f"{key}: {_shown(stored.get(key, missing))} -> {_shown(now.get(key, missing))}"
+    changed = [f"{key}: {_shown(stored, key)} -> {_shown(now, key)}"
                for key in sorted(set(stored) | set(now), key=_case_order)
-               if stored.get(key, missing) != now.get(key, missing)]
+               if (key in stored, stored.get(key)) != (key in now, now.get(key))]
     rest = f" (and {len(changed) - most} more)" if len(changed) > most else ""
     return "; ".join(changed[:most]) + rest
 
 
-def _shown(value: Any) -> str:
-    return "(absent)" if not isinstance(value, (str, int, float, bool, list, type(None))) \
-        else json.dumps(value)
+def _shown(parameters: dict[str, Any], key: str) -> str:
+    return json.dumps(parameters[key]) if key in parameters else "(absent)"
 
 
 def _case_order(key: str) -> tuple:

@@ -695,7 +695,7 @@ def memory_estimate(spec: PackingSpec) -> MemoryEstimate:
     layout = _grid.grid_layout(cell_sizes, spec.box.as_array())
     grid_sizes = np.column_stack((cell_sizes, class_rmax))
     area = spec.box.cross_section_area
-    bed_height = spheres * spec.sizes.mean_sphere_volume() / (_estimated_fraction(spec) * area)
+    bed_height = estimated_bed_height(spec)
     layers = np.minimum(
         np.ceil(_grid.layers_needed(grid_sizes, layout, bed_height + _grid_margin(spec))
                 * (1.0 + _grid.GROWTH)),

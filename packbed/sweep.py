@@ -132,11 +132,6 @@ def seed_entropy(cfg: SweepConfig, case: Case, replica: int) -> list[int]:
     return [cfg.base_seed, case.index, replica]
 
 
-def _case_name(case: Case) -> str:
-    label = "" if case.label == f"case {case.index}" else f" ({case.label})"
-    return f"case {case.index}{label}"
-
-
 def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
     """The first case whose packings (build, check() and analysis) cannot fit in this rank's
     memory or under its max_memory (packbed.packing.memory_problem), or, on the rank that
@@ -146,12 +141,12 @@ def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
     for case in cases:
         problem = engine.memory_problem(case.packing_spec(), available, packing_memory(case))
         if problem is not None:
-            return f"{_case_name(case)}: {problem}"
+            return f"{case_name(case)}: {problem}"
     if assembles and available is not None:
         for case in cases:
             need = assembly_bytes(case, case.replicas)
             if need > available:
-                return (f"{_case_name(case)}: assembling its {case.replicas:,} packings' "
+                return (f"{case_name(case)}: assembling its {case.replicas:,} packings' "
                         f"results needs about {format_bytes(need)} on rank 0 "
                         f"({format_bytes(result_bytes(case))} a packing, most of it the x "
                         f"profile of each height band: {band_edges_of(case).size - 1:,} bands "
@@ -562,15 +557,19 @@ class Pilot:
     replicas: int | None = None  # auto: the expected number of packings
 
 
+def needed_replicas(case: Case, n: int, figure: float) -> float:
+    """The packings the target needs: the standard error falls as 1/sqrt(n), so
+    n (figure / target_se)^2 from a pilot of n packings (nan without a figure)."""
+    return n * (figure / case.auto.target_se) ** 2
+
+
 def expected_replicas(case: Case, n: int, figure: float) -> int:
-    """The replicas the target is expected to take: the standard error falls as 1/sqrt(n), so
-    n (figure / target_se)^2 from a pilot of n packings, rounded up to the next count the
-    sweep decides at, and at most max."""
-    auto = case.auto
-    counts = auto.counts()
+    """The replicas the target is expected to take: needed_replicas rounded up to the next
+    count the sweep decides at, and at most max."""
+    counts = case.auto.counts()
     if not math.isfinite(figure):
         return counts[-1]
-    need = n * (figure / auto.target_se) ** 2
+    need = needed_replicas(case, n, figure)
     return next((c for c in counts if c >= need), counts[-1])
 
 
@@ -637,20 +636,10 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
                  replicas=expected_replicas(case, len(rows), figure))
 
 
-def _warm_up(cfg: SweepConfig, cases: list[Case]) -> float:
-    """Seconds to load (or compile) the kernels: a tiny packing (20 spheres) of each case."""
-    started = time.perf_counter()
-    for case in cases:
-        stopping = dataclasses.replace(case.params.stopping, max_spheres=20)
-        build_and_analyse(cfg, dataclasses.replace(
-            case, params=dataclasses.replace(case.params, stopping=stopping)), 0)
-    return time.perf_counter() - started
-
-
 def _load_kernels(cases: list[Case]) -> float:
-    """Seconds a run takes to load (on a machine's first run: compile) the kernels: a packing
-    of 20 spheres of each case, checked and analysed, none of it a task of the run (a failure
-    is ignored: the case's own packings will report theirs)."""
+    """Seconds to load (on a machine's first run: compile) the kernels, for a run and a dry run:
+    a packing of 20 spheres of each case, checked and analysed, none of it a task of the run (a
+    failure is ignored: the case's own packings will report theirs)."""
     started = time.perf_counter()
     for case in cases:
         try:
@@ -681,7 +670,7 @@ def _dry_run(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case], ranks: 
     """--dry-run: every rank of the run times its own pilots at once, so ranks that share a
     node's cores and memory are timed as they will run; rank 0 prints the means."""
     imports = _process_age()
-    warm = _warm_up(cfg, cases)
+    warm = _load_kernels(cases)
     measured = ctx.gather((imports, warm, [pilot(cfg, c) for c in cases]))
     if ctx.is_root:
         # Every rank builds the same pilot packings (the same seeds): their times are averaged,
@@ -722,7 +711,7 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], pilots: list[Pilot], imp
                   f"falls as 1/sqrt(n); decided every {c.auto.batch}, {c.auto.min} to "
                   f"{c.auto.max}); the pilot's figure is uncertain by about "
                   f"{100 * spread:.0f} %, the packings expected by {200 * spread:.0f} %")
-            need = p.packings * (p.figure / c.auto.target_se) ** 2
+            need = needed_replicas(c, p.packings, p.figure)
             if not need <= c.auto.max:  # nan (no figure) too
                 at_max = p.figure * math.sqrt(p.packings / c.auto.max)
                 print(f"    WARNING: the target is not expected within max = {c.auto.max} "
