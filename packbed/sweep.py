@@ -636,7 +636,7 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
                  replicas=expected_replicas(case, len(rows), figure))
 
 
-def _load_kernels(cases: list[Case]) -> float:
+def load_kernels(cases: list[Case]) -> float:
     """Seconds to load (on a machine's first run: compile) the kernels, for a run and a dry run:
     a packing of 20 spheres of each case, checked and analysed, none of it a task of the run (a
     failure is ignored: the case's own packings will report theirs)."""
@@ -670,7 +670,7 @@ def _dry_run(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case], ranks: 
     """--dry-run: every rank of the run times its own pilots at once, so ranks that share a
     node's cores and memory are timed as they will run; rank 0 prints the means."""
     imports = _process_age()
-    warm = _load_kernels(cases)
+    warm = load_kernels(cases)
     measured = ctx.gather((imports, warm, [pilot(cfg, c) for c in cases]))
     if ctx.is_root:
         # Every rank builds the same pilot packings (the same seeds): their times are averaged,
@@ -977,7 +977,7 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     # that no rank's busy time, rate or first packing carries them.
     say("packbed.sweep: loading the compiled kernels (a first run on a machine compiles them: "
         "a few minutes)")
-    loaded = _load_kernels(cases)
+    loaded = load_kernels(cases)
     ctx.all_true(True)
     say(f"packbed.sweep: kernels ready in {_span(loaded)}")
     started = time.perf_counter()
