@@ -274,9 +274,12 @@ def main(argv: list[str] | None = None) -> int:
     counts = packing.status_counts()
     checked = ("check() passed (no overlap, inside the container, every sphere held)"
                if report is not None else "not checked (--no-check)")
+    per_stage = packing.stage_counts()
+    stages = ("" if per_stage.size == 1 else
+              "; fed in stages: " + " then ".join(f"{n} spheres" for n in per_stage))
     print(
-        f"{packing.n_spheres} spheres ({', '.join(f'{n} {name}' for name, n in counts.items())}), "
-        f"stopped: {packing.stop_reason}, "
+        f"{packing.n_spheres} spheres ({', '.join(f'{n} {name}' for name, n in counts.items())}"
+        f"{stages}), stopped: {packing.stop_reason}, "
         f"{packing.seconds:.2f} s deposition, {time.perf_counter() - started:.2f} s in all; "
         f"{checked}; wrote {out} and {out.rsplit('.', 1)[0]}.xdmf"
     )

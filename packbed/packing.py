@@ -95,10 +95,16 @@ class DiscreteSizes:
     fractions: tuple[float, ...] = param(
         (1.0,), "solid volume fraction of each radius (they sum to 1)",
         tree.vector(tree.number(0.0, 1.0), what="numbers in [0, 1]"), vector=True)
+    stages: tuple[int, ...] | None = param(
+        None, "the feed stage of each radius (0, 1, ...): stage 0's sizes are fed, mixed by "
+        "their fractions, until the bed is full (stopping.max_overflows), then stage 1's onto "
+        "that bed, and so on (a sand bed, then the admixture it filters); null: every size at "
+        "once",
+        tree.optional(tree.vector(tree.integer(0), what="stage numbers >= 0")), vector=True)
 
     def __post_init__(self):
         tree.check_leaves(self, "sizes")
-        radii, fractions = self.radii, self.fractions
+        radii, fractions, stages = self.radii, self.fractions, self.stages
         repeated = sorted({r for r in radii if radii.count(r) > 1})
         if repeated:
             raise tree.bad("sizes.radii", radii,
@@ -111,15 +117,45 @@ class DiscreteSizes:
         if abs(total - 1.0) > 1e-9:
             raise tree.bad("sizes.fractions", fractions,
                            f"fractions that sum to 1 (they sum to {total:.12g})")
+        if stages is not None:
+            if len(stages) != len(radii):
+                raise tree.bad("sizes.stages", stages,
+                               f"one stage per radius (radii has {len(radii)})")
+            if set(stages) != set(range(max(stages) + 1)):
+                raise tree.bad("sizes.stages", stages,
+                               f"stages numbered 0 to {max(stages)} with none left out")
+            for stage in range(max(stages) + 1):
+                if not any(f > 0.0 for f, s in zip(fractions, stages, strict=True) if s == stage):
+                    raise tree.bad("sizes.fractions", fractions,
+                                   f"a fraction above 0 in every feed stage (stage {stage} has "
+                                   "none)")
 
     @property
     def max_radius(self) -> float:
         return max(self.radii)
 
-    def number_probabilities(self) -> np.ndarray:
-        """Probability of drawing each fraction, so deposited volume fractions match on average."""
+    @property
+    def n_stages(self) -> int:
+        return 1 if self.stages is None else max(self.stages) + 1
+
+    def number_probabilities(self, stage: int | None = None) -> np.ndarray:
+        """Probability of drawing each fraction, so deposited volume fractions match on average:
+        over the whole mixture, or (stage given) over that feed stage's sizes alone."""
         weights = np.asarray(self.fractions) / np.asarray(self.radii) ** 3
+        if stage is not None and self.stages is not None:
+            weights = np.where(np.asarray(self.stages) == stage, weights, 0.0)
         return weights / weights.sum()
+
+    def stage_cdfs(self) -> list[np.ndarray]:
+        """The kernel's cumulative draw probabilities of each feed stage, over all the radii (a
+        class outside the stage has probability 0, so its step of the CDF is flat)."""
+        cdfs = []
+        for stage in range(self.n_stages):
+            probabilities = self.number_probabilities(stage)
+            cdf = np.cumsum(probabilities)
+            cdf[np.flatnonzero(probabilities)[-1]:] = 1.0  # no draw past the stage's last class
+            cdfs.append(cdf)
+        return cdfs
 
     def mean_sphere_volume(self) -> float:
         return float(
@@ -442,6 +478,18 @@ class Packing:
     def solid_volume(self) -> float:
         return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3))
 
+    @property
+    def stage(self) -> np.ndarray:
+        """The feed stage each sphere came with (sizes.stages; all 0 for a single feed)."""
+        stages = getattr(self.spec.sizes, "stages", None)
+        if stages is None:
+            return np.zeros(self.n_spheres, dtype=np.int64)
+        return np.asarray(stages, dtype=np.int64)[self.size_class]
+
+    def stage_counts(self) -> np.ndarray:
+        """Spheres of each feed stage, in feed order (one stage for a single feed)."""
+        return np.bincount(self.stage, minlength=getattr(self.spec.sizes, "n_stages", 1))
+
     def status_counts(self) -> dict:
         """Number of spheres that lie on the bottom, stuck, or rested on three supports."""
         return {
@@ -478,10 +526,8 @@ def report_hint(spec: PackingSpec | None = None) -> str:
 def _size_arrays(sizes: Sizes):
     """Arrays the kernel samples radii from, and the grid classes with their largest radius."""
     if isinstance(sizes, DiscreteSizes):
-        cdf = np.cumsum(sizes.number_probabilities())
-        cdf[-1] = 1.0
         radii = np.asarray(sizes.radii, dtype=np.float64)
-        return (_fill.SIZES_DISCRETE, cdf, radii, np.zeros(1), radii.copy())
+        return (_fill.SIZES_DISCRETE, sizes.stage_cdfs()[0], radii, np.zeros(1), radii.copy())
     cdf, log_r = sizes.inverse_cdf_table()
     edges = sizes.class_edges()
     return (_fill.SIZES_TABULATED, cdf, log_r, edges, edges[1:].copy())
@@ -785,7 +831,9 @@ def build_packing(
     """Deposit spheres into spec.box with the random stream rng until a stop condition is met.
 
     Filling stops when the next sphere would rest sticking out above box.height (that sphere is
-    dropped), or at max_spheres, or once max_solid_volume is reached. progress(n, seconds) is
+    dropped; with max_overflows, more than that many in a row), or at max_spheres, or once
+    max_solid_volume is reached; a feed in stages (sizes.stages) goes on to the next stage's sizes
+    when the bed is full of one, and stops when it is full of the last. progress(n, seconds) is
     called between chunks of spheres. The same spec and generator state give the same packing.
     Raises MemoryLimitError, before any work, when memory_problem(spec) says it cannot fit.
     """
@@ -803,6 +851,8 @@ def build_packing(
     overflows = np.zeros(1, dtype=np.int64)
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
     limit = spec.max_spheres
+    stage_cdfs = spec.sizes.stage_cdfs() if isinstance(spec.sizes, DiscreteSizes) else []
+    stage_starts = [0]
 
     n = 0
     reason = None
@@ -828,6 +878,12 @@ def build_packing(
             )
         if code == _fill.STOP_GRID_FULL:
             _grow(spec, inputs, float(bed["centers"][:n, 2].max()))
+            code = _fill.STOP_CHUNK_DONE
+        elif code == _fill.STOP_BED_FULL and len(stage_starts) < len(stage_cdfs):
+            # The bed is full of this feed stage: the next stage's sizes are fed onto it.
+            inputs["size_cdf"] = stage_cdfs[len(stage_starts)]
+            stage_starts.append(n)
+            overflows[0] = 0
             code = _fill.STOP_CHUNK_DONE
         if code != _fill.STOP_CHUNK_DONE:
             reason = _STOP_NAMES[code]
