@@ -679,6 +679,13 @@ def preamble(meta: dict) -> list[str]:
         f"{meta['compute_seconds']:.0f} s of compute summed over packings; this invocation of "
         f"the script took {meta['seconds']:.0f} s on {meta['ranks']} rank(s) (start-up "
         "included, finished results reused)."),
+        *(line for merged in meta.get("merged", []) for line in (
+            "",
+            (f"Merged in later by `{merged['command']}` (packbed {merged['packbed_version']}, "
+             f"{merged['date']}, CPU {merged['cpu']}, {merged['cores']} cores; "
+             f"{merged['seconds']:.0f} s on {merged['ranks']} rank(s)): the runs "
+             f"{', '.join(merged['runs'])}, recomputed from their configs in place of the "
+             "earlier ones (the other runs' numbers are those of the invocations before)."))),
         "",
         "## Definitions",
         "",
@@ -749,7 +756,7 @@ MISSING = (
 
 
 def _missing(results: dict) -> list[str]:
-    """What the report leaves out: the later slices, and the runs this invocation skipped."""
+    """What the report leaves out: the later slices, and the runs it has no results of."""
     skipped = sorted({r.name for r in RUNS} - {key.rsplit("-", 1)[0] for key in results})
     return [*MISSING, *(f"run {name} (not in this invocation: --quick leaves out four-fraction, "
                         "100 s and 2.2 GB a packing; --only the others)" for name in skipped)]
@@ -759,6 +766,22 @@ def reference_numbers(runs: dict) -> dict:
     """Every figure +/- SE by 'run/case/figure', for --write-reference and the test."""
     return {f"{run}/{case['label']}/{name}": e for run, cases in sorted(runs.items())
             for case in cases for name, e in case["figures"].items()}
+
+
+def _merge_base(args: argparse.Namespace) -> dict:
+    """The report that --merge adds this invocation's runs to (DOCS/validation.json), after
+    checking that it was made in the same mode (its replicas) and that --only is given."""
+    if not args.only:
+        raise SystemExit("--merge recomputes the runs of --only and puts them into the report: "
+                         "give --only RUN,...")
+    path = args.docs / "validation.json"
+    if not path.exists():
+        raise SystemExit(f"--merge: there is no report at {path} to merge into")
+    earlier = json.loads(path.read_text())
+    if earlier["meta"]["mode"] != _mode(args):
+        raise SystemExit(f"--merge: {path} was made in mode '{earlier['meta']['mode']}', this "
+                         f"invocation's is '{_mode(args)}': their replicas would differ")
+    return earlier
 
 
 def _mode(args: argparse.Namespace) -> str:
@@ -785,6 +808,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--motion", default=",".join(MOTIONS),
                    help=f"comma-separated motion models (default {','.join(MOTIONS)})")
     p.add_argument("--dry-run", action="store_true", help="print the sweeps' time estimates")
+    p.add_argument("--merge", action="store_true",
+                   help="recompute the runs of --only and put them into the report in --docs "
+                   "(default docs/) in place of their earlier results, keeping its other runs; "
+                   "the report then names every invocation that made it")
     p.add_argument("--write-reference", type=Path, metavar="PATH",
                    help="also write every figure +/- SE as JSON (the test's reference)")
     return p
@@ -797,10 +824,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         raise SystemExit(f"unknown run(s) {unknown}: choose from {[r.name for r in RUNS]}")
     if args.docs is None:
-        if args.only or args.replicas:
+        if (args.only or args.replicas) and not args.merge:
             raise SystemExit("--only and --replicas make a partial report: give --docs DIR "
-                             "(docs/validation.md is the whole report; it is not replaced)")
+                             "(docs/validation.md is the whole report; it is not replaced), or "
+                             "--merge to put the runs of --only into it")
         args.docs = ROOT / "docs"
+    earlier = _merge_base(args) if args.merge else None
     motions = args.motion.split(",")
     runs = [r for r in RUNS if r.name in names and (r.quick_replicas or not args.quick
                                                     or args.only)]
@@ -842,14 +871,25 @@ def main(argv: list[str] | None = None) -> int:
     sweeps = {key: sweep for key, (_, sweep) in measured.items()}
     command = "python scripts/reproduce_paper.py " + " ".join(
         a if not a.startswith("/") else Path(a).name for a in (argv or sys.argv[1:]))
-    meta = {"command": command.strip(), "packbed_version": __version__,
-            "mode": _mode(args),
-            "ranks": args.ranks, "seconds": seconds, "cpu": cpu_model(), "motions": motions,
-            "cores": os.cpu_count(), "sweeps": sweeps,
-            "sweep_wall_seconds": sum(x["wall_seconds"] for x in sweeps.values()),
-            "compute_seconds": sum(x["compute_seconds"] for x in sweeps.values()),
-            "groups": DEFAULT_GROUPS, "figures": pngs, "missing": _missing(results),
-            "features": list(FEATURES)}
+    this = {"command": command.strip(), "packbed_version": __version__,
+            "date": time.strftime("%Y-%m-%d", time.gmtime()), "cpu": cpu_model(),
+            "cores": os.cpu_count(), "ranks": args.ranks, "seconds": seconds,
+            "runs": sorted(results)}
+    if earlier is None:
+        meta = {**this, "mode": _mode(args), "motions": motions, "sweeps": sweeps,
+                "figures": pngs, "merged": []}
+    else:
+        # The earlier report's runs, with those of this invocation replacing or added to them.
+        meta = dict(earlier["meta"])
+        runs_figures = {**earlier["runs"], **runs_figures}
+        meta["sweeps"] = {**meta["sweeps"], **sweeps}
+        meta["figures"] = [*meta["figures"], *(p for p in pngs if p not in meta["figures"])]
+        meta["merged"] = [*meta.get("merged", []), this]
+        meta["motions"] = [*meta["motions"], *(m for m in motions if m not in meta["motions"])]
+    meta.update({"sweep_wall_seconds": sum(x["wall_seconds"] for x in meta["sweeps"].values()),
+                 "compute_seconds": sum(x["compute_seconds"] for x in meta["sweeps"].values()),
+                 "groups": DEFAULT_GROUPS, "missing": _missing(runs_figures),
+                 "features": list(FEATURES)})
     meta["preamble"] = preamble(meta)
     report = build_report(runs_figures, meta)
     (args.docs / "validation.json").write_text(json.dumps(report, indent=1) + "\n")

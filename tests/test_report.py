@@ -141,3 +141,36 @@ def test_height_and_readings_tables_follow_their_runs():
     assert verdicts["four-fraction-readings: near"] == "yes"
     assert verdicts["four-fraction-readings: far"].startswith("no: +190.0 SE")
     assert any(name.startswith("filtration") for name in verdicts)
+
+
+def test_a_run_merged_into_a_report_gives_the_report_made_in_one_go(tiny, tmp_path):
+    """--merge: a report of one run, then the other merged in (both runs' results reused from
+    the tiny fixture), has the one-go report's tables and names both invocations."""
+    runs, docs, _ = tiny
+    merged = tmp_path / "docs"
+    for extra in (["--docs", str(merged)], ["--docs", str(merged), "--merge"]):
+        only = "fig2" if "--merge" not in extra else "fig2-slab-0.01"
+        out = subprocess.run(
+            [sys.executable, str(SCRIPT), "--only", only, "--replicas", "24", "--ranks", "1",
+             "--out", str(runs), *extra], capture_output=True, text=True, timeout=300,
+            check=False)
+        assert out.returncode == 0, out.stdout + out.stderr
+    one_go = json.loads((docs / "validation.json").read_text())
+    report = json.loads((merged / "validation.json").read_text())
+    assert report["tables"] == one_go["tables"]
+    assert report["runs"] == one_go["runs"]
+    assert [m["runs"] for m in report["meta"]["merged"]] == [["fig2-slab-0.01-quasistatic"]]
+    _check_rendering(merged / "validation.md", merged / "validation.json")
+    assert "Merged in later by `python scripts/reproduce_paper.py --only fig2-slab-0.01" in (
+        merged / "validation.md").read_text()
+
+
+def test_merge_refuses_a_report_of_another_mode(tiny, tmp_path):
+    runs, docs, _ = tiny
+    (tmp_path / "validation.json").write_text((docs / "validation.json").read_text())
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--only", "fig2", "--quick", "--ranks", "1", "--out",
+         str(runs), "--docs", str(tmp_path), "--merge"], capture_output=True, text=True,
+        timeout=300, check=False)
+    assert out.returncode != 0
+    assert "their replicas would differ" in out.stderr
