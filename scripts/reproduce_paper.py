@@ -88,8 +88,9 @@ RUNS = (
         figure=True),
     # About 5 million spheres a packing: 2 packings a reading, in --quick too.
     Run("four-fraction-readings", "four-fraction-readings.yaml", 2,
-        about="four fractions in a 0.8 x 0.8 x 1 box: K = 0.3 on all pairs, on sand only, K = 0",
-        figure=True),
+        about="four fractions in a 0.8 x 0.8 x 1 box, well mixed with K = 0.3 on all pairs, on "
+        "sand only, K = 0, and fed as a filtration bed (a sand bed, then the fines onto it) with "
+        "K = 0.3 on all pairs and on sand only", figure=True),
     Run("k-sweep", "k-sweep.yaml", 20, about="beyond the paper: K = 0 to 1 in a container 4 "
         "high", figure=True),
 )
@@ -745,10 +746,6 @@ def render(report: dict) -> str:
 MISSING = (
     ("the inertial motion model's column (issue 13: added to MOTIONS once the config accepts "
     "motion: inertial)"),
-    ("the filtration reading simulated (a sand bed first, then the admixture fed onto it): the "
-     "engine feeds one size distribution from the first sphere to the last, and a staged feed "
-     "(build_packing continuing on a given bed with another distribution) is not written; the "
-     "report gives the linear packing model's estimate of that reading instead"),
     ("the four-fraction readings at full size: four-fraction-readings uses a 0.8 x 0.8 x 1 box "
      "and 2 packings a reading (the full report's four-fraction run is the unit cube, K = 0.3 "
      "on all pairs)"),
