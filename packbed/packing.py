@@ -136,6 +136,7 @@ class DiscreteSizes:
 
     @property
     def n_stages(self) -> int:
+        """Stages of the feed (sizes.stages; 1: every size at once)."""
         return 1 if self.stages is None else max(self.stages) + 1
 
     def number_probabilities(self, stage: int | None = None) -> np.ndarray:
@@ -852,7 +853,7 @@ def build_packing(
     counters = np.zeros(_dep.N_COUNTERS, dtype=np.int64)
     limit = spec.max_spheres
     stage_cdfs = spec.sizes.stage_cdfs() if isinstance(spec.sizes, DiscreteSizes) else []
-    stage_starts = [0]
+    stage = 0  # the feed stage whose sizes are drawn
 
     n = 0
     reason = None
@@ -879,10 +880,10 @@ def build_packing(
         if code == _fill.STOP_GRID_FULL:
             _grow(spec, inputs, float(bed["centers"][:n, 2].max()))
             code = _fill.STOP_CHUNK_DONE
-        elif code == _fill.STOP_BED_FULL and len(stage_starts) < len(stage_cdfs):
+        elif code == _fill.STOP_BED_FULL and stage + 1 < len(stage_cdfs):
             # The bed is full of this feed stage: the next stage's sizes are fed onto it.
-            inputs["size_cdf"] = stage_cdfs[len(stage_starts)]
-            stage_starts.append(n)
+            stage += 1
+            inputs["size_cdf"] = stage_cdfs[stage]
             overflows[0] = 0
             code = _fill.STOP_CHUNK_DONE
         if code != _fill.STOP_CHUNK_DONE:
