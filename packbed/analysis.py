@@ -5,7 +5,7 @@ packbed.quantities); measure() chooses the case's window from all its packings a
 window's figures ("window"); ensemble() adds the folded profiles and the summaries, and
 derived_adhesion() the case-wide adhesion arrays ("case"). What each quantity is, its unit and
 axes are registered in packbed.quantities; none of this knows about MPI, files or the command
-line.
+line. The figure a replicas: auto case is decided on is measure()'s, in packbed.replicas.
 """
 
 from __future__ import annotations
@@ -286,20 +286,6 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
         changing = summarize(out["composition_drift"])
         attrs["segregation_warning"] = bool(np.any(significant(changing.mean, changing.sem, n_rep)))
     return Measurement(per_packing=out, attrs=attrs)
-
-
-def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
-    """The standard error that the case's replicas: auto compares with its target_se, from the
-    band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
-    largest over the points of the x profile, or the larger of the two (quantity: both). It is
-    what the results file would report for those n packings (nan below two)."""
-    measured = measure(case, bands, tops).per_packing
-    figures = []
-    if case.auto.quantity in ("bulk", "both"):
-        figures.append(summarize(measured["bulk_porosity"]).sem)
-    if case.auto.quantity in ("profile", "both"):
-        figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
-    return float(np.max(figures))
 
 
 def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:

@@ -134,8 +134,8 @@ _HAND_OPTIONS = (*(_dest(option) for option, _, _ in spec_options() if option !=
 
 def _from_config(args) -> tuple[PackingSpec, np.random.Generator, dict]:
     """Spec, random stream and file attributes of packing (case, replica) of a sweep config."""
+    from packbed.campaign import seed_entropy
     from packbed.config import ConfigError, expand_cases, load_config
-    from packbed.sweep import seed_entropy
 
     given = [f"--{name.replace('_', '-')}" for name in _HAND_OPTIONS
              if getattr(args, name) is not None]

@@ -22,7 +22,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from packbed import __version__, sweep
+from packbed import __version__, campaign, sweep
 from packbed.config import config_fingerprint, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results
 
@@ -40,7 +40,7 @@ def _fill_log(directory: Path, config: Path, n: int, ranks: int, rank: int) -> N
     """Rank rank's log: its share of the N records, as the rank would have saved them."""
     cfg = load_config(config)
     case = expand_cases(cfg)[0]
-    built = [sweep.build_and_analyse(cfg, case, r)[1:] for r in range(DISTINCT)]
+    built = [campaign.build_and_analyse(cfg, case, r)[1:] for r in range(DISTINCT)]
     store = CheckpointStore.for_output(directory / "out.h5")
     store.start_log(0, rank)
     for replica in range(rank, n, ranks):

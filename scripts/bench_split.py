@@ -1,6 +1,6 @@
 """Per-packing split of a sweep: build, check() and analysis, timed as the sweep runs them.
 
-Calls packbed.sweep.build_and_analyse for a few replicas of one case of each config, with the
+Calls packbed.campaign.build_and_analyse for a few replicas of one case of each config, with the
 functions it calls (build_packing, contact_pairs, check, analyse) wrapped in timers, so the same
 script measures any version of the code (run it with PYTHONPATH set to the tree to measure).
 The first replica compiles the kernels and is left out; each phase's figure is the median over
@@ -19,13 +19,13 @@ import time
 
 import numpy as np
 
-from packbed import sweep
+from packbed import campaign
 from packbed.bench import machine
 from packbed.config import expand_cases, load_config
 
 DEFAULT_CONFIGS = ("jobs/bench-16.yaml", "jobs/bench-16-binary.yaml", "jobs/fig4.yaml:0")
-# The functions build_and_analyse calls, by their names in packbed.sweep, and the phase each is
-# counted in. A version that does not call one of them (or not from sweep) reports 0 for it.
+# The functions build_and_analyse calls, by their names in packbed.campaign, and the phase each
+# is counted in. A version that does not call one of them (or not from campaign) reports 0 for it.
 PHASES = {"build_packing": "build", "contact_pairs": "search", "check": "check",
           "analyse": "analysis"}
 
@@ -46,21 +46,21 @@ def split(config: str, case_index: int, replicas: int) -> dict:
     cfg = load_config(config)
     case = expand_cases(cfg)[case_index]
     clock = {phase: np.zeros(2) for phase in PHASES.values()}
-    originals = {name: getattr(sweep, name) for name in PHASES if hasattr(sweep, name)}
+    originals = {name: getattr(campaign, name) for name in PHASES if hasattr(campaign, name)}
     rows, spheres = [], []
     try:
         for name, function in originals.items():
-            setattr(sweep, name, _timed(clock, PHASES[name], function))
+            setattr(campaign, name, _timed(clock, PHASES[name], function))
         for replica in range(replicas + 1):
             for phase in clock:
                 clock[phase] = np.zeros(2)
-            packing, _, _ = sweep.build_and_analyse(cfg, case, replica)
+            packing, _, _ = campaign.build_and_analyse(cfg, case, replica)
             if replica:
                 rows.append(dict(clock))
                 spheres.append(packing.n_spheres)
     finally:
         for name, function in originals.items():
-            setattr(sweep, name, function)
+            setattr(campaign, name, function)
     median = {phase: np.median([row[phase] for row in rows], axis=0) for phase in clock}
     verify = median["search"][0] + median["check"][0] + median["analysis"][0]
     return {"config": config, "case": case_index, "label": case.label,

@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
+from packbed.campaign import seed_entropy
 from packbed.check import check
 from packbed.config import expand_cases, load_config
 from packbed.packing import DepositionError, build_packing
-from packbed.sweep import seed_entropy
 
 
 def main(argv=None) -> None:

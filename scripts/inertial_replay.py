@@ -35,8 +35,8 @@ from packbed.kernels.grid import grid_insert
 def spec_and_seed(args) -> tuple[eng.PackingSpec, np.random.SeedSequence | int]:
     """The spec and seed of the bed the arguments name (a sweep config's packing, or by hand)."""
     if args.config:
+        from packbed.campaign import seed_entropy
         from packbed.config import expand_cases, load_config
-        from packbed.sweep import seed_entropy
 
         cfg = load_config(args.config)
         case = expand_cases(cfg)[args.case]

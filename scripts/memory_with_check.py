@@ -2,7 +2,7 @@
 
 Each case runs in a fresh process: a 200-sphere build, check and analysis load the kernels, the
 peak resident size (Linux VmHWM) is reset, then the bed is built, checked and analysed as a
-sweep does (packbed.sweep.build_and_analyse's steps); the growth of the peak after each phase is
+sweep does (packbed.campaign.build_and_analyse's steps); the growth of the peak after each phase is
 printed beside packbed.packing.memory_estimate (build and check) and
 packbed.analysis.packing_memory (with the analysis), as one JSON line per case
 (docs/performance.md).

@@ -9,7 +9,7 @@ import signal
 import numpy as np
 import pytest
 
-from packbed import analysis, sweep
+from packbed import analysis, campaign, replicas, sweep
 from packbed.config import (
     AutoReplicasConfig,
     ConfigError,
@@ -101,8 +101,8 @@ def test_packing_fingerprints_ignore_replicas_but_not_what_makes_a_packing():
 
 def _figure_after(cfg, case, n):
     """The decision figure over packings 0..n-1, each built on its own (not by the sweep)."""
-    rows = [sweep.build_and_analyse(cfg, case, r)[1] for r in range(n)]
-    return analysis.target_figure(case, {k: np.stack([a[k] for a in rows])
+    rows = [campaign.build_and_analyse(cfg, case, r)[1] for r in range(n)]
+    return replicas.target_figure(case, {k: np.stack([a[k] for a in rows])
                                       for k in analysis.BAND_ARRAYS},
                                np.array([a["bed_top"] for a in rows]))
 
@@ -173,7 +173,7 @@ def test_the_profile_target_is_every_point_of_the_x_profile(tmp_path):
 
 def _signal_self_during(monkeypatch, calls):
     """Make analyse() ask this process to stop (SIGTERM) at the given call numbers."""
-    real = sweep.analyse
+    real = campaign.analyse
     count = [0]
 
     def analyse(case, packing, pairs=None):
@@ -182,7 +182,7 @@ def _signal_self_during(monkeypatch, calls):
             os.kill(os.getpid(), signal.SIGTERM)
         return real(case, packing, pairs)
 
-    monkeypatch.setattr(sweep, "analyse", analyse)
+    monkeypatch.setattr(campaign, "analyse", analyse)
 
 
 @pytest.mark.parametrize("stop_at", [3, 11])  # in the first batch; in a later one
@@ -249,7 +249,7 @@ def test_dry_run_expects_replicas_from_a_pilot_and_times_the_cases_here(tmp_path
     unreachable = 0
     for case in expand_cases(cfg):
         figure = _figure_after(cfg, case, 4)
-        expected = sweep.expected_replicas(case, 4, figure)
+        expected = replicas.expected_replicas(case, 4, figure)
         assert (f"over a pilot of 4 packings, so about {expected} packings expected"
                 in out)
         if 4 * (figure / 0.004) ** 2 > 20:
@@ -270,8 +270,8 @@ def test_dry_run_expects_replicas_from_a_pilot_and_times_the_cases_here(tmp_path
 def test_expected_replicas_follow_one_over_sqrt_n():
     (case,) = expand_cases(load_config(
         "replicas: {auto: {target_se: 0.001, min: 8, batch: 8, max: 100}}"))
-    assert sweep.expected_replicas(case, 8, 0.001) == 8
-    assert sweep.expected_replicas(case, 8, 0.002) == 32  # 4 times as many
-    assert sweep.expected_replicas(case, 8, 0.0021) == 40  # 35.3, up to the next decision
-    assert sweep.expected_replicas(case, 8, 0.01) == 100  # capped at max
-    assert sweep.expected_replicas(case, 8, float("nan")) == 100
+    assert replicas.expected_replicas(case, 8, 0.001) == 8
+    assert replicas.expected_replicas(case, 8, 0.002) == 32  # 4 times as many
+    assert replicas.expected_replicas(case, 8, 0.0021) == 40  # 35.3, up to the next decision
+    assert replicas.expected_replicas(case, 8, 0.01) == 100  # capped at max
+    assert replicas.expected_replicas(case, 8, float("nan")) == 100

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from packbed import parallel, plot, sweep
+from packbed import campaign, parallel, plot, sweep
 from packbed.config import ConfigError, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
 from packbed.packing import DepositionError, PackingSpec, build_packing, report_hint
@@ -46,7 +46,7 @@ def test_the_engine_names_the_sphere_and_its_position_when_the_budget_runs_out()
     case = expand_cases(cfg)[0]
     spec = case.packing_spec()
     assert spec.max_events_per_sphere == 4
-    rng = np.random.default_rng(np.random.SeedSequence(sweep.seed_entropy(cfg, case, 3)))
+    rng = np.random.default_rng(np.random.SeedSequence(campaign.seed_entropy(cfg, case, 3)))
     with pytest.raises(DepositionError) as info:
         build_packing(spec, rng)
     exc = info.value
@@ -115,13 +115,13 @@ def test_record_leaves_failures_out_of_every_statistic_and_stores_them(config, t
     case = expand_cases(cfg)[0]
     for replica, sphere, position in zip(failures["replica"], failures["sphere"],
                                          failures["last_position"], strict=True):
-        with pytest.raises(sweep.TaskError) as info:
-            sweep.build_and_analyse(cfg, case, int(replica))
+        with pytest.raises(campaign.TaskError) as info:
+            campaign.build_and_analyse(cfg, case, int(replica))
         assert info.value.sphere == sphere
         assert list(info.value.position) == position.tolist()
     # The analysed packings are those the same seeds give alone.
     for row, replica in enumerate(kept[:3]):
-        arrays = sweep.build_and_analyse(cfg, case, replica)[1]
+        arrays = campaign.build_and_analyse(cfg, case, replica)[1]
         assert data[f"{g}/porosity_z"][row].tobytes() == arrays["porosity_z"].tobytes()
 
 
@@ -161,7 +161,7 @@ def test_a_case_whose_every_packing_fails_is_written_with_its_failures_and_fails
             plot.EXIT_USAGE)
         assert "all its packings failed, there is nothing to draw" in capfd.readouterr().err
     # Stopped after three packings under record, then resumed under abort: refused.
-    stop_file, real, calls = tmp_path / "stop", sweep.build_and_analyse, [0]
+    stop_file, real, calls = tmp_path / "stop", campaign.build_and_analyse, [0]
 
     def build_and_analyse(*args, **kwargs):
         calls[0] += 1
@@ -169,7 +169,7 @@ def test_a_case_whose_every_packing_fails_is_written_with_its_failures_and_fails
             stop_file.touch()
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
+    monkeypatch.setattr(campaign, "build_and_analyse", build_and_analyse)
     monkeypatch.setattr(sweep.StopSignals, "FILE_CHECK_SECONDS", 0.0)
     again = tmp_path / "again.h5"
     assert _main(config, "-o", again, "-q", "--on-failure", "record",

@@ -22,9 +22,14 @@ LAYERS = [
      "quantities"},
     {"check", "steady"},
     {"io", "parallel", "config"},
-    {"analysis"},
+    {"analysis", "replicas"},
+    {"campaign"},
     {"sweep", "pack", "plot", "bench"},
 ]
+# The sweep's modules, its command line first: packbed.sweep is the command line only,
+# packbed.campaign runs the sweep, and packbed.replicas holds the replicas: auto rule.
+SWEEP_MODULES = ("sweep", "campaign", "replicas")
+SWEEP_CLI = SWEEP_MODULES[0]
 KERNEL_DEPENDENCIES = {"math", "numpy", "numba"}
 
 
@@ -99,3 +104,63 @@ def test_importing_packbed_and_its_api_starts_nothing():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120)
     assert out.stdout.strip() == "[]"
+
+
+def _defined(path: Path) -> set[str]:
+    """The names a module defines at its top level (functions, classes, assignments)."""
+    names = set()
+    for node in ast.parse(path.read_text(encoding="utf-8")).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, ast.Assign):
+            names.update(t.id for t in node.targets if isinstance(t, ast.Name))
+    return names
+
+
+def _used(path: Path) -> set[str]:
+    """Every name a module imports from a module, reads, or reads as an attribute."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.Name):
+            names.add(node.id)
+        elif isinstance(node, ast.Attribute):
+            names.add(node.attr)
+    return names
+
+
+# What running a sweep takes, which its command line leaves to packbed.campaign: seeding and
+# building packings, checking and analysing them, the replicas: auto decisions, handing out
+# tasks, saving and loading checkpoints, assembling and writing the results file.
+ORCHESTRATION = {"SeedSequence", "default_rng", "build_packing", "check", "analyse", "measure",
+                 "ensemble", "target_figure", "decide", "run_tasks", "save", "load",
+                 "CaseData", "write_results"}
+
+
+def test_the_sweeps_command_line_runs_nothing_itself():
+    """packbed.sweep parses, reports and decides exit codes: it imports no kernel, calls no step
+    of a run (ORCHESTRATION) and defines nothing packbed.campaign or packbed.replicas does."""
+    cli = MODULES[SWEEP_CLI]
+    kernels = sorted(n for n in _imports(cli) if n.startswith("packbed.kernels"))
+    assert not kernels, f"packbed.sweep imports {kernels}"
+    steps = sorted(_used(cli) & ORCHESTRATION)
+    assert not steps, f"packbed.sweep runs {steps} itself: that is packbed.campaign's"
+    below = set().union(*(_defined(MODULES[m]) for m in SWEEP_MODULES[1:]))
+    assert not _defined(cli) & below, sorted(_defined(cli) & below)
+    # The rule names steps the orchestration really takes (it goes stale if they are renamed).
+    taken = set().union(*(_used(MODULES[m]) for m in SWEEP_MODULES[1:]))
+    assert not ORCHESTRATION - taken, sorted(ORCHESTRATION - taken)
+
+
+@pytest.mark.parametrize("module", SWEEP_MODULES[1:])
+def test_the_sweeps_orchestration_neither_reads_arguments_nor_prints(module):
+    """Only packbed.sweep, of the sweep's modules, imports argparse, signal or sys, or prints:
+    what campaign and replicas tell the user goes back as values, exceptions or callables."""
+    path = MODULES[module]
+    assert not {"argparse", "signal", "sys"} & _imports(path), f"packbed.{module}"
+    printing = [node.lineno for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+                if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                and node.func.id == "print"]
+    assert not printing, f"packbed.{module} prints (lines {printing})"
+    assert "argparse" in _imports(MODULES[SWEEP_CLI])

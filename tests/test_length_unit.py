@@ -4,6 +4,7 @@ import h5py
 import pytest
 
 from packbed import sweep
+from packbed.config import expand_cases, load_config
 from packbed.io import read_results, result_differences
 
 CONFIG = """\
@@ -48,8 +49,8 @@ def test_the_results_file_names_the_unit_and_holds_the_same_numbers(files, capsy
 
 def test_the_summary_gives_the_window_in_the_unit(files):
     data = read_results(files["mm"])
-    (line,) = [s for s in sweep.summary_lines(data, sweep.expand_cases(
-        sweep.load_config(data["/config_yaml"]))) if "porosity" in s and "z = " in s]
+    cases = expand_cases(load_config(data["/config_yaml"]))
+    (line,) = [s for s in sweep.summary_lines(data, cases) if "porosity" in s and "z = " in s]
     assert line.endswith(" mm")
 
 

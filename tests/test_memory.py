@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import packbed.packing as packing_module
-from packbed import sweep
+from packbed import campaign, sweep
 from packbed.analysis import analyse, assembly_bytes, packing_memory, result_bytes
 from packbed.check import check
 from packbed.config import ConfigError, config_fingerprint, expand_cases, load_config
@@ -243,8 +243,8 @@ def test_a_sweep_whose_results_cannot_be_assembled_is_refused_on_rank_0(monkeypa
     cases = expand_cases(load_config("replicas: 50\nsizes: {radii: [1.0e-4]}\n"
                                      "stopping: {max_spheres: 2000}\n"))
     monkeypatch.setattr(packing_module, "available_memory", lambda: 10**9)
-    assert sweep.memory_problem(cases, assembles=False) is None
-    message = sweep.memory_problem(cases, assembles=True)
+    assert campaign.memory_problem(cases, assembles=False) is None
+    message = campaign.memory_problem(cases, assembles=True)
     assert message.startswith("case 0: assembling its 50 packings' results needs about 4.03 GB "
                               "on rank 0 (40.3 MB a packing")
     assert "4,997 bands of 1,001 points" in message

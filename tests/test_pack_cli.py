@@ -82,7 +82,7 @@ def test_pack_rejects_bad_input_with_a_clear_message(tmp_path):
 
 
 def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
-    from packbed import sweep
+    from packbed import campaign
     from packbed.config import expand_cases, load_config
 
     config = tmp_path / "c.yaml"
@@ -93,7 +93,7 @@ def test_pack_from_a_config_writes_exactly_the_sweeps_packing(tmp_path, capsys):
     assert main(["--config", str(config), "--case", "1", "--replica", "2", "--quiet",
                  "-o", str(out)]) == 0
     cfg = load_config(config)
-    packing, _, _ = sweep.build_and_analyse(cfg, expand_cases(cfg)[1], 2)
+    packing, _, _ = campaign.build_and_analyse(cfg, expand_cases(cfg)[1], 2)
     with h5py.File(out, "r") as f:
         np.testing.assert_array_equal(f["centers"][()], packing.centers)
         assert f.attrs["seed_entropy"].tolist() == [2016, 1, 2]

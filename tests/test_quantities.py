@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from packbed import analysis, io, plot, quantities, sweep
+from packbed import analysis, campaign, io, plot, quantities, sweep
 from packbed.config import expand_cases, load_config
 from packbed.io import CheckpointStore, open_results, read_results
 
@@ -45,7 +45,7 @@ def results(tmp_path_factory):
 def test_analyse_returns_the_registered_packing_quantities(which):
     cfg = load_config(CONFIG)
     case = expand_cases(cfg)[which]
-    arrays = sweep.build_and_analyse(cfg, case, 0)[1]
+    arrays = campaign.build_and_analyse(cfg, case, 0)[1]
     expected = list(quantities.of_stage("packing", mixture=which == 1))
     assert list(arrays) == [q.name for q in expected] == list(analysis.result_names(case))
     for q in expected:
@@ -141,7 +141,7 @@ def test_resume_refuses_a_store_of_other_quantities_before_computing(tmp_path, c
     def build_and_analyse(*args, **kwargs):
         raise AssertionError("computed before the store was refused")
 
-    monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
+    monkeypatch.setattr(campaign, "build_and_analyse", build_and_analyse)
     assert sweep.main([str(config), "-o", str(out), "--resume"]) == sweep.EXIT_USAGE
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1

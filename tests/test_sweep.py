@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pytest
 
-from packbed import analysis, parallel, sweep
+from packbed import analysis, campaign, parallel, sweep
 from packbed.check import CheckReport
 from packbed.config import DEFAULT_CONFIG_YAML, expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
@@ -44,15 +44,15 @@ def test_the_serial_context_is_used_without_a_launcher(monkeypatch):
 def test_each_packing_has_its_own_seed():
     cfg = load_config(CONFIG)
     case0, case1 = expand_cases(cfg)
-    a = sweep.build_and_analyse(cfg, case0, 1)
-    b = sweep.build_and_analyse(cfg, case0, 1)
-    c = sweep.build_and_analyse(cfg, case0, 2)
+    a = campaign.build_and_analyse(cfg, case0, 1)
+    b = campaign.build_and_analyse(cfg, case0, 1)
+    c = campaign.build_and_analyse(cfg, case0, 2)
     np.testing.assert_array_equal(a[0].centers, b[0].centers)
     assert a[1]["porosity_bands"].tobytes() == b[1]["porosity_bands"].tobytes()
     assert a[0].n_spheres != c[0].n_spheres or not np.array_equal(a[0].centers, c[0].centers)
     rng = np.random.default_rng(np.random.SeedSequence([2016, 1, 3]))
     direct = build_packing(case1.packing_spec(), rng)
-    np.testing.assert_array_equal(sweep.build_and_analyse(cfg, case1, 3)[0].centers,
+    np.testing.assert_array_equal(campaign.build_and_analyse(cfg, case1, 3)[0].centers,
                                   direct.centers)
 
 
@@ -162,7 +162,7 @@ def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, config, capsys)
 
 def _signal_self_during(monkeypatch, calls: set[int], times: int = 1):
     """Make analyse() send SIGTERM to this process (times times) on the given call numbers."""
-    real = sweep.analyse
+    real = campaign.analyse
     count = [0]
 
     def analyse(case, packing, pairs=None):
@@ -172,7 +172,7 @@ def _signal_self_during(monkeypatch, calls: set[int], times: int = 1):
                 os.kill(os.getpid(), signal.SIGTERM)
         return real(case, packing, pairs)
 
-    monkeypatch.setattr(sweep, "analyse", analyse)
+    monkeypatch.setattr(campaign, "analyse", analyse)
 
 
 def test_sigterm_stops_cleanly_and_resume_gives_the_uninterrupted_file(
@@ -226,14 +226,14 @@ def test_a_signal_during_the_resume_scan_is_honoured(tmp_path, config, capsys, m
     with monkeypatch.context() as m:
         _signal_self_during(m, {3})
         assert run(config, "-o", out, "-q") == sweep.EXIT_INTERRUPTED
-    real = sweep._prepare_store
+    real = campaign.prepare_store
 
     def prepare(*args, **kwargs):
         prepared = real(*args, **kwargs)
         os.kill(os.getpid(), signal.SIGUSR1)  # rank 0 has scanned the store, tasks not begun
         return prepared
 
-    monkeypatch.setattr(sweep, "_prepare_store", prepare)
+    monkeypatch.setattr(campaign, "prepare_store", prepare)
     assert run(config, "-o", out, "--resume") == sweep.EXIT_INTERRUPTED
     err = capsys.readouterr().err
     assert "resuming: 3 of 8 packings found" in err
@@ -247,13 +247,13 @@ def test_a_signal_during_the_final_assembly_lets_the_file_be_written(tmp_path, c
     """Nothing is left to compute: the sweep finishes the results file and exits 0."""
     reference = tmp_path / "ref.h5"
     assert run(config, "-o", reference, "-q") == sweep.EXIT_OK
-    real = sweep.case_data
+    real = campaign.case_data
 
     def case_data(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGTERM)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(sweep, "case_data", case_data)
+    monkeypatch.setattr(campaign, "case_data", case_data)
     out = tmp_path / "t.h5"
     assert run(config, "-o", out) == sweep.EXIT_OK
     assert "SIGTERM received" in capsys.readouterr().err
@@ -272,7 +272,7 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
     assert (f"stopped by its stop file {stop_file} (now removed) with 0 of 8 packings saved"
             in err)
     assert not stop_file.exists()
-    real = sweep.analyse
+    real = campaign.analyse
     count = [0]
 
     def analyse(case, packing, pairs=None):
@@ -281,7 +281,7 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
             stop_file.touch()
         return real(case, packing, pairs)
 
-    monkeypatch.setattr(sweep, "analyse", analyse)
+    monkeypatch.setattr(campaign, "analyse", analyse)
     monkeypatch.setattr(sweep.StopSignals, "FILE_CHECK_SECONDS", 0.0)
     assert run(config, "-o", out, "--resume", "-q", "--stop-file", stop_file) == (
         sweep.EXIT_INTERRUPTED)
@@ -292,7 +292,7 @@ def test_a_stop_file_stops_the_sweep_before_it_starts_or_while_it_runs(tmp_path,
 
 def test_a_packing_that_fails_check_is_an_error_naming_the_task(tmp_path, config, capsys,
                                                                  monkeypatch):
-    monkeypatch.setattr(sweep, "check",
+    monkeypatch.setattr(campaign, "check",
                         lambda packing, pairs=None: CheckReport(problems=["2 overlaps"]))
     assert run(config, "-o", tmp_path / "t.h5") == sweep.EXIT_FAILED
     last = capsys.readouterr().err.strip().splitlines()[-1]
@@ -340,7 +340,7 @@ output: {save_particles: true}
     cfg = load_config(path)
     (case,) = expand_cases(cfg)
     for replica in range(2):
-        packing, _arrays, _ = sweep.build_and_analyse(cfg, case, replica)
+        packing, _arrays, _ = campaign.build_and_analyse(cfg, case, replica)
         g = f"/case_000/particles/r{replica:06d}"
         np.testing.assert_array_equal(d[f"{g}/centers"], packing.centers)
         np.testing.assert_array_equal(d[f"{g}/supports"], packing.supports)
@@ -384,7 +384,7 @@ def test_a_crash_while_writing_keeps_every_checkpoint(tmp_path, config, capsys, 
         raise OSError("disk full")
 
     with monkeypatch.context() as m:
-        m.setattr(sweep, "write_results", failing_write)
+        m.setattr(campaign, "write_results", failing_write)
         assert run(config, "-o", out, "-q") == sweep.EXIT_FAILED
     assert "packbed.sweep: error: disk full" in capsys.readouterr().err
     assert not out.exists()
@@ -529,13 +529,13 @@ def test_a_wide_bed_is_piloted_on_a_smaller_floor_of_the_same_height(monkeypatch
         timed.append(case)
         raise KeyboardInterrupt  # nothing to build: only which case would be timed
 
-    monkeypatch.setattr(sweep, "build_and_analyse", build_and_analyse)
+    monkeypatch.setattr(campaign, "build_and_analyse", build_and_analyse)
     with pytest.raises(KeyboardInterrupt):
-        sweep.pilot(cfg, case)
+        campaign.pilot(cfg, case)
     box = timed[0].params.box
     assert box.height == 0.016
     assert 0.05 < box.lx == box.ly < 0.2  # sqrt(30,000 / 2.2 million) of the floor's side
-    assert analysis.estimate_spheres(timed[0]) < 1.2 * sweep.PILOT_MAX_SPHERES
+    assert analysis.estimate_spheres(timed[0]) < 1.2 * campaign.PILOT_MAX_SPHERES
     assert timed[0].params.analysis.n_points == round(1000 * box.lx) + 1
 
 
@@ -548,10 +548,10 @@ def test_ctrl_c_inside_a_kernel_is_an_interrupt_not_a_failed_packing(monkeypatch
         except KeyboardInterrupt as exc:
             raise SystemError("returned a result with an exception set") from exc
 
-    monkeypatch.setattr(sweep, "check", check)
+    monkeypatch.setattr(campaign, "check", check)
     cfg = load_config(config)
     with pytest.raises(KeyboardInterrupt):
-        sweep.build_and_analyse(cfg, expand_cases(cfg)[0], 0)
+        campaign.build_and_analyse(cfg, expand_cases(cfg)[0], 0)
 
 
 def test_a_small_significant_change_is_printed_with_the_digits_of_its_error():

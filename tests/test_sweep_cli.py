@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from packbed import parallel, sweep
+from packbed import campaign, parallel, sweep
 from packbed.config import expand_cases, load_config
 from packbed.io import CheckpointStore, read_results, result_differences
 
@@ -61,7 +61,7 @@ def workdir(tmp_path_factory):
     directory = tmp_path_factory.mktemp("cli")
     (directory / "cli.yaml").write_text(CONFIG)
     cfg = load_config(CONFIG)
-    sweep.build_and_analyse(cfg, expand_cases(cfg)[0], 0)  # compile the kernels into the cache
+    campaign.build_and_analyse(cfg, expand_cases(cfg)[0], 0)  # compile the kernels into the cache
     return directory
 
 
@@ -176,13 +176,13 @@ def test_one_sigterm_delivered_twice_to_every_rank_counts_once(workdir, referenc
 
 FAIL_ON_RANK_1 = """
 import os, sys
-from packbed import sweep
-real = sweep.analyse
+from packbed import campaign, sweep
+real = campaign.analyse
 def analyse(case, packing, pairs=None):
     if os.environ["PMI_RANK"] == "1":
         raise RuntimeError("injected failure")
     return real(case, packing, pairs)
-sweep.analyse = analyse
+campaign.analyse = analyse
 sys.exit(sweep.main(sys.argv[1:]))
 """
 

@@ -11,7 +11,7 @@ figures are computed directly with packbed.profiles, independently of the band a
 import numpy as np
 import pytest
 
-from packbed import analysis, sweep
+from packbed import analysis, campaign
 from packbed.config import expand_cases, load_config
 from packbed.profiles import Window, bulk_porosity, default_window, fold, porosity_profile
 from packbed.stats import summarize
@@ -31,7 +31,7 @@ INTERIOR = (2.4, 8.0)
 def loose_top():
     cfg = load_config(CONFIG)
     case = expand_cases(cfg)[0]
-    built = [sweep.build_and_analyse(cfg, case, r) for r in range(REPLICAS)]
+    built = [campaign.build_and_analyse(cfg, case, r) for r in range(REPLICAS)]
     rows = [a for _, a, _ in built]
     measured = analysis.measure(case, {n: np.stack([a[n] for a in rows])
                                     for n in analysis.BAND_ARRAYS},

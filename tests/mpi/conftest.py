@@ -7,7 +7,7 @@ import tempfile
 
 import pytest
 
-from packbed import parallel, sweep
+from packbed import campaign, parallel
 from packbed.config import expand_cases, load_config
 
 # A test still running after this many seconds is deadlocked: dump the stacks and exit, so a
@@ -27,7 +27,7 @@ adhesion: {K: [0.0, 0.4]}
 @pytest.fixture(scope="session", autouse=True)
 def _compiled_kernels():
     """Load (on a machine's first run: compile) the kernels once, outside every watchdog."""
-    sweep.load_kernels(expand_cases(load_config(WARM_UP_CONFIG)))
+    campaign.load_kernels(expand_cases(load_config(WARM_UP_CONFIG)))
 
 
 @pytest.fixture(autouse=True)

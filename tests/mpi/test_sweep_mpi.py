@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from packbed import analysis, sweep
+from packbed import analysis, campaign, replicas, sweep
 from packbed.config import expand_cases, load_config
 from packbed.io import read_results, result_differences
 
@@ -32,7 +32,7 @@ def test_sweep_equals_packings_built_one_by_one(ctx, shared_dir):
     for case in expand_cases(cfg):
         g = f"/case_{case.index:03d}"
         ranks.update(data[f"{g}/timing/rank"].tolist())
-        rows = [sweep.build_and_analyse(cfg, case, replica)[1]
+        rows = [campaign.build_and_analyse(cfg, case, replica)[1]
                 for replica in range(case.replicas)]
         for replica, arrays in enumerate(rows):
             assert data[f"{g}/porosity_z"][replica].tobytes() == arrays["porosity_z"].tobytes()
@@ -62,8 +62,8 @@ def _expected_count(cfg, case):
     """The replicas: auto count found by building packings 0, 1, ... one by one here."""
     rows = []
     for n in case.auto.counts():
-        rows += [sweep.build_and_analyse(cfg, case, r)[1] for r in range(len(rows), n)]
-        figure = analysis.target_figure(case, {k: np.stack([a[k] for a in rows])
+        rows += [campaign.build_and_analyse(cfg, case, r)[1] for r in range(len(rows), n)]
+        figure = replicas.target_figure(case, {k: np.stack([a[k] for a in rows])
                                             for k in analysis.BAND_ARRAYS},
                                      np.array([a["bed_top"] for a in rows]))
         if figure <= case.auto.target_se:
@@ -82,7 +82,7 @@ def test_auto_replicas_stop_where_one_by_one_builds_do_and_resume_identically(
     assert sweep.main([str(config), "-o", str(reference), "-q"]) == sweep.EXIT_OK
     # Stopped in the first batch (rank 0 makes the stop file at its 3rd packing), resumed.
     monkeypatch.setattr(sweep.StopSignals, "FILE_CHECK_SECONDS", 0.0)
-    real, calls = sweep.analyse, [0]
+    real, calls = campaign.analyse, [0]
 
     def analyse(case, packing, pairs=None):
         calls[0] += 1
@@ -90,7 +90,7 @@ def test_auto_replicas_stop_where_one_by_one_builds_do_and_resume_identically(
             stop_file.touch()
         return real(case, packing, pairs)
 
-    monkeypatch.setattr(sweep, "analyse", analyse)
+    monkeypatch.setattr(campaign, "analyse", analyse)
     argv = [str(config), "-o", str(out), "-q", "--stop-file", str(stop_file)]
     assert sweep.main(argv) == sweep.EXIT_INTERRUPTED
     if ctx.is_root:
