@@ -346,7 +346,7 @@ def prepare_store(out: Path, cfg: SweepConfig, cases: list[Case], *, resume: boo
 
 
 @dataclasses.dataclass
-class Finished:
+class RunEnd:
     """How a run's rounds ended, on every rank: status "done" or "stopped" (a stop request;
     the store holds what was finished), the plan (packings 0..plan[c]-1 of case c are the
     case's), the seconds the rounds took, and on rank 0 what they brought (else None)."""
@@ -360,7 +360,7 @@ class Finished:
 def run_rounds(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case],
                store: CheckpointStore, prepared: Prepared, output: Path, *,
                stop: Callable[[], bool], progress, say: Callable[[str], None],
-               tell: Callable[[str], None], verbose: bool) -> Finished:
+               tell: Callable[[str], None], verbose: bool) -> RunEnd:
     """Compute every packing the cases are to have and do not have yet, round after round.
 
     Every rank keeps the same plan: packings 0..plan[c]-1 of case c are to be had. A fixed case
@@ -423,7 +423,7 @@ def run_rounds(ctx: parallel.Context, cfg: SweepConfig, cases: list[Case],
             status, plan = rounds.after(outcome, todo, plan, costs if todo else [],
                                         progress if todo else None, say)
         status, plan = ctx.bcast((status, plan))
-    return Finished(status=status, plan=plan, seconds=time.perf_counter() - started,
+    return RunEnd(status=status, plan=plan, seconds=time.perf_counter() - started,
                     rounds=rounds)
 
 
@@ -598,14 +598,14 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
                     attrs={**counts, **results.attrs, **auto_attrs(case, decision)})
 
 
-def write_output(out: Path, cfg: SweepConfig, cases: list[Case], finished: Finished,
+def write_output(out: Path, cfg: SweepConfig, cases: list[Case], end: RunEnd,
                  store: CheckpointStore, *, n_ranks: int, command: str,
                  overwrite: bool) -> list:
     """On rank 0: assemble every case's rows (this run's from the gathers, earlier ones from the
     store), packings 0..plan[c]-1 of each case c, and write the results file (command: the
     command line it records). Returns (case, first error) of each case whose packings all
     failed (written with its failures only)."""
-    rounds, plan = finished.rounds, finished.plan
+    rounds, plan = end.rounds, end.plan
     manifest = store.read_manifest()
     empty = []
 
@@ -633,7 +633,7 @@ def write_output(out: Path, cfg: SweepConfig, cases: list[Case], finished: Finis
         run_attrs={"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                    "command": command,
                    "n_ranks": n_ranks, "slurm_job_id": _slurm_job_id(),
-                   "config_source": cfg.source, "wall_seconds": finished.seconds,
+                   "config_source": cfg.source, "wall_seconds": end.seconds,
                    "n_sessions": len(manifest["sessions"]),
                    "n_packings_this_session": len(rounds.fresh)},
         run_datasets={"rank_busy_seconds": [t.busy for t in timings],

@@ -449,23 +449,23 @@ def _run(ctx: parallel.Context, argv: list[str], stop: StopSignals) -> int:
     progress = Progress(enabled=not args.quiet, interval=1.0 if sys.stderr.isatty() else 10.0,
                         auto_max=(sum(c.replicas for c in cases)
                                   if any(c.auto for c in cases) else None))
-    finished = campaign.run_rounds(ctx, cfg, cases, store, prepared, args.output, stop=stop,
-                                   progress=progress, say=say,
-                                   tell=lambda line: sys.stderr.write(line + "\n"),
-                                   verbose=args.verbose)
+    end = campaign.run_rounds(ctx, cfg, cases, store, prepared, args.output, stop=stop,
+                              progress=progress, say=say,
+                              tell=lambda line: sys.stderr.write(line + "\n"),
+                              verbose=args.verbose)
     code = EXIT_OK
     # The handlers stay on while rank 0 writes: a first signal then lets the write finish.
     if ctx.is_root:
-        code = _finish(cfg, cases, args, argv, ctx, store, finished, stop)
+        code = _finish(cfg, cases, args, argv, ctx, store, end, stop)
     return ctx.bcast_int(code)
 
 
 def _finish(cfg: SweepConfig, cases: list[Case], args, argv: list[str], ctx: parallel.Context,
-            store: CheckpointStore, finished: campaign.Finished, stop: StopSignals) -> int:
+            store: CheckpointStore, end: campaign.RunEnd, stop: StopSignals) -> int:
     """On rank 0 after the tasks: write the results file, or say how to resume."""
-    plan, rounds = finished.plan, finished.rounds
+    plan, rounds = end.plan, end.rounds
     total = sum(plan.values())
-    if finished.status == "stopped":
+    if end.status == "stopped":
         more = " so far" if any(c.auto for c in cases) else ""
         removed = stop.remove_honoured_file()
         cause = "a signal" if removed is None else f"its stop file {removed} (now removed)"
@@ -474,12 +474,12 @@ def _finish(cfg: SweepConfig, cases: list[Case], args, argv: list[str], ctx: par
             f"packings{more} saved in {store.directory}; resume with:\n"
             f"  {_resume_command(ctx, argv)}\n")
         return EXIT_INTERRUPTED
-    empty = campaign.write_output(args.output, cfg, cases, finished, store, n_ranks=ctx.size,
+    empty = campaign.write_output(args.output, cfg, cases, end, store, n_ranks=ctx.size,
                                   command=shlex.join(["python", "-m", "packbed.sweep", *argv]),
                                   overwrite=args.overwrite)
     store.remove()
     if not args.quiet:
-        _print_summary(args.output, cases, rounds, finished.seconds)
+        _print_summary(args.output, cases, rounds, end.seconds)
     for case, first in empty:
         sys.stderr.write(f"packbed.sweep: error: {campaign.case_name(case)}: all "
                          f"{plan[case.index]} packings failed, so it has no figure (its failures "
