@@ -35,8 +35,8 @@ def main():
         aim = rng.normal(size=3) * 0.1
         t_aim = rng.uniform(0.05, 0.4)
         v0 = (aim - p0) / t_aim + np.array([0.0, 0.0, 0.5 * G * t_aim])
-        flights.append((*p0, *v0, G, 0.0, 0.0, 0.0, 0.1, 0.6))
-    drag = [(*a[:7], 0.05, *a[7:]) for a in flights[:2_000]]
+        flights.append((*p0, *v0, G, 0.0, 0.0, 0.0, 0.1, 0.6, False))
+    drag = [(*a[:7], 0.05, *a[7:-1]) for a in flights[:2_000]]  # no released flag
     normals = np.zeros((MAX_CONTACTS, 3))
     normals[:4] = rng.normal(size=(4, 3))
     normals[:4, 2] = np.abs(normals[:4, 2])

@@ -61,8 +61,8 @@ def _sphere_gap(p0, v0, c, rr, path=_parabola):
     return lambda t: np.linalg.norm(path(p0, v0, t) - c, axis=-1) - rr
 
 
-def _call_sphere(fn, p0, v0, c, rr, t_max):
-    return fn(*p0, *v0, G, *c, rr, t_max)
+def _call_sphere(fn, p0, v0, c, rr, t_max, released=False):
+    return fn(*p0, *v0, G, *c, rr, t_max, released)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -87,20 +87,19 @@ def test_vertical_drop_onto_a_sphere_and_the_floor(mode):
     r, big = 0.05, 0.05
     c = np.array([0.5, 0.5, 0.05])
     p0 = np.array([0.5, 0.5, 0.05 + r + big + 0.3])
-    t = touch(*p0, 0.0, 0.0, 0.0, G, *c, r + big, 10.0)
+    t = touch(*p0, 0.0, 0.0, 0.0, G, *c, r + big, 10.0, False)
     assert t == pytest.approx(math.sqrt(2 * 0.3 / G), rel=1e-14)
     assert np.linalg.norm(_parabola(p0, np.zeros(3), t) - c) - (r + big) >= -1e-14
-    t_floor = plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0)
+    t_floor = plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0, False)
     assert t_floor == pytest.approx(math.sqrt(2 * (p0[2] - r) / G), rel=1e-14)
     # No horizon: the same roots.
-    assert plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, np.inf) == t_floor
-    assert touch(*p0, 0.0, 0.0, 0.0, G, *c, r + big, np.inf) == t
-    assert touch(*p0, 1.0, 0.0, 0.0, G, *c, r + big, np.inf) == np.inf
+    assert plane(*p0, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, np.inf, False) == t_floor
+    assert touch(*p0, 0.0, 0.0, 0.0, G, *c, r + big, np.inf, False) == t
+    assert touch(*p0, 1.0, 0.0, 0.0, G, *c, r + big, np.inf, False) == np.inf
     # Thrown up at speed w from the floor it comes back at 2 w / g; a horizon before that: none.
-    assert plane(0.5, 0.5, r, 0.0, 0.0, 2.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0) == pytest.approx(
-        4.0 / G, rel=1e-14
-    )
-    assert plane(0.5, 0.5, r, 0.0, 0.0, 2.0, G, 0.0, 0.0, 1.0, 0.0, r, 0.3) == np.inf
+    thrown = plane(0.5, 0.5, r, 0.0, 0.0, 2.0, G, 0.0, 0.0, 1.0, 0.0, r, 10.0, False)
+    assert thrown == pytest.approx(4.0 / G, rel=1e-14)
+    assert plane(0.5, 0.5, r, 0.0, 0.0, 2.0, G, 0.0, 0.0, 1.0, 0.0, r, 0.3, False) == np.inf
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -195,6 +194,28 @@ def test_starting_in_contact(mode):
 
 
 @pytest.mark.parametrize("mode", MODES)
+def test_released_contact_is_not_closed_at_zero(mode):
+    """A contact the caller's support problem has let go (released) with a normal acceleration
+    within that problem's tolerance of zero, w = -3e-11 g (beyond the flight's own ZERO_TOL
+    scale): the flight does not close on it at t = 0 (unreleased, it does), and along the
+    flight the gap stays within rounding of non-negative. Moving up instead (the third-order term
+    -g v_z closing it), it still closes at t = 0."""
+    touch = _kernel(flight.sphere_touch_time, mode)
+    rr = 0.1
+    for theta in (0.2, 0.6, 1.0):
+        n = np.array([math.sin(theta), 0.0, math.cos(theta)])
+        downhill = np.array([math.cos(theta), 0.0, -math.sin(theta)])
+        v0 = math.sqrt(rr * G * (n[2] - 3e-11)) * downhill
+        p0 = rr * n
+        assert _call_sphere(touch, p0, v0, np.zeros(3), rr, 1.0) == 0.0
+        got = _call_sphere(touch, p0, v0, np.zeros(3), rr, 1.0, released=True)
+        assert got > 1e-3
+        t = np.linspace(0.0, min(got, 1.0), 20_001)
+        assert _sphere_gap(p0, v0, np.zeros(3), rr)(t).min() >= -1e-15 * rr
+        assert _call_sphere(touch, p0, -v0, np.zeros(3), rr, 1.0, released=True) == 0.0
+
+
+@pytest.mark.parametrize("mode", MODES)
 def test_plane_contacts_match_brute_force(mode):
     plane = _kernel(flight.plane_touch_time, mode)
     rng = np.random.default_rng(4)
@@ -209,17 +230,17 @@ def test_plane_contacts_match_brute_force(mode):
         v0 = rng.normal(size=3)
         expected = _brute_first_touch(lambda t, n=n, o=offset, p=p0, v=v0: (
             _parabola(p, v, t) @ n - o - r), 1.0)
-        got = plane(*p0, *v0, G, *n, offset, r, 1.0)
+        got = plane(*p0, *v0, G, *n, offset, r, 1.0, False)
         if np.isfinite(expected):
             assert got == pytest.approx(expected, abs=1e-5)
             assert _parabola(p0, v0, got) @ n - offset - r >= -1e-14
         else:
             assert got == np.inf
     # Sliding along a vertical wall in contact: never an event; leaving it: none either.
-    assert plane(r, 0.5, 0.5, 0.0, 1.0, 0.0, G, 1.0, 0.0, 0.0, 0.0, r, 1.0) == np.inf
-    assert plane(r, 0.5, 0.5, 0.1, 1.0, 0.0, G, 1.0, 0.0, 0.0, 0.0, r, 1.0) == np.inf
+    assert plane(r, 0.5, 0.5, 0.0, 1.0, 0.0, G, 1.0, 0.0, 0.0, 0.0, r, 1.0, False) == np.inf
+    assert plane(r, 0.5, 0.5, 0.1, 1.0, 0.0, G, 1.0, 0.0, 0.0, 0.0, r, 1.0, False) == np.inf
     # Resting on the floor (in contact, no velocity): gravity closes it at once.
-    assert plane(0.5, 0.5, r, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, 1.0) == 0.0
+    assert plane(0.5, 0.5, r, 0.0, 0.0, 0.0, G, 0.0, 0.0, 1.0, 0.0, r, 1.0, False) == 0.0
 
 
 @pytest.mark.parametrize("mode", MODES)

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from engine_helpers import make_packing
-from inertial_helpers import drop_inertial
+from inertial_helpers import drop_inertial, settle_from
 
 from packbed.kernels import deposition as dep
-from packbed.kernels import geometry, inertial
+from packbed.kernels import flight, geometry, inertial
 from packbed.kernels.container import box_walls, wall_index
 
 R = 0.05
@@ -128,6 +128,42 @@ def test_random_drops_onto_a_small_bed(k, height):
     assert dep.RESTED in statuses or dep.STUCK in statuses
 
 
+G = 9.81
+SUPPORT = np.array([[0.5, 0.5, R]])  # one sphere on the floor
+
+
+def _leaving_support(theta, w):
+    """A sphere touching SUPPORT at polar angle theta, moving downhill along its surface at the
+    speed that gives the contact the normal acceleration w g (w = |v|^2 / rho - n_z: 0 where it
+    lifts off, where the push N = 0): (position, velocity)."""
+    rho = 2.0 * R
+    n = np.array([math.sin(theta), 0.0, math.cos(theta)])
+    downhill = np.array([math.cos(theta), 0.0, -math.sin(theta)])
+    return SUPPORT[0] + rho * n, math.sqrt(rho * G * (n[2] + w)) * downhill
+
+
+@pytest.mark.parametrize("theta", [0.3, 0.6, 0.9])
+def test_leaving_a_support_within_the_support_tolerance_flies_off(theta):
+    """A sphere leaving a support with a normal acceleration inside the support problem's
+    tolerance of zero (-3e-11 g) but beyond the flight's own (about 4e-12 g): the support
+    problem lets it fly, and the flight must not close on that support at t = 0. It did, event
+    after event, until the event budget ran out (Fig. 4 K = 0 replica 0, sphere 16,729: FAILED
+    after 10,000 zero-time flights); now it flies to the floor."""
+    w = -3e-11
+    p, v = _leaving_support(theta, w)
+    rho = 2.0 * R
+    # The premise: the support problem lets it go, the flight's own test closes it at t = 0.
+    n = np.zeros((geometry.MAX_CONTACTS, 3))
+    n[0] = (p - SUPPORT[0]) / rho
+    m = inertial.carrying_supports(n, 1, np.array([v @ v / rho]), np.zeros(1), G, 0, 0)[0]
+    assert m == 0
+    assert flight.sphere_touch_time(*p, *v, G, *SUPPORT[0], rho, 1.0, False) == 0.0
+    status, final, supports, _, shared = settle_from(SUPPORT, [R], R, p, v, max_events=100)
+    assert status == dep.ON_BOTTOM
+    assert shared[dep.COUNT_EVENTS] <= 3
+    _check_final(SUPPORT, np.array([R]), R, status, final, supports)
+
+
 def test_jitted_and_interpreted_settle_agree():
     """The same drops with NUMBA_DISABLE_JIT=1 in a subprocess give the same final centres."""
     script = (
@@ -150,4 +186,8 @@ def _parity_drops():
         status, final, _, _, _ = drop_inertial(TRIANGLE, [R, R, R], R, 0.5 + offset,
                                                0.5 + 0.3 * offset, release_height=height)
         out.append([status, *final.tolist()])
+    # Leaving a support with a normal acceleration within the support tolerance of zero.
+    status, final, _, _, _ = settle_from(SUPPORT, [R], R, *_leaving_support(0.6, -3e-11),
+                                         max_events=100)
+    out.append([status, *final.tolist()])
     return out

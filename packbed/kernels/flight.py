@@ -10,7 +10,15 @@ safeguarded Newton-bisection polishes it to the last float before contact. A gra
 a local minimum at or below the touch tolerance: it is a contact at that minimum, never stepped
 over. A sphere that starts in contact has the polynomial's constant term (and any coefficient
 within rounding of zero) set to zero, so its leading low-order term decides at once whether it
-closes (an event at t = 0) or separates (the root at t = 0 is factored out).
+closes (an event at t = 0) or separates (the root at t = 0 is factored out). A contact the
+caller has *released* (its support problem found it neither closing at first order nor at
+second: inertial.carrying_supports, with that problem's tolerances) is not judged again here at
+those orders: its constant, rate and curvature terms are taken as zero where they are not
+positive, so the flight and the support problem cannot disagree about a normal acceleration
+within the support problem's tolerance of zero (they did: a sphere leaving a support at
+w = -2e-11 g, which the support problem let fly, had its flight close at t = 0, again and again,
+until its event budget ran out). Only the third-order term can still close a released contact
+at t = 0.
 
 With linear drag of relaxation time tau the flight is exponential in t (drag_state); the gap to a
 plane has at most one critical point (closed form), and the gap to a sphere is found by
@@ -145,29 +153,23 @@ def _cubic_roots_in(d3, d2, d1, d0, lo, hi):
 
 
 @kernel
-def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
-    """First t in [0, t_max] where the gap polynomial f(t) = sum c_k t^k falls to zero, else inf
-    (t_max may be inf).
-
-    f is a gap function in units of f_scale (positive apart, negative in overlap), t_scale a time
-    unit of the motion; coefficients within ZERO_TOL of rounding (see the module) are contact at
-    t = 0. Starting in contact (c0 within tolerance), the lowest non-zero coefficient decides: a
-    negative one closes the contact at once (returns 0), a positive one separates, and the next
-    root is searched past 0. A local minimum of f within ZERO_TOL * f_scale of zero is a touch
-    (a grazing tangency or a double root) at that minimum.
-    """
+def _first_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale, released):
+    """first_entering_root, and for a released contact (released True) its first root after
+    leaving: constant, rate and curvature terms that are not positive beyond rounding are zero
+    (the caller's support problem has found it not closing at those orders), so only a negative
+    third-order term closes it at t = 0."""
     tol0 = ZERO_TOL * f_scale
-    if c0 <= tol0:
+    if released or c0 <= tol0:
         # In contact: zero every coefficient within rounding of zero, from the lowest up; the
         # first one that is not zero decides.
         c0 = 0.0
         tol = tol0 / t_scale
-        if c1 < -tol:
+        if c1 < -tol and not released:
             return 0.0
         if c1 <= tol:
             c1 = 0.0
             tol /= t_scale
-            if c2 < -tol:
+            if c2 < -tol and not released:
                 return 0.0
             if c2 <= tol:
                 c2 = 0.0
@@ -205,6 +207,21 @@ def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
 
 
 @kernel
+def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
+    """First t in [0, t_max] where the gap polynomial f(t) = sum c_k t^k falls to zero, else inf
+    (t_max may be inf).
+
+    f is a gap function in units of f_scale (positive apart, negative in overlap), t_scale a time
+    unit of the motion; coefficients within ZERO_TOL of rounding (see the module) are contact at
+    t = 0. Starting in contact (c0 within tolerance), the lowest non-zero coefficient decides: a
+    negative one closes the contact at once (returns 0), a positive one separates, and the next
+    root is searched past 0. A local minimum of f within ZERO_TOL * f_scale of zero is a touch
+    (a grazing tangency or a double root) at that minimum.
+    """
+    return _first_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale, False)
+
+
+@kernel
 def flight_state(px, py, pz, vx, vy, vz, g, t):
     """Position and velocity after a drag-free flight of duration t from (p, v)."""
     return (
@@ -224,12 +241,14 @@ def _time_scale(speed, g, length):
 
 
 @kernel
-def sphere_touch_time(px, py, pz, vx, vy, vz, g, cx, cy, cz, rr, t_max):
+def sphere_touch_time(px, py, pz, vx, vy, vz, g, cx, cy, cz, rr, t_max, released):
     """First time in [0, t_max] at which a sphere on the parabola from (p, v) under gravity g
     comes within rr (the sum of the radii) of the centre c, else inf.
 
     The gap |p(t) - c|^2 - rr^2 is the quartic with coefficients g^2/4, -g v_z, |v|^2 - g d_z,
-    2 d.v and |d|^2 - rr^2 (d = p - c), solved by first_entering_root.
+    2 d.v and |d|^2 - rr^2 (d = p - c), solved by first_entering_root. released: the sphere is
+    a contact at p that the caller's support problem has let go (see the module): its root at
+    t = 0 is skipped unless the third-order term -g v_z closes it.
     """
     dx, dy, dz = px - cx, py - cy, pz - cz
     v2 = vx * vx + vy * vy + vz * vz
@@ -238,21 +257,21 @@ def sphere_touch_time(px, py, pz, vx, vy, vz, g, cx, cy, cz, rr, t_max):
     c2 = v2 - g * dz
     c1 = 2.0 * (dx * vx + dy * vy + dz * vz)
     c0 = dx * dx + dy * dy + dz * dz - rr * rr
-    return first_entering_root(
-        c4, c3, c2, c1, c0, t_max, rr * rr, _time_scale(math.sqrt(v2), g, rr)
+    return _first_root(
+        c4, c3, c2, c1, c0, t_max, rr * rr, _time_scale(math.sqrt(v2), g, rr), released
     )
 
 
 @kernel
-def plane_touch_time(px, py, pz, vx, vy, vz, g, nx, ny, nz, offset, r, t_max):
+def plane_touch_time(px, py, pz, vx, vy, vz, g, nx, ny, nz, offset, r, t_max, released):
     """First time in [0, t_max] at which a sphere of radius r on the parabola from (p, v) touches
     the plane of unit normal n and offset o (gap n . p - o - r, as in kernels/container.py),
-    else inf. The floor z = 0 is n = e_z, o = 0."""
+    else inf. The floor z = 0 is n = e_z, o = 0. released: as for sphere_touch_time."""
     gap = nx * px + ny * py + nz * pz - offset - r
     rate = nx * vx + ny * vy + nz * vz
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    return first_entering_root(
-        0.0, 0.0, -0.5 * g * nz, rate, gap, t_max, r, _time_scale(speed, g, r)
+    return _first_root(
+        0.0, 0.0, -0.5 * g * nz, rate, gap, t_max, r, _time_scale(speed, g, r), released
     )
 
 

@@ -265,10 +265,12 @@ def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_c
 
 @kernel
 def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, grid_sizes,
-                         layout, head, next_in_cell):
+                         layout, head, next_in_cell, contacts, n_c):
     """First sphere touched along the parabola from (p, v) before t_limit: (t, sphere) or
     (t_limit, -1). The flight is searched in time pieces of about four radii of travel, each
-    visiting the cells of every size class within reach of the piece's bounding box."""
+    visiting the cells of every size class within reach of the piece's bounding box. The n_c
+    contacts at p are released (the support problem let them go: their root at t = 0 is not
+    judged again, flight.sphere_touch_time)."""
     best_t, best = t_limit, -1
     t0 = 0.0
     while t0 < best_t:
@@ -295,7 +297,7 @@ def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, 
                         while j >= 0:
                             t = sphere_touch_time(px, py, pz, vx, vy, vz, g, centers[j, 0],
                                                   centers[j, 1], centers[j, 2], r + radii[j],
-                                                  best_t)
+                                                  best_t, _member(j, contacts, n_c))
                             if t < best_t:
                                 best_t, best = t, j
                             j = next_in_cell[j]
@@ -460,15 +462,20 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             state = STUCK
             continue
         if m == 0:
-            # Flight to the floor, a wall or a sphere.
-            best_t = plane_touch_time(px, py, pz, vx, vy, vz, g, 0.0, 0.0, 1.0, 0.0, r, np.inf)
+            # Flight to the floor, a wall or a sphere. Every contact here is one the support
+            # problem let go: the flight takes its word for the rate and the normal acceleration
+            # (released), so that a normal acceleration within CARRY_TOL g of zero cannot close
+            # the flight at t = 0 event after event.
+            best_t = plane_touch_time(px, py, pz, vx, vy, vz, g, 0.0, 0.0, 1.0, 0.0, r, np.inf,
+                                      False)
             for w in range(N_WALLS):
                 t = plane_touch_time(px, py, pz, vx, vy, vz, g, wall_normals[w, 0],
                                      wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], r,
-                                     best_t)
+                                     best_t, _member(_wall_id(w), contacts, n_c))
                 best_t = min(best_t, t)
             best_t, _ = _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, best_t, centers,
-                                             radii, grid_sizes, layout, head, next_in_cell)
+                                             radii, grid_sizes, layout, head, next_in_cell,
+                                             contacts, n_c)
             px, py, pz, vx, vy, vz = flight_state(px, py, pz, vx, vy, vz, g, best_t)
             continue
         first = contacts[i0]
