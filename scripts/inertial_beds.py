@@ -1,6 +1,7 @@
 """Whole beds of a sweep config under the inertial model, each through check().
 
     python scripts/inertial_beds.py jobs/fig2.yaml 0,1,2      # replicas 0..2 of every case
+    python scripts/inertial_beds.py jobs/fig4.yaml 0 1        # replica 0 of case 1 only
 
 Builds replica R of each case of the config exactly as the sweep seeds it, with motion:
 inertial (the config's inertial block, if any, else its defaults), and prints per packing:
@@ -27,7 +28,10 @@ def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     cfg = load_config(argv[0])
     replicas = [int(s) for s in argv[1].split(",")]
-    for case in expand_cases(cfg):
+    cases = expand_cases(cfg)
+    if len(argv) > 2:
+        cases = [cases[int(s)] for s in argv[2].split(",")]
+    for case in cases:
         spec = dataclasses.replace(case.packing_spec(), motion="inertial")
         for replica in replicas:
             rng = np.random.default_rng(np.random.SeedSequence(seed_entropy(cfg, case, replica)))

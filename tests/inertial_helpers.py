@@ -10,12 +10,16 @@ from packbed.kernels.grid import grid_insert, make_grids
 
 
 def _bed(centers, radii, radius, box):
-    """Fixed spheres in the grids, as packing.drop_sphere sets them up for the kernels."""
+    """Fixed spheres in the grids, as packing.drop_sphere sets them up for the kernels (the
+    layers allocated up to the bed's top and a diameter of the moving sphere above it: a sphere
+    inserted above the allocated layers would write past the grid's arrays)."""
     centers = np.ascontiguousarray(centers, dtype=np.float64).reshape(-1, 3)
     radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
     class_radii = np.unique(np.append(radii, radius))
     box_array = np.array(box, dtype=np.float64)
-    grid_sizes, layout, head, column_top = make_grids(2.0 * class_radii, class_radii, box_array)
+    top = float((centers[:, 2] + radii).max()) if radii.size else 0.0
+    grid_sizes, layout, head, column_top = make_grids(2.0 * class_radii, class_radii, box_array,
+                                                      top + 2.0 * radius)
     next_in_cell = np.empty(max(1, radii.size), dtype=np.int32)
     for i in range(radii.size):
         c = int(np.searchsorted(class_radii, radii[i]))

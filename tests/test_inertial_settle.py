@@ -164,6 +164,33 @@ def test_leaving_a_support_within_the_support_tolerance_flies_off(theta):
     _check_final(SUPPORT, np.array([R]), R, status, final, supports)
 
 
+def test_integrated_slide_among_more_fines_than_the_obstacle_capacity():
+    """A coarse sphere sliding sideways on a coarse support (a spherical pendulum, integrated)
+    with more fines within reach of the whole sphere |x - c| = rho than the obstacle arrays
+    hold (a lattice of fines around the support, clear of both coarse spheres). It failed at
+    once (the obstacles of that whole sphere were gathered: Fig. 4 K = 0 replica 0, sphere
+    61,640); the obstacles are now those within reach of the path up to a horizon, and it ends
+    valid."""
+    fine = 0.005
+    rho = 2.0 * R
+    reach = rho + R + fine  # of the support's centre: every sphere the slide could touch
+    theta = 0.3
+    p = SUPPORT[0] + rho * np.array([math.sin(theta), 0.0, math.cos(theta)])
+    ticks = np.arange(-reach, reach, 2.2 * fine)
+    lattice = np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), -1).reshape(-1, 3)
+    fines = SUPPORT[0] + lattice
+    keep = ((np.linalg.norm(lattice, axis=1) <= reach) & (fines[:, 2] >= fine)
+            & (np.linalg.norm(lattice, axis=1) > R + 1.1 * fine)
+            & (np.linalg.norm(fines - p, axis=1) > R + 1.1 * fine))
+    fines = fines[keep]
+    assert len(fines) > inertial.OBSTACLE_CAPACITY
+    centers = np.vstack([SUPPORT, fines])
+    radii = np.concatenate([[R], np.full(len(fines), fine)])
+    status, final, supports, counts, _ = settle_from(centers, radii, R, p, (0.0, 0.3, 0.0))
+    assert counts[inertial.COUNT_PENDULUM] >= 1
+    _check_final(centers, radii, R, status, final, supports)
+
+
 def test_jitted_and_interpreted_settle_agree():
     """The same drops with NUMBA_DISABLE_JIT=1 in a subprocess give the same final centres."""
     script = (

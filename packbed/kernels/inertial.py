@@ -112,8 +112,11 @@ PLANAR_TOL = 1e-9
 WALL_SNAP_U_INERTIAL = 1e-10
 # A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
 REST_SPEED = 1e-12
-# Obstacles gathered for one integrated slide (spheres within reach of the support).
+# Obstacles gathered for one integrated slide (spheres within reach of its path).
 OBSTACLE_CAPACITY = 4096
+# An integrated slide's centre travels at most SLIDE_TRAVEL r before a new event (its horizon),
+# less when more than OBSTACLE_CAPACITY spheres lie within reach of that path.
+SLIDE_TRAVEL = 2.0
 
 
 
@@ -306,24 +309,29 @@ def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, 
 
 
 @kernel
-def _gather_obstacles(cx, cy, cz, reach_out, support, r, centers, radii, grid_sizes, layout,
-                      head, next_in_cell, obst_centers, obst_rr):
-    """Spheres other than the support that a sphere sliding on it can touch (centres within
-    reach_out + r + r_j of c), into the obstacle arrays; returns their number (-1: too many)."""
+def _gather_obstacles(cx, cy, cz, rho, px, py, pz, travel, support, r, centers, radii,
+                      grid_sizes, layout, head, next_in_cell, obst_centers, obst_rr):
+    """Spheres other than the support that a sphere sliding on it from p can touch while its
+    centre stays within travel of p (and, on the support, within rho of c): centres within
+    travel + r + r_j of p and rho + r + r_j of c, into the obstacle arrays; returns their number
+    (-1: too many)."""
     count = 0
     for c in range(grid_sizes.shape[0]):
         h = grid_sizes[c, CELL_SIZE]
-        reach = reach_out + r + grid_sizes[c, CLASS_RMAX]
+        reach = travel + r + grid_sizes[c, CLASS_RMAX]
         nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-        iz_top = min(cell_index(cz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
-        for iz in range(cell_index(cz - reach, h, nz), iz_top + 1):
-            for ix in range(cell_index(cx - reach, h, nx), cell_index(cx + reach, h, nx) + 1):
+        iz_top = min(cell_index(pz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
+        for iz in range(cell_index(pz - reach, h, nz), iz_top + 1):
+            for ix in range(cell_index(px - reach, h, nx), cell_index(px + reach, h, nx) + 1):
                 base = layout[c, HEAD_START] + (iz * nx + ix) * ny
-                for iy in range(cell_index(cy - reach, h, ny), cell_index(cy + reach, h, ny) + 1):
+                for iy in range(cell_index(py - reach, h, ny), cell_index(py + reach, h, ny) + 1):
                     j = head[base + iy]
                     while j >= 0:
+                        dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
+                        near = math.sqrt(dx * dx + dy * dy + dz * dz) <= travel + r + radii[j]
                         dx, dy, dz = cx - centers[j, 0], cy - centers[j, 1], cz - centers[j, 2]
-                        near = math.sqrt(dx * dx + dy * dy + dz * dz) <= reach_out + r + radii[j]
+                        near = near and (
+                            math.sqrt(dx * dx + dy * dy + dz * dz) <= rho + r + radii[j])
                         if j != support and near:
                             if count == obst_rr.size:
                                 return -1
@@ -495,14 +503,23 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             en = math.sqrt(ex * ex + ey * ey)
             side = (vx * ex + vy * ey) / en if en > 1e-12 else 0.0
             if speed > 0.0 and abs(side) > PLANAR_TOL * speed:
-                # A spherical pendulum: integrate, with the obstacles around the support.
+                # A spherical pendulum: integrate, with the obstacles within reach of the path
+                # up to a horizon. The centre moves at most v_max t (v_max: the speed at the
+                # support's lowest point), so a horizon of travel / v_max keeps it within
+                # travel of p; travel starts at SLIDE_TRAVEL r and is halved while more than
+                # OBSTACLE_CAPACITY spheres are within reach (a coarse sphere among fines: the
+                # whole sphere |x - c| = rho held over 10,000 of them in Fig. 4's bed).
                 rho = r + radii[first]
-                n_obst = _gather_obstacles(cx, cy, cz, rho, first, r, centers, radii,
-                                           grid_sizes, layout, head, next_in_cell, obst_centers,
-                                           obst_rr)
-                if n_obst < 0:
-                    state = FAILED
-                    continue
+                v_max = math.sqrt(v2 + 2.0 * g * (pz - cz + rho))
+                travel = SLIDE_TRAVEL * r
+                n_obst = -1
+                while n_obst < 0:
+                    n_obst = _gather_obstacles(cx, cy, cz, rho, px, py, pz, travel, first, r,
+                                               centers, radii, grid_sizes, layout, head,
+                                               next_in_cell, obst_centers, obst_rr)
+                    if n_obst < 0:
+                        travel *= 0.5
+                horizon = min(1000.0 * math.sqrt(rho / g), travel / v_max)
                 for q in range(n_obst + N_WALLS):
                     touching[q] = False
                 for w in range(N_WALLS):
@@ -516,7 +533,7 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
                 icounters[COUNT_PENDULUM] += 1
                 t, px, py, pz, vx, vy, vz, kind, _ = slide_on_sphere(
                     px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, pull[i0] / g, 0.0, r,
-                    1000.0 * math.sqrt(rho / g), obst_centers, obst_rr, n_obst, wall_normals,
+                    horizon, obst_centers, obst_rr, n_obst, wall_normals,
                     wall_offsets, N_WALLS, touching, SLIDE_TOL)
                 if kind == EVENT_LIFT_OFF:
                     icounters[COUNT_LIFT_OFFS] += 1
