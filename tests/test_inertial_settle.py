@@ -187,8 +187,9 @@ def test_integrated_slide_among_more_fines_than_the_obstacle_capacity():
     centers = np.vstack([SUPPORT, fines])
     radii = np.concatenate([[R], np.full(len(fines), fine)])
     status, final, supports, counts, _ = settle_from(centers, radii, R, p, (0.0, 0.3, 0.0))
-    assert counts[inertial.COUNT_PENDULUM] >= 1
+    assert status != dep.FAILED
     _check_final(centers, radii, R, status, final, supports)
+    assert counts[inertial.COUNT_PENDULUM] >= 1
 
 
 def test_jitted_and_interpreted_settle_agree():
