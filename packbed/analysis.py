@@ -47,11 +47,9 @@ from packbed.steady import (
     window_sum,
 )
 
-# The arrays analyse() returns for each packing (saved in the checkpoint store), and of them
-# the band figures measure() makes the case's window and its figures from: the checkpoints
-# hold them, the results file does not.
-RESULT_ARRAYS = tuple(q.name for q in of_stage("packing", mixture=False))
-CLASS_ARRAYS = tuple(q.name for q in of_stage("packing") if q.mixtures_only)
+# Of the arrays analyse() returns for each packing (saved in the checkpoint store; which, by
+# case: result_names), the band figures measure() makes the case's window and its figures from:
+# the checkpoints hold them, the results file does not.
 BAND_ARRAYS = tuple(q.name for q in of_stage("packing") if not q.in_results)
 
 
@@ -113,9 +111,15 @@ def shallow_bed(case: Case) -> str | None:
             "or analysis.window.z")
 
 
+def _packing_quantities(case: Case):
+    """The registered quantities analyse() computes for a packing of this case (those of
+    mixtures for a mixture, those of its motion model), in registry order."""
+    return of_stage("packing", mixture=n_classes(case) > 1, motion=case.params.motion)
+
+
 def result_names(case: Case) -> tuple[str, ...]:
     """The names of the arrays analyse() returns for a packing of this case."""
-    return RESULT_ARRAYS + (CLASS_ARRAYS if n_classes(case) > 1 else ())
+    return tuple(q.name for q in _packing_quantities(case))
 
 
 # What analyse() allocates per sphere beside the arrays it returns (the sort order along z,
@@ -160,10 +164,10 @@ def assembly_bytes(case: Case, packings: int) -> int:
 
 
 def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
-    """Per-packing results (RESULT_ARRAYS, and CLASS_ARRAYS for mixtures): the figures of each
-    height band (x profile, core solid volume by class, coordination, wall contacts), the
-    height profile, bed top, stuck and rested fractions, counts. ``contacts``: check()'s
-    report.contacts, if at hand (else the contacts are searched for)."""
+    """Per-packing results (result_names): the figures of each height band (x profile, core
+    solid volume by class, coordination, wall contacts), the height profile, bed top, stuck and
+    rested fractions, counts, and the engine's counters of its motion model (Packing.counters).
+    ``contacts``: check()'s report.contacts, if at hand (else the contacts are searched for)."""
     p = case.params
     c, r = packing.centers, packing.radii
     box = (p.box.lx, p.box.ly, p.box.height)
@@ -205,6 +209,9 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
                                                   axis="z", window=column,
                                                   order=subset_order(z_order, mine))
         out["solid_fraction_z_by_class"] = solid
+    for q in _packing_quantities(case):
+        if q.counter:
+            out[q.name] = np.int64(packing.counters[q.counter])
     return out
 
 

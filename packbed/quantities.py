@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from packbed.kernels.filling import MOTION_MODELS
+
 # Length unit of packbed geometry: the container's unit (the paper's container size, L = 1).
 LENGTH_UNIT = "L"
 
@@ -44,7 +46,9 @@ SUMMARY_SUFFIXES = {"_mean": "mean over the packings",
 class Quantity:
     """One quantity: stage (a key of STAGES), unit (in L), description, the axes after the
     replica axis (of the array itself for a case-wide one), numpy dtype code, and whether it is
-    summarised, for mixtures only, and written to the results file (False: checkpoints only)."""
+    summarised, for mixtures only, and written to the results file (False: checkpoints only).
+    counter: the key of Packing.counters it holds (an engine counter of the packing), and
+    motions: the motion models whose packings have it (empty: every model)."""
 
     name: str
     stage: str
@@ -55,11 +59,27 @@ class Quantity:
     summarized: bool = False
     mixtures_only: bool = False
     in_results: bool = True
+    counter: str = ""
+    motions: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.stage not in STAGES:
             raise ValueError(f"quantity {self.name}: stage {self.stage!r} is none of "
                              f"{', '.join(STAGES)}")
+        unknown = [m for m in self.motions if m not in MOTION_MODELS]
+        if unknown:
+            raise ValueError(f"quantity {self.name}: motion {unknown[0]!r} is none of "
+                             f"{', '.join(MOTION_MODELS)}")
+
+    def for_motion(self, motion: str | None) -> bool:
+        """Whether packings of that motion model have it (None: any model)."""
+        return motion is None or not self.motions or motion in self.motions
+
+
+def _counter(key: str, description: str, motions: tuple[str, ...] = ()) -> Quantity:
+    """The per-packing quantity n_<key>: Packing.counters[key], summed over its spheres."""
+    return Quantity(f"n_{key}", "packing", "1", description, dtype="i8", counter=key,
+                    motions=motions)
 
 
 _L = LENGTH_UNIT
@@ -96,6 +116,28 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     Quantity("solid_fraction_z_by_class", "packing", "1",
              "solid fraction of each class along z (replica, class, z)", ("class", "z"),
              summarized=True, mixtures_only=True),
+    # analysis.analyse, per packing: the engine's counters (Packing.counters), summed over the
+    # spheres of the packing; those of one motion model only where the other has no such event
+    _counter("events", "events of the settle steps (contacts met, lift-offs, turns, ...)"),
+    _counter("random_ties", "unstable equilibria left in a random direction from the stream"),
+    _counter("degenerate_solves", "support problems with no admissible motion (docs/model.md, "
+             "ties and degenerate geometry)", ("quasistatic",)),
+    _counter("blocked_arcs", "arcs blocked by a just-released support they would re-enter "
+             "(solved again without them)", ("quasistatic",)),
+    _counter("level_snaps", "spheres with no admissible motion lowered to the floor or a "
+             "support's equator", ("quasistatic",)),
+    _counter("impacts", "impacts that changed the velocity (plastic, normal part removed)",
+             ("inertial",)),
+    _counter("lift_offs", "lift-offs from a support (its push reached zero)", ("inertial",)),
+    _counter("turns", "turning points on a circle (the speed reached zero)", ("inertial",)),
+    _counter("rest_rule", "rests reached with kinetic energy left (the rest rule fired)",
+             ("inertial",)),
+    _counter("integrated_slides", "slides on one support integrated (a spherical pendulum)",
+             ("inertial",)),
+    _counter("collapse_rule", "impacts after which a slowly leaving contact was kept "
+             "(the collapse rule fired)", ("inertial",)),
+    _counter("held_by_adhesion", "rests held on three contacts by their adhesion pulls "
+             "(recorded as stuck)", ("inertial",)),
     # analysis.measure, once the case's window is known
     Quantity("porosity", "window", "1", "porosity profile along x of each packing (replica, x)",
              ("x",), summarized=True),
@@ -158,13 +200,15 @@ def quantity(name: str) -> Quantity:
         raise KeyError(f"{name!r} is not a registered quantity (packbed/quantities.py)") from None
 
 
-def of_stage(stage: str, *, mixture: bool = True) -> tuple[Quantity, ...]:
+def of_stage(stage: str, *, mixture: bool = True,
+             motion: str | None = None) -> tuple[Quantity, ...]:
     """The quantities a stage produces, in registry order; mixture=False leaves out those that
-    exist for mixtures only."""
+    exist for mixtures only, a motion model those its packings do not have."""
     if stage not in STAGES:
         raise ValueError(f"stage {stage!r} is none of {', '.join(STAGES)}")
     return tuple(q for q in QUANTITIES.values()
-                 if q.stage == stage and (mixture or not q.mixtures_only))
+                 if q.stage == stage and (mixture or not q.mixtures_only)
+                 and q.for_motion(motion))
 
 
 def summarized() -> tuple[str, ...]:
@@ -221,6 +265,8 @@ def markdown_table() -> str:
         notes = [] if q.in_results else ["checkpoints only"]
         if q.mixtures_only:
             notes.append("mixtures only")
+        if q.motions:
+            notes.append(f"motion: {', '.join(q.motions)} only")
         note = f" ({'; '.join(notes)})" if notes else ""
         rows.append(f"| `{q.name}` | {axes} | {q.unit or '-'} | "
                     f"{'yes' if q.summarized else 'no'} | {where} | {q.description}{note} |")

@@ -46,7 +46,7 @@ def test_analyse_returns_the_registered_packing_quantities(which):
     cfg = load_config(CONFIG)
     case = expand_cases(cfg)[which]
     arrays = sweep.build_and_analyse(cfg, case, 0)[1]
-    expected = list(quantities.of_stage("packing", mixture=which == 1))
+    expected = list(quantities.of_stage("packing", mixture=which == 1, motion="quasistatic"))
     assert list(arrays) == [q.name for q in expected] == list(analysis.result_names(case))
     for q in expected:
         value = np.asarray(arrays[q.name])
@@ -69,6 +69,7 @@ def test_every_case_dataset_is_registered_with_its_unit_description_and_scale(re
                     seen.add(q.name)
                     assert q.in_results, name
                     assert mixture or not q.mixtures_only, name
+                    assert q.for_motion("quasistatic"), name
                     unit = "1" if name.endswith("_n") and q.name != name else q.unit
                     assert ds.attrs["units"] == unit, name
                     if q.name == name:
@@ -86,10 +87,50 @@ def test_every_case_dataset_is_registered_with_its_unit_description_and_scale(re
                         assert last == (["replica"] if per_packing and ds.ndim == 1 else []), name
             wanted = {q.name for q in quantities.QUANTITIES.values()
                       if q.in_results and (mixture or not q.mixtures_only)
-                      and (mixture or q.stage != "case")}
+                      and (mixture or q.stage != "case") and q.for_motion("quasistatic")}
             assert seen == wanted
             summarised = {n[:-len("_mean")] for n in g if n.endswith("_mean")}
             assert summarised == {n for n in quantities.summarized() if n in wanted}
+
+
+# A small inertial bed (the default box and spheres: about 900) and its quasi-static twin.
+MOTION_CONFIG = """\
+name: m
+replicas: 2
+analysis: {n_points: 11}
+cases:
+  - {name: inertial, motion: inertial}
+  - {name: quasistatic}
+"""
+
+
+def test_a_sweep_stores_the_counters_of_each_packings_motion_model(tmp_path):
+    """Each packing's engine counters go into the results file as the registered n_<counter>
+    datasets of its motion model (the inertial ones only under motion: inertial, the
+    quasi-static model's own only under it), equal to the rebuilt packing's Packing.counters."""
+    config = tmp_path / "m.yaml"
+    config.write_text(MOTION_CONFIG)
+    out = tmp_path / "m.h5"
+    assert sweep.main([str(config), "-o", str(out), "-q"]) == sweep.EXIT_OK
+    cfg = load_config(MOTION_CONFIG)
+    counters = {q.name: q for q in quantities.QUANTITIES.values() if q.counter}
+    with h5py.File(out, "r") as f:
+        for case in expand_cases(cfg):
+            motion = case.params.motion
+            g = f[f"case_{case.index:03d}"]
+            stored = {name for name in g if name in counters}
+            assert stored == {n for n, q in counters.items() if q.for_motion(motion)}
+            assert ("n_impacts" in stored) == (motion == "inertial")
+            for replica in range(2):
+                packing = sweep.build_and_analyse(cfg, case, replica)[0]
+                assert set(packing.counters) >= {counters[n].counter for n in stored}
+                for name in stored:
+                    assert g[name][replica] == packing.counters[counters[name].counter], name
+                    assert g[name].attrs["units"] == "1"
+                    assert g[name].attrs["description"] == counters[name].description
+            if motion == "inertial":
+                assert (g["n_impacts"][:] > 0).all()
+                assert (g["n_events"][:] > 0).all()
 
 
 def test_the_documented_table_is_the_registrys():
