@@ -110,8 +110,13 @@ PLANAR_TOL = 1e-9
 # A circle along a wall is snapped parallel to it if that moves its start by at most this
 # fraction of r (a tenth of the contact tolerance).
 WALL_SNAP_U_INERTIAL = 1e-10
-# A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
-REST_SPEED = 1e-12
+# A speed below REST_SPEED sqrt(g r) after an impact is no motion: the sphere is at rest, and
+# the support problem (not the sign of a rate of that size) says where it goes. Such speeds are
+# what event-long slides leave near rest: on a slide of 1e-8 s into a contact the support
+# problem had let go at a rate of 1e-11 (first order) while it closed at second, then an
+# impact, again and again (Fig. 4 K = 0.3 replica 0, spheres 42,034 and 67,784). At this speed
+# the sphere would move 1e-8 r in a time sqrt(r / g).
+REST_SPEED = 1e-8
 # Obstacles gathered for one integrated slide (spheres within reach of its path).
 OBSTACLE_CAPACITY = 4096
 # An integrated slide's centre travels at most SLIDE_TRAVEL r before a new event (its horizon),
@@ -433,6 +438,8 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             icounters[COUNT_COLLAPSE] += 1
             vx, vy, vz, _ = project_velocity(normals, n_rows, vx, vy, vz)
         v2 = vx * vx + vy * vy + vz * vz
+        if v2 <= REST_SPEED * REST_SPEED * g * r:
+            vx, vy, vz, v2 = 0.0, 0.0, 0.0, 0.0
         # Rest: statically stable on the contacts with (almost) no kinetic energy left.
         if n_c >= 3 and 0.5 * v2 <= rest_energy * g * r:
             m, a0, a1, a2, _, _, _, _, _, _ = solve_supports(normals, n_c, 0)
@@ -491,10 +498,6 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         sphere = first if first >= 0 else second
         cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
         speed = math.sqrt(v2)
-        if speed <= REST_SPEED * math.sqrt(g * r):
-            # A velocity left by rounding (impacts on several contacts): at rest, so that the
-            # tie rule below, not the sign of the rounding, says where it goes.
-            vx, vy, vz, v2, speed = 0.0, 0.0, 0.0, 0.0, 0.0
         gx, gy, gz = 0.0, 0.0, 0.0  # the groove's axis (m == 2)
         if m == 1:
             # One support: the vertical plane through the normal holds the path if v does.
