@@ -192,6 +192,47 @@ def test_integrated_slide_among_more_fines_than_the_obstacle_capacity():
     assert counts[inertial.COUNT_PENDULUM] >= 1
 
 
+# A fine sphere near rest in a pocket of a coarse sphere and two fines, and the fines around it
+# (Fig. 4 K = 0.3 replica 0, sphere 42,034, copied from the bed at its 389th event): centre,
+# radius of each; the moving sphere's centre and velocity (a speed of 7e-9, left by a slide of
+# 1.5e-8 s), K = 0.3, g = 1.
+NEAR_REST_SPHERES = np.array([
+    [0.457220951401755, 0.6684107325635913, 0.06875110064319145, 0.05],
+    [0.42752418004061615, 0.7178204683301634, 0.0750276673410092, 0.005],
+    [0.4375892170846274, 0.7189056772393874, 0.08384624858256862, 0.005],
+    [0.42023456207048515, 0.7073516130883645, 0.08060921298020024, 0.005],
+    [0.4364451171199346, 0.7206521109397488, 0.09362587048737821, 0.005],
+    [0.4377294405950074, 0.7195856676733702, 0.07387038018042869, 0.005],
+    [0.4167076682540362, 0.7130612804758105, 0.07319566333564881, 0.005],
+    [0.43593108117690255, 0.7277865408308462, 0.0793028366099368, 0.005],
+    [0.4243805990734056, 0.7131443542513809, 0.06676619920122902, 0.005],
+    [0.44536418569020764, 0.7177251312493433, 0.09002331700924424, 0.005],
+    [0.4314222938070246, 0.7202166446948917, 0.06613592690995442, 0.005],
+    [0.42230821440544164, 0.7234798567349713, 0.06864291790377945, 0.005],
+])
+NEAR_REST_START = ([0.4292837938811024, 0.7133363955640051, 0.08379104856974538],
+                   [2.3062464054356975e-09, -5.886222895430068e-09, -3.4749549381299903e-09])
+
+
+def _near_rest():
+    """settle_from for the sphere near rest in NEAR_REST_SPHERES' pocket."""
+    return settle_from(NEAR_REST_SPHERES[:, :3], NEAR_REST_SPHERES[:, 3], 0.005,
+                       *NEAR_REST_START, k=0.3, g=1.0, max_events=1000)
+
+
+def test_near_rest_in_a_pocket_is_rest_not_a_loop_of_tiny_slides():
+    """A speed of 1e-11 after the impact left one contact at a rate just past the separation
+    tolerance while the acceleration closed it at second order: the support problem let it go,
+    a slide of 1.5e-8 s ran back into it, and so on until the event budget ran out (FAILED after
+    1000 events here). A speed below REST_SPEED sqrt(g r) is rest: the sphere slides from rest
+    in the groove the support problem gives and ends in a few events."""
+    status, final, supports, _, shared = _near_rest()
+    assert status != dep.FAILED
+    assert shared[dep.COUNT_EVENTS] <= 20
+    _check_final(NEAR_REST_SPHERES[:, :3], NEAR_REST_SPHERES[:, 3], 0.005, status, final,
+                 supports)
+
+
 def test_jitted_and_interpreted_settle_agree():
     """The same drops with NUMBA_DISABLE_JIT=1 in a subprocess give the same final centres."""
     script = (
@@ -217,5 +258,8 @@ def _parity_drops():
     # Leaving a support with a normal acceleration within the support tolerance of zero.
     status, final, _, _, _ = settle_from(SUPPORT, [R], R, *_leaving_support(0.6, -3e-11),
                                          max_events=100)
+    out.append([status, *final.tolist()])
+    # Near rest in a pocket (a speed of 7e-9).
+    status, final, _, _, _ = _near_rest()
     out.append([status, *final.tolist()])
     return out
