@@ -23,8 +23,9 @@ def _kernel(fn, mode):
 
 
 def _slide(mode, p, v, c=(0.0, 0.0, 1.0), k=0.0, tau=0.0, r=0.05, t_max=50.0, spheres=None,
-           rr=None, planes=None, offsets=None, tol=sliding.SLIDE_TOL):
-    """slide_on_sphere on a support at c (default high above the floor), with obstacles."""
+           rr=None, planes=None, offsets=None, tol=sliding.SLIDE_TOL, touching_spheres=()):
+    """slide_on_sphere on a support at c (default high above the floor), with obstacles (those
+    of touching_spheres, by index, flagged as touching at the start)."""
     n_s = 0 if spheres is None else len(spheres)
     n_p = 0 if planes is None else len(planes)
     spheres = NO_SPHERES if spheres is None else np.asarray(spheres, dtype=float)
@@ -32,6 +33,7 @@ def _slide(mode, p, v, c=(0.0, 0.0, 1.0), k=0.0, tau=0.0, r=0.05, t_max=50.0, sp
     planes = NO_PLANES if planes is None else np.asarray(planes, dtype=float)
     offsets = NO_OFFSETS if offsets is None else np.asarray(offsets, dtype=float)
     touching = np.zeros(n_s + n_p + 1, dtype=np.bool_)
+    touching[list(touching_spheres)] = True
     out = _kernel(sliding.slide_on_sphere, mode)(
         *p, *v, *c, RHO, G, k, tau, r, t_max, spheres, rr, n_s, planes, offsets, n_p, touching,
         tol
@@ -306,3 +308,33 @@ def test_symmetric_groove_lift_off(mode, k):
     assert kind == sliding.EVENT_LIFT_OFF
     assert math.cos(s) == pytest.approx((2.0 - 2.0 * 0.8 * k) / 3.0, abs=1e-12)
     assert n[0] + n[1] * math.cos(s) == pytest.approx(n[3] + n[4] * math.cos(s), abs=1e-12)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_touching_obstacle_overlapping_within_rounding_is_no_event_until_it_closes(mode):
+    """An obstacle touching the moving sphere at the start and overlapping it by 8e-12 of the
+    contact distance (the settle step takes contacts within 1e-9 of the smaller radius, as
+    check() does). Grazed at that overlap all along (concentric with the support, so its gap
+    stays what it was) it is no event, and the slide runs to its lift-off: it was an event at
+    t = 0, slide after slide (a fine sphere grazing a fine one while sliding on a coarse one in
+    Fig. 4's bed, K = 0, sphere 94,263). Left sideways, no event either; where the path closes
+    on it, an event at once."""
+    theta = 0.3
+    c = np.array([0.0, 0.0, 1.0])
+    p = c + RHO * np.array([math.sin(theta), 0.0, math.cos(theta)])
+    v = np.array([0.0, 0.3, 0.0])
+    overlap = 1.0 - 8e-12
+    rr = 0.06
+    cases = ((c, RHO / overlap, "none"),
+             (p - rr * overlap * np.array([0.0, 1.0, 0.0]), rr, "none"),
+             (p + rr * overlap * np.array([0.0, 1.0, 0.0]), rr, "event"))
+    for obstacle, contact, expected in cases:
+        t, q, _, kind, who = _slide(mode, p, v, c=c, spheres=[obstacle], rr=[contact],
+                                    touching_spheres=[0])
+        if expected == "none":
+            assert kind == sliding.EVENT_LIFT_OFF
+            assert t > 0.01
+            assert np.linalg.norm(q - obstacle) >= contact * overlap * (1.0 - 1e-12)
+        else:
+            assert (kind, who) == (sliding.EVENT_SPHERE, 0)
+            assert t < 1e-6

@@ -268,14 +268,17 @@ def _doubled_step(x, y, z, vx, vy, vz, g, rho, inv_tau, h, energy):
 
 
 @kernel
-def _first_violation(state, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
-                     plane_offsets, n_planes, touching):
+def _first_violation(state, x0, y0, z0, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres,
+                     plane_normals, plane_offsets, n_planes, touching):
     """The most violated event at a state (relative to the support), as (kind, index, value):
     a negative push N (lift-off), or a gap to an obstacle, a plane or the floor within
     CONTACT_TOL of its contact distance (a touch: the safe steps only approach a contact from
     outside, so a strict overlap would never come); kind EVENT_NONE if none. Obstacles flagged
-    in touching (in contact at the start of the path and not closing) count only once they
-    overlap by more than CONTACT_TOL."""
+    in touching (in contact at the path's start x0: supports just left) count only once they
+    close by more than CONTACT_TOL past their gap there, or past contact if that was positive:
+    one the caller found touching within its own tolerance, overlapping by more than
+    CONTACT_TOL, was an event at t = 0 of every slide (a fine sphere on a coarse one in Fig. 4's
+    bed, K = 0, sphere 94,263: 8e-12 of rr, within check()'s 1e-9 of the smaller radius)."""
     x, y, z, vx, vy, vz = state
     px, py, pz = cx + x, cy + y, cz + z
     v2 = vx * vx + vy * vy + vz * vz
@@ -287,15 +290,22 @@ def _first_violation(state, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, pl
     if value < worst:
         kind, who, worst = EVENT_FLOOR, -1, value
     for p in range(n_planes):
-        gap = (plane_normals[p, 0] * px + plane_normals[p, 1] * py + plane_normals[p, 2] * pz
-               - plane_offsets[p] - r) / r
-        value = gap + CONTACT_TOL if touching[n_spheres + p] else gap - CONTACT_TOL
+        nx, ny, nz = plane_normals[p, 0], plane_normals[p, 1], plane_normals[p, 2]
+        gap = (nx * px + ny * py + nz * pz - plane_offsets[p] - r) / r
+        value = gap - CONTACT_TOL
+        if touching[n_spheres + p]:
+            gap0 = (nx * x0 + ny * y0 + nz * z0 - plane_offsets[p] - r) / r
+            value = gap - min(gap0, 0.0) + CONTACT_TOL
         if value < worst:
             kind, who, worst = EVENT_PLANE, p, value
     for j in range(n_spheres):
         dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
         gap = (math.sqrt(dx * dx + dy * dy + dz * dz) - rr[j]) / rr[j]
-        value = gap + CONTACT_TOL if touching[j] else gap - CONTACT_TOL
+        value = gap - CONTACT_TOL
+        if touching[j]:
+            dx, dy, dz = x0 - centers[j, 0], y0 - centers[j, 1], z0 - centers[j, 2]
+            gap0 = (math.sqrt(dx * dx + dy * dy + dz * dz) - rr[j]) / rr[j]
+            value = gap - min(gap0, 0.0) + CONTACT_TOL
         if value < worst:
             kind, who, worst = EVENT_SPHERE, j, value
     return kind, who, worst
@@ -317,6 +327,7 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
     """
     inv_tau = 1.0 / tau if tau > 0.0 else 0.0
     state = _project_state(px - cx, py - cy, pz - cz, vx, vy, vz, rho, g, -1.0)
+    x0, y0, z0 = cx + state[0], cy + state[1], cz + state[2]  # the start, on the support
     energy = -1.0  # no energy projection with drag
     if tau <= 0.0:
         energy = 0.5 * (state[3] ** 2 + state[4] ** 2 + state[5] ** 2) + g * state[2]
@@ -368,12 +379,12 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
             h = step * max(0.1, 0.9 * (tol / err) ** 0.2)
             continue
         end_kind, end_who, _ = _first_violation(
-            new, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals, plane_offsets,
-            n_planes, touching
+            new, x0, y0, z0, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
+            plane_offsets, n_planes, touching
         )
         mid_kind, mid_who, _ = _first_violation(
-            mid, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals, plane_offsets,
-            n_planes, touching
+            mid, x0, y0, z0, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
+            plane_offsets, n_planes, touching
         )
         if end_kind == EVENT_NONE and mid_kind == EVENT_NONE:
             state = new
@@ -396,7 +407,7 @@ def slide_on_sphere(px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, k, tau, r, t_max
                 energy
             )
             trial_kind, trial_who, _ = _first_violation(
-                trial, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
+                trial, x0, y0, z0, cx, cy, cz, rho, g, k, r, centers, rr, n_spheres, plane_normals,
                 plane_offsets, n_planes, touching
             )
             if trial_kind == EVENT_NONE:
