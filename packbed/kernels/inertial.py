@@ -110,10 +110,18 @@ PLANAR_TOL = 1e-9
 # A circle along a wall is snapped parallel to it if that moves its start by at most this
 # fraction of r (a tenth of the contact tolerance).
 WALL_SNAP_U_INERTIAL = 1e-10
-# A speed below REST_SPEED sqrt(g r) on carrying supports is rounding: the sphere is at rest.
-REST_SPEED = 1e-12
-# Obstacles gathered for one integrated slide (spheres within reach of the support).
+# A speed below REST_SPEED sqrt(g r) after an impact is no motion: the sphere is at rest, and
+# the support problem (not the sign of a rate of that size) says where it goes. Such speeds are
+# what event-long slides leave near rest: on a slide of 1e-8 s into a contact the support
+# problem had let go at a rate of 1e-11 (first order) while it closed at second, then an
+# impact, again and again (Fig. 4 K = 0.3 replica 0, spheres 42,034 and 67,784). At this speed
+# the sphere would move 1e-8 r in a time sqrt(r / g).
+REST_SPEED = 1e-8
+# Obstacles gathered for one integrated slide (spheres within reach of its path).
 OBSTACLE_CAPACITY = 4096
+# An integrated slide's centre travels at most SLIDE_TRAVEL r before a new event (its horizon),
+# less when more than OBSTACLE_CAPACITY spheres lie within reach of that path.
+SLIDE_TRAVEL = 2.0
 
 
 
@@ -265,10 +273,12 @@ def _touching(px, py, pz, r, centers, radii, grid_sizes, layout, head, next_in_c
 
 @kernel
 def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, grid_sizes,
-                         layout, head, next_in_cell):
+                         layout, head, next_in_cell, contacts, n_c):
     """First sphere touched along the parabola from (p, v) before t_limit: (t, sphere) or
     (t_limit, -1). The flight is searched in time pieces of about four radii of travel, each
-    visiting the cells of every size class within reach of the piece's bounding box."""
+    visiting the cells of every size class within reach of the piece's bounding box. The n_c
+    contacts at p are released (the support problem let them go: their root at t = 0 is not
+    judged again, flight.sphere_touch_time)."""
     best_t, best = t_limit, -1
     t0 = 0.0
     while t0 < best_t:
@@ -295,7 +305,7 @@ def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, 
                         while j >= 0:
                             t = sphere_touch_time(px, py, pz, vx, vy, vz, g, centers[j, 0],
                                                   centers[j, 1], centers[j, 2], r + radii[j],
-                                                  best_t)
+                                                  best_t, _member(j, contacts, n_c))
                             if t < best_t:
                                 best_t, best = t, j
                             j = next_in_cell[j]
@@ -304,24 +314,29 @@ def _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, t_limit, centers, radii, 
 
 
 @kernel
-def _gather_obstacles(cx, cy, cz, reach_out, support, r, centers, radii, grid_sizes, layout,
-                      head, next_in_cell, obst_centers, obst_rr):
-    """Spheres other than the support that a sphere sliding on it can touch (centres within
-    reach_out + r + r_j of c), into the obstacle arrays; returns their number (-1: too many)."""
+def _gather_obstacles(cx, cy, cz, rho, px, py, pz, travel, support, r, centers, radii,
+                      grid_sizes, layout, head, next_in_cell, obst_centers, obst_rr):
+    """Spheres other than the support that a sphere sliding on it from p can touch while its
+    centre stays within travel of p (and, on the support, within rho of c): centres within
+    travel + r + r_j of p and rho + r + r_j of c, into the obstacle arrays; returns their number
+    (-1: too many)."""
     count = 0
     for c in range(grid_sizes.shape[0]):
         h = grid_sizes[c, CELL_SIZE]
-        reach = reach_out + r + grid_sizes[c, CLASS_RMAX]
+        reach = travel + r + grid_sizes[c, CLASS_RMAX]
         nx, ny, nz = layout[c, NX], layout[c, NY], layout[c, NZ]
-        iz_top = min(cell_index(cz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
-        for iz in range(cell_index(cz - reach, h, nz), iz_top + 1):
-            for ix in range(cell_index(cx - reach, h, nx), cell_index(cx + reach, h, nx) + 1):
+        iz_top = min(cell_index(pz + reach, h, nz), layout[c, NZ_ALLOC] - 1)  # allocated layers
+        for iz in range(cell_index(pz - reach, h, nz), iz_top + 1):
+            for ix in range(cell_index(px - reach, h, nx), cell_index(px + reach, h, nx) + 1):
                 base = layout[c, HEAD_START] + (iz * nx + ix) * ny
-                for iy in range(cell_index(cy - reach, h, ny), cell_index(cy + reach, h, ny) + 1):
+                for iy in range(cell_index(py - reach, h, ny), cell_index(py + reach, h, ny) + 1):
                     j = head[base + iy]
                     while j >= 0:
+                        dx, dy, dz = px - centers[j, 0], py - centers[j, 1], pz - centers[j, 2]
+                        near = math.sqrt(dx * dx + dy * dy + dz * dz) <= travel + r + radii[j]
                         dx, dy, dz = cx - centers[j, 0], cy - centers[j, 1], cz - centers[j, 2]
-                        near = math.sqrt(dx * dx + dy * dy + dz * dz) <= reach_out + r + radii[j]
+                        near = near and (
+                            math.sqrt(dx * dx + dy * dy + dz * dz) <= rho + r + radii[j])
                         if j != support and near:
                             if count == obst_rr.size:
                                 return -1
@@ -423,6 +438,8 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             icounters[COUNT_COLLAPSE] += 1
             vx, vy, vz, _ = project_velocity(normals, n_rows, vx, vy, vz)
         v2 = vx * vx + vy * vy + vz * vz
+        if v2 <= REST_SPEED * REST_SPEED * g * r:
+            vx, vy, vz, v2 = 0.0, 0.0, 0.0, 0.0
         # Rest: statically stable on the contacts with (almost) no kinetic energy left.
         if n_c >= 3 and 0.5 * v2 <= rest_energy * g * r:
             m, a0, a1, a2, _, _, _, _, _, _ = solve_supports(normals, n_c, 0)
@@ -460,15 +477,20 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             state = STUCK
             continue
         if m == 0:
-            # Flight to the floor, a wall or a sphere.
-            best_t = plane_touch_time(px, py, pz, vx, vy, vz, g, 0.0, 0.0, 1.0, 0.0, r, np.inf)
+            # Flight to the floor, a wall or a sphere. Every contact here is one the support
+            # problem let go: the flight takes its word for the rate and the normal acceleration
+            # (released), so that a normal acceleration within CARRY_TOL g of zero cannot close
+            # the flight at t = 0 event after event.
+            best_t = plane_touch_time(px, py, pz, vx, vy, vz, g, 0.0, 0.0, 1.0, 0.0, r, np.inf,
+                                      False)
             for w in range(N_WALLS):
                 t = plane_touch_time(px, py, pz, vx, vy, vz, g, wall_normals[w, 0],
                                      wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], r,
-                                     best_t)
+                                     best_t, _member(_wall_id(w), contacts, n_c))
                 best_t = min(best_t, t)
             best_t, _ = _flight_sphere_event(px, py, pz, vx, vy, vz, g, r, best_t, centers,
-                                             radii, grid_sizes, layout, head, next_in_cell)
+                                             radii, grid_sizes, layout, head, next_in_cell,
+                                             contacts, n_c)
             px, py, pz, vx, vy, vz = flight_state(px, py, pz, vx, vy, vz, g, best_t)
             continue
         first = contacts[i0]
@@ -476,10 +498,6 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
         sphere = first if first >= 0 else second
         cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
         speed = math.sqrt(v2)
-        if speed <= REST_SPEED * math.sqrt(g * r):
-            # A velocity left by rounding (impacts on several contacts): at rest, so that the
-            # tie rule below, not the sign of the rounding, says where it goes.
-            vx, vy, vz, v2, speed = 0.0, 0.0, 0.0, 0.0, 0.0
         gx, gy, gz = 0.0, 0.0, 0.0  # the groove's axis (m == 2)
         if m == 1:
             # One support: the vertical plane through the normal holds the path if v does.
@@ -488,14 +506,23 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
             en = math.sqrt(ex * ex + ey * ey)
             side = (vx * ex + vy * ey) / en if en > 1e-12 else 0.0
             if speed > 0.0 and abs(side) > PLANAR_TOL * speed:
-                # A spherical pendulum: integrate, with the obstacles around the support.
+                # A spherical pendulum: integrate, with the obstacles within reach of the path
+                # up to a horizon. The centre moves at most v_max t (v_max: the speed at the
+                # support's lowest point), so a horizon of travel / v_max keeps it within
+                # travel of p; travel starts at SLIDE_TRAVEL r and is halved while more than
+                # OBSTACLE_CAPACITY spheres are within reach (a coarse sphere among fines: the
+                # whole sphere |x - c| = rho held over 10,000 of them in Fig. 4's bed).
                 rho = r + radii[first]
-                n_obst = _gather_obstacles(cx, cy, cz, rho, first, r, centers, radii,
-                                           grid_sizes, layout, head, next_in_cell, obst_centers,
-                                           obst_rr)
-                if n_obst < 0:
-                    state = FAILED
-                    continue
+                v_max = math.sqrt(v2 + 2.0 * g * (pz - cz + rho))
+                travel = SLIDE_TRAVEL * r
+                n_obst = -1
+                while n_obst < 0:
+                    n_obst = _gather_obstacles(cx, cy, cz, rho, px, py, pz, travel, first, r,
+                                               centers, radii, grid_sizes, layout, head,
+                                               next_in_cell, obst_centers, obst_rr)
+                    if n_obst < 0:
+                        travel *= 0.5
+                horizon = min(1000.0 * math.sqrt(rho / g), travel / v_max)
                 for q in range(n_obst + N_WALLS):
                     touching[q] = False
                 for w in range(N_WALLS):
@@ -509,7 +536,7 @@ def settle_sphere_inertial(rng, r, px, py, pz, centers, radii, adhesion, box, wa
                 icounters[COUNT_PENDULUM] += 1
                 t, px, py, pz, vx, vy, vz, kind, _ = slide_on_sphere(
                     px, py, pz, vx, vy, vz, cx, cy, cz, rho, g, pull[i0] / g, 0.0, r,
-                    1000.0 * math.sqrt(rho / g), obst_centers, obst_rr, n_obst, wall_normals,
+                    horizon, obst_centers, obst_rr, n_obst, wall_normals,
                     wall_offsets, N_WALLS, touching, SLIDE_TOL)
                 if kind == EVENT_LIFT_OFF:
                     icounters[COUNT_LIFT_OFFS] += 1
