@@ -744,19 +744,29 @@ def render(report: dict) -> str:
 
 
 MISSING = (
-    ("the inertial motion model's column (issue 13: added to MOTIONS once the config accepts "
-    "motion: inertial)"),
     ("the four-fraction readings at full size: four-fraction-readings uses a 0.8 x 0.8 x 1 box "
      "and 2 packings a reading (the full report's four-fraction run is the unit cube, K = 0.3 "
      "on all pairs)"),
 )
+# Why a run may be missing under a motion model (none: the invocations' --only or --quick).
+MISSING_BECAUSE = {
+    "inertial": ("the inertial model is far slower than the quasi-static one (docs/inertial.md "
+                 "gives both speeds, side by side): a run of millions of spheres a packing would "
+                 "take hours a packing"),
+}
 
 
-def _missing(results: dict) -> list[str]:
-    """What the report leaves out: the later slices, and the runs it has no results of."""
-    skipped = sorted({r.name for r in RUNS} - {key.rsplit("-", 1)[0] for key in results})
-    return [*MISSING, *(f"run {name} (not in this invocation: --quick leaves out four-fraction, "
-                        "100 s and 2.2 GB a packing; --only the others)" for name in skipped)]
+def _missing(results: dict, motions: list[str]) -> list[str]:
+    """What the report leaves out: the later slices, and each run it has no results of under
+    each of its motion models."""
+    out = list(MISSING)
+    for motion in motions:
+        skipped = [r.name for r in RUNS if f"{r.name}-{motion}" not in results]
+        if skipped:
+            because = MISSING_BECAUSE.get(motion, "not in the invocations' --only; --quick "
+                                          "leaves out four-fraction, 100 s and 2.2 GB a packing")
+            out.append(f"{motion}: the runs {', '.join(skipped)} ({because})")
+    return out
 
 
 def reference_numbers(runs: dict) -> dict:
@@ -885,7 +895,7 @@ def main(argv: list[str] | None = None) -> int:
         meta["motions"] = [*meta["motions"], *(m for m in motions if m not in meta["motions"])]
     meta.update({"sweep_wall_seconds": sum(x["wall_seconds"] for x in meta["sweeps"].values()),
                  "compute_seconds": sum(x["compute_seconds"] for x in meta["sweeps"].values()),
-                 "groups": DEFAULT_GROUPS, "missing": _missing(runs_figures),
+                 "groups": DEFAULT_GROUPS, "missing": _missing(runs_figures, meta["motions"]),
                  "features": list(FEATURES)})
     meta["preamble"] = preamble(meta)
     report = build_report(runs_figures, meta)
