@@ -466,6 +466,43 @@ def _comparison_rows(runs: dict, motion: str, table) -> list[list[str]]:
     return rows
 
 
+def _closer(distances: dict) -> str:
+    """Which motion model comes closer to the paper's number, given each one's (|packbed -
+    paper|, SE); 'neither' when their distances differ by no more than AGREE_SE combined SEs."""
+    if not distances:
+        return "no model gives it"
+    if len(distances) == 1:
+        return f"only {next(iter(distances))} gives it"
+    (best, (d0, se0)), (_, (d1, se1)) = sorted(distances.items(), key=lambda kv: kv[1][0])[:2]
+    se = math.hypot(se0, se1) if math.isfinite(se0) and math.isfinite(se1) else math.nan
+    if d1 - d0 <= 1e-12:
+        return "neither: the same distance"
+    if math.isfinite(se) and d1 - d0 <= AGREE_SE * se:
+        return f"neither (their distances to it differ by less than {AGREE_SE:g} SE)"
+    return f"{best}, by {d1 - d0:.3f}" + ("" if math.isfinite(se) else " (no SE)")
+
+
+def motion_table(runs: dict, motions: list[str]) -> dict | None:
+    """The paper's numbers under each motion model side by side, and which comes closer."""
+    if len(motions) < 2:
+        return None
+    rows = []
+    for run, label, name, value, _ in PAPER:
+        cells, distances = [], {}
+        for motion in motions:
+            case = _find(runs, run, motion, label)
+            if case is None:
+                cells.append("not in this report")
+                continue
+            e = case["figures"][name]
+            cells.append(_fmt(e["value"], e["se"]))
+            if math.isfinite(e["value"]):
+                distances[motion] = (abs(e["value"] - value), e["se"])
+        rows.append([label, TITLES[name], f"{value:g}", *cells, _closer(distances)])
+    return {"title": "Motion model: the paper's numbers under each model",
+            "header": ["case", "figure", "paper", *motions, "closer to the paper"], "rows": rows}
+
+
 def k_sweep_table(cases: list, motion: str) -> dict:
     """The K sweep: per K, the bulk, the first minimum and its depth, the wall layer's thickness
     (the damping length), the mean coordination and the window."""
@@ -617,6 +654,9 @@ def build_report(runs: dict, meta: dict) -> dict:
         if trend:
             tables.append({"title": f"Fig. 3: the paper's trends with K ({motion})",
                            "header": ["the paper says", "packbed", "figures"], "rows": trend})
+    side_by_side = motion_table(runs, meta["motions"])
+    if side_by_side:
+        tables.append(side_by_side)
     return {"meta": meta, "runs": runs, "tables": tables}
 
 

@@ -174,3 +174,32 @@ def test_merge_refuses_a_report_of_another_mode(tiny, tmp_path):
         timeout=300, check=False)
     assert out.returncode != 0
     assert "their replicas would differ" in out.stderr
+
+
+def test_the_motion_table_says_which_model_comes_closer_beyond_the_se():
+    """Side by side: a model nearer to the paper by more than 2 combined SEs is named; one
+    nearer by less is not; a run under one model only says so."""
+    script = _script()
+    runs = {"fig2-quasistatic": [_case("fig2", 0.0, 0.416)],
+            "fig2-inertial": [_case("fig2", 0.0, 0.398)],
+            "fig4-quasistatic": [_case("fig4: K=0.0", 0.0, 0.2500),
+                                 _case("fig4: K=0.3", 0.3, 0.3810)],
+            "fig4-inertial": [_case("fig4: K=0.0", 0.0, 0.2510),
+                              _case("fig4: K=0.3", 0.3, 0.3790)]}
+    for case in runs["fig2-quasistatic"] + runs["fig2-inertial"]:
+        case["figures"]["bulk_core"]["se"] = 0.002
+    for case in (c for cases in runs.values() for c in cases):
+        for _, _, name, _, _ in script.PAPER:
+            case["figures"].setdefault(name, {"value": math.nan, "se": math.nan})
+    assert script.motion_table(runs, ["quasistatic"]) is None
+    table = script.motion_table(runs, ["quasistatic", "inertial"])
+    verdict = {(row[0], row[1]): row[-1] for row in table["rows"]}
+    bulk = script.TITLES["bulk_core"]
+    assert verdict["fig2", bulk] == "quasistatic, by 0.018"  # 0.004 against 0.022, SE 0.0028
+    assert verdict["fig4: K=0.0", bulk].startswith("neither")  # 0.001 apart, SE 0.0014
+    assert verdict["fig4: K=0.3", bulk] == "neither: the same distance"
+    assert verdict["four-fraction", bulk] == "no model gives it"
+    del runs["fig4-inertial"]
+    table = script.motion_table(runs, ["quasistatic", "inertial"])
+    assert {(row[0], row[-1]) for row in table["rows"] if row[1] == bulk} >= {
+        ("fig4: K=0.0", "only quasistatic gives it")}
