@@ -85,9 +85,11 @@ def test_imports_follow_the_layers(module):
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if m.startswith("kernels.")))
 def test_kernels_import_only_numpy_numba_math_and_other_kernels(module):
+    # kernels.jit also reads the kernels' source files, for the key of their cache.
+    allowed = KERNEL_DEPENDENCIES | ({"hashlib", "pathlib"} if module == "kernels.jit" else set())
     for name in _imports(MODULES[module]):
         top = name.split(".")[0]
-        assert top in KERNEL_DEPENDENCIES or name.startswith("packbed.kernels"), (
+        assert top in allowed or name.startswith("packbed.kernels"), (
             f"packbed.{module} imports {name}")
 
 
