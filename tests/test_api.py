@@ -197,3 +197,32 @@ def test_a_wide_lognormal_samples_from_the_upper_tail():
     assert cdf[-1] == 1.0
     assert np.all(np.diff(cdf) >= 0.0)
     assert np.interp(0.5, cdf, np.exp(log_r)) < 0.002
+
+
+def test_a_long_run_of_spheres_that_stick_out_returns_to_python_between_chunks():
+    """A bed full long before max_overflows spheres in a row have stuck out keeps dropping
+    spheres; each chunk still returns (progress is called, Ctrl-C can act) instead of looping
+    inside the kernel. Run in a process of its own: without the rule it never returns."""
+    script = textwrap.dedent("""\
+        import numpy as np
+        from packbed.packing import Box, DiscreteSizes, PackingSpec, build_packing
+
+        class Enough(Exception):
+            pass
+
+        seen = []
+        def progress(n, seconds):
+            seen.append(n)
+            if len(seen) >= 3 and seen[-1] == seen[-2] == seen[-3]:
+                raise Enough
+        spec = PackingSpec(sizes=DiscreteSizes((0.05,), (1.0,)), box=Box(0.3, 0.3, 0.2),
+                           max_overflows=10**12)
+        try:
+            build_packing(spec, np.random.default_rng(0), progress=progress, chunk=500)
+        except Enough:
+            print("returned", seen[-1])
+        """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=240, check=True, cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert out.stdout.startswith("returned ")
+    assert int(out.stdout.split()[1]) > 5

@@ -86,7 +86,8 @@ def deposit(
 ):
     """Deposit spheres n_start, n_start+1, ... until n_stop, the bed is full or the volume is met,
     or a centre at grow_at or above was put in the grids (STOP_GRID_FULL: the next sphere could
-    rest above their allocated layers).
+    rest above their allocated layers), or n_stop - n_start spheres were dropped (STOP_CHUNK_DONE
+    with fewer kept: the rest stuck out above the box).
 
     A sphere that would come to rest sticking out above the box height is not kept; the bed is full
     when more than max_overflows of them come in a row (0: at the first one), overflows[0] counting
@@ -101,10 +102,14 @@ def deposit(
     final = np.empty(3)
     sup = np.empty(3, dtype=np.int64)
     workspace = make_workspace()
-    # One way out of the loop (no return inside it): see settle_sphere.
+    # One way out of the loop (no return inside it): see settle_sphere. A chunk also ends after
+    # as many spheres dropped as it may keep, kept or not: a long run of spheres that stick out
+    # (a large max_overflows) returns to the caller, which can then be interrupted.
     i = n_start
+    attempts = 0
     reason = STOP_CHUNK_DONE
-    while reason == STOP_CHUNK_DONE and i < n_stop:
+    while reason == STOP_CHUNK_DONE and i < n_stop and attempts < n_stop - n_start:
+        attempts += 1
         # Two kernels rather than one with a branch: each uses all its arrays on its one path,
         # which lets numba prune their reference counts (see settle_sphere).
         if size_mode == SIZES_DISCRETE:
