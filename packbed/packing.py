@@ -98,8 +98,9 @@ class DiscreteSizes:
     stages: tuple[int, ...] | None = param(
         None, "the feed stage of each radius (0, 1, ...): stage 0's sizes are fed, mixed by "
         "their fractions, until the bed is full (stopping.max_overflows), then stage 1's onto "
-        "that bed, and so on (a sand bed, then the admixture it filters); null: every size at "
-        "once",
+        "that bed, and so on (a sand bed, then the admixture it filters); the fractions then "
+        "weigh the sizes within a stage only (how much of a stage goes in is set by the bed); "
+        "null: every size at once",
         tree.optional(tree.vector(tree.integer(0), what="stage numbers >= 0")), vector=True)
 
     def __post_init__(self):
@@ -123,7 +124,8 @@ class DiscreteSizes:
                                f"one stage per radius (radii has {len(radii)})")
             if set(stages) != set(range(max(stages) + 1)):
                 raise tree.bad("sizes.stages", stages,
-                               f"stages numbered 0 to {max(stages)} with none left out")
+                               f"stages numbered from 0 up with none left out (here 0 to "
+                               f"{max(stages)})")
             for stage in range(max(stages) + 1):
                 if not any(f > 0.0 for f, s in zip(fractions, stages, strict=True) if s == stage):
                     raise tree.bad("sizes.fractions", fractions,

@@ -52,6 +52,9 @@ JOBS = ROOT / "jobs"
 MOTIONS = ("quasistatic",)
 # A difference within this many SE is called agreement in the report's sentences.
 AGREE_SE = 2.0
+# Fewer packings than this decide no yes-or-no verdict: their SE has too few degrees of freedom
+# (with 2 packings, one: 6 SE is then no stronger than a two-sided p of about 0.1).
+VERDICT_PACKINGS = 5
 # The paper's text, and the reference figures (anchors.md), quoted as sources.
 PAPER_TEXT = "shared/seed/000_95ff19afd9cab07e.txt"
 ANCHORS = "shared/reference/anchors.md"
@@ -559,7 +562,7 @@ def readings_table(runs: dict, motion: str) -> dict | None:
         return None
     return {"title": f"The four-fraction readings against the paper's 0.23 ({motion})",
             "header": ["reading", "bulk (window core)", "(packbed - 0.23)/SE", "difference",
-                       "sand's share of the window's solid (fed: 0.25)",
+                       "sand's share of the window's solid (0.25 if fed well mixed)",
                        "composition drifts with height", "packings"], "rows": rows}
 
 
@@ -577,9 +580,14 @@ def conclusion_table(runs: dict, motion: str) -> dict:
         for c in runs.get(f"{run}-{motion}", []):
             e = c["figures"]["bulk_core"]
             reach = e["value"] - AGREE_SE * e["se"] <= paper
+            units = f"{(e['value'] - paper) / e['se']:+.1f} SE"
+            if c["replicas"] < VERDICT_PACKINGS:
+                verdict = (f"not decided ({units} from {c['replicas']} packings, too few for "
+                           f"a verdict: at least {VERDICT_PACKINGS})")
+            else:
+                verdict = "yes" if reach else f"no: {units}"
             rows.append([f"{run}: {c['label']}", _fmt(e["value"], e["se"]),
-                         f"simulated ({c['replicas']} packings)",
-                         "yes" if reach else f"no: {(e['value'] - paper) / e['se']:+.1f} SE"])
+                         f"simulated ({c['replicas']} packings)", verdict])
     k = next(m[3] for m in BOUND_MIXTURES if m[0] == "four-fraction")
     sand = _find(runs, "k-sweep", motion, f"k-sweep: K={k:.1f}")
     if sand is not None:

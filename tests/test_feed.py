@@ -75,7 +75,7 @@ def test_a_stage_never_draws_another_stages_sizes():
     ("stages", "fractions", "words"),
     [
         ((0,), (0.5, 0.5), "sizes.stages: [0]"),
-        ((0, 2), (0.5, 0.5), "stages numbered 0 to 2 with none left out"),
+        ((0, 2), (0.5, 0.5), "stages numbered from 0 up with none left out (here 0 to 2)"),
         ((0, -1), (0.5, 0.5), "stage numbers >= 0"),
         ((0, 1), (1.0, 0.0), "a fraction above 0 in every feed stage (stage 1 has none)"),
     ],

@@ -127,12 +127,17 @@ def _case(label, k, bulk, *, window=(0.3, 0.6), top=1.0):
 
 def test_height_and_readings_tables_follow_their_runs():
     """The height table is steady_height of the tall bed's window; a reading within its SE of
-    0.23 can give it, one far above cannot; the well-mixed bound cannot."""
+    0.23 can give it, one far above cannot, one of too few packings is not decided; the
+    well-mixed bound cannot."""
     script = _script()
     runs = {"k-sweep-quasistatic": [_case("k-sweep: K=0.3", 0.3, 0.48, window=(0.5, 3.0),
                                           top=4.0)],
             "four-fraction-readings-quasistatic": [_case("near", 0.3, 0.2305),
-                                                   _case("far", 0.3, 0.42)]}
+                                                   _case("far", 0.3, 0.42),
+                                                   _case("few", 0.3, 0.42)]}
+    for case in runs["four-fraction-readings-quasistatic"][:2]:
+        case["replicas"] = script.VERDICT_PACKINGS
+    runs["four-fraction-readings-quasistatic"][2]["replicas"] = 2
     height = script.height_table(runs, "quasistatic")
     needed = script.steady_height(0.5, 1.0, 0.3, 0.1)
     assert height["rows"][0][5] == f"{needed:.4g}"
@@ -140,6 +145,8 @@ def test_height_and_readings_tables_follow_their_runs():
     assert verdicts["well mixed, any K"] == "no"
     assert verdicts["four-fraction-readings: near"] == "yes"
     assert verdicts["four-fraction-readings: far"].startswith("no: +190.0 SE")
+    # Two packings decide nothing, however many SEs away (their SE has one degree of freedom).
+    assert verdicts["four-fraction-readings: few"].startswith("not decided (+190.0 SE from 2")
     assert any(name.startswith("filtration") for name in verdicts)
 
 
