@@ -588,7 +588,10 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
             poured = getattr(case.params.sizes, "fractions", None)  # None: log-normal
             text = "    solids in the window by size class: " + ", ".join(
                 f"{f:.3f} +/- {e:.3f}" for f, e in zip(fractions, fse, strict=True))
-            if poured:
+            if getattr(case.params.sizes, "stages", None) is not None:
+                # Fed in stages: how much of each stage went in is the bed's, not the config's.
+                text += f" (fed in stages {list(case.params.sizes.stages)})"
+            elif poured:
                 text += f" (poured: {', '.join(f'{p:g}' for p in poured)}"
                 if np.any(significant(fractions - np.asarray(poured), fse, n_rep)):
                     text += "; the window holds another mixture than was poured"

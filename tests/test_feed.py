@@ -94,3 +94,26 @@ sizes: {radii: [0.05, 0.01], fractions: [0.5, 0.5], stages: [[0, 1], [0, 0]]}
     cases = expand_cases(cfg)
     assert [c.packing_spec().sizes.stages for c in cases] == [(0, 1), (0, 0)]
     assert cases[1].packing_spec().sizes.n_stages == 1
+
+
+def test_a_sweep_of_a_staged_feed_reports_its_composition_without_a_poured_mixture(tmp_path):
+    from packbed import sweep
+    from packbed.io import read_results
+
+    config = tmp_path / "staged.yaml"
+    config.write_text("""\
+name: staged
+replicas: 2
+sizes: {radii: [0.05, 0.02], fractions: [0.5, 0.5], stages: [0, 1]}
+box: {lx: 0.65, ly: 0.65, height: 0.65}
+stopping: {max_overflows: 100}
+analysis: {n_points: 41}
+""")
+    out = tmp_path / "staged.h5"
+    assert sweep.main([str(config), "-o", str(out), "-q"]) == sweep.EXIT_OK
+    data = read_results(out)
+    assert data["/case_000/parameters/sizes/stages"].tolist() == [0, 1]
+    lines = sweep.summary_lines(data, expand_cases(load_config(config.read_text())))
+    composition = next(line for line in lines if "solids in the window by size class" in line)
+    assert "(fed in stages [0, 1])" in composition
+    assert "poured" not in composition
