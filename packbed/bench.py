@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import resource
@@ -34,6 +35,7 @@ from packbed.packing import (
     ConstantAdhesion,
     DiscreteSizes,
     PackingSpec,
+    Tube,
     build_packing,
     memory_estimate,
 )
@@ -58,7 +60,14 @@ THIN = {
     "thin-r0.0001": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(), 200_000),
     "thin-r0.0001-wide": (DiscreteSizes((0.0001,), (1.0,)), 0.0, Box(10.0, 10.0, 1.0), 200_000),
 }
-ALL = {**CASES, **SCALING, **{name: case[:2] for name, case in THIN.items()}}
+# The mono case in a tube of the unit cube's cross-section area (D = 2 / sqrt(pi)): spheres/s in
+# a tube against the box (issue 14: within 1.5 times). name: (sizes, K, container, max_spheres).
+TUBES = {
+    "mono-tube": (DiscreteSizes((0.01,), (1.0,)), 0.0, Tube(diameter=2.0 / math.sqrt(math.pi),
+                                                          height=1.0), None),
+}
+CONTAINERS = {**THIN, **TUBES}
+ALL = {**CASES, **SCALING, **{name: case[:2] for name, case in CONTAINERS.items()}}
 # Cases that take a minute or more: timed once unless --repeat says otherwise.
 LARGE = {"four-fraction", "mono-1e7"}
 
@@ -77,7 +86,7 @@ def _current_rss_mb() -> float:
 def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
     """Build the named case after a small warm-up packing (which compiles the kernels)."""
     sizes, k = ALL[name]
-    box, max_spheres = THIN[name][2:] if name in THIN else (Box(), None)
+    box, max_spheres = CONTAINERS[name][2:] if name in CONTAINERS else (Box(), None)
     repeat = repeat or (1 if name in LARGE else 3)
     adhesion = ConstantAdhesion(k)
     warm = PackingSpec(sizes=sizes, box=box, adhesion=adhesion, max_spheres=200)
@@ -111,7 +120,8 @@ def run_case(name: str, seed: int = 0, repeat: int | None = None) -> dict:
         "spheres_per_cpu_s": round(packing.n_spheres / float(np.median(cpus))),
         "K": k,
         "radii": list(sizes.radii),
-        "box": [box.lx, box.ly, box.height],
+        "container": type(box).__name__,
+        "box": box.as_array().tolist(),  # the container's bounding box (lx, ly, height)
         "estimated_bytes_per_sphere": round(memory_estimate(spec).bytes / packing.n_spheres, 1),
         "machine": machine(),
     }

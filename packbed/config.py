@@ -538,6 +538,11 @@ def _substitute(obj, values: dict[str, Any], path: str = ""):
 def _resolve(params: CaseTemplate) -> CaseTemplate:
     """Check what involves several parameters; turn dx into n_points."""
     box, analysis = params.box, params.analysis
+    if not hasattr(box, "lx"):
+        raise _bad("box.tube", {"diameter": box.diameter, "height": box.height},
+                   "a box here: the sweep's window, profiles and figures are the box's, along "
+                   "x (build a tube with packbed.pack --tube or packing.build_packing; radial "
+                   "profiles in the sweep are issue 14's next slice)")
     if analysis.dx is not None:
         steps = box.lx / analysis.dx
         if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:

@@ -5,7 +5,7 @@ Packing.supports, where it lies), builds the arrays the kernels take (packbed.ke
 documents what they mean), says where a sphere may enter, what lies inside, the coordinate that
 wall profiles are taken along, and its cross-section area and volume. check, profiles, io, sweep
 and plot ask it rather than write a wall id, a wall name or a box dimension of their own.
-packbed.packing.Box is the box; a tube (issue 14) is the next.
+packbed.packing.Box is the box, packbed.packing.Tube the tube (issue 14).
 """
 
 from __future__ import annotations
@@ -38,6 +38,9 @@ BOX_WALLS = tuple(
         (("x0", "x = 0"), ("x1", "x = lx"), ("y0", "y = 0"), ("y1", "y = ly"))
     )
 )
+
+# The tube's one wall (row 0 of kernels.container.tube_walls).
+TUBE_WALLS = (Wall("tube", _wall_id(0), "r = D/2 (the tube wall)", "r"),)
 
 
 class Container:
@@ -92,8 +95,17 @@ class Container:
         raise NotImplementedError
 
     @property
+    def largest_sphere(self) -> float:
+        """The largest sphere diameter that fits (the smallest inner extent)."""
+        raise NotImplementedError
+
+    @property
     def volume(self) -> float:
         return self.cross_section_area * self.height
+
+    def as_array(self) -> np.ndarray:
+        """The bounding box (lx, ly, height) that the kernels' grids cover, float64."""
+        return self.kernel_arrays()[0]
 
 
 class RectangularContainer(Container):
@@ -127,3 +139,50 @@ class RectangularContainer(Container):
     @property
     def cross_section_area(self) -> float:
         return float(self.lx * self.ly)
+
+    @property
+    def largest_sphere(self) -> float:
+        return float(min(self.lx, self.ly, self.height))
+
+
+class CylindricalContainer(Container):
+    """The vertical tube of inner diameter D (field ``diameter`` of packbed.packing.Tube) about the
+    axis x = y = D/2, floor z = 0, filled up to height: one curved wall. Its grids cover the
+    bounding box [0, D] x [0, D]; a sphere enters uniformly over the disc of radius D/2 - r. The
+    profile coordinate is the distance from the wall, D/2 - |(x, y) - axis| (packbed.radial)."""
+
+    walls = TUBE_WALLS
+    profile_axis = "r"
+
+    @property
+    def axis(self) -> tuple[float, float]:
+        return 0.5 * self.diameter, 0.5 * self.diameter
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dims = np.array([self.diameter, self.diameter, self.height], dtype=np.float64)
+        return (dims, *_walls.tube_walls(*self.axis, 0.5 * self.diameter))
+
+    def entry_bounds(self, radius: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The bounding square of the entry disc (a point must also lie in the disc: wall_gaps)."""
+        lo, hi = radius, self.diameter - radius
+        return (lo, hi), (lo, hi)
+
+    def wall_gaps(self, centers, radii) -> dict[str, np.ndarray]:
+        c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+        r = np.asarray(radii, dtype=np.float64).reshape(-1)
+        ax, ay = self.axis
+        return {self.walls[0].name: 0.5 * self.diameter - r - np.hypot(c[:, 0] - ax, c[:, 1] - ay)}
+
+    def wall_distance(self, centers) -> np.ndarray:
+        """Distance of each centre from the wall (the profile coordinate)."""
+        c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+        ax, ay = self.axis
+        return 0.5 * self.diameter - np.hypot(c[:, 0] - ax, c[:, 1] - ay)
+
+    @property
+    def cross_section_area(self) -> float:
+        return float(np.pi * 0.25 * self.diameter**2)
+
+    @property
+    def largest_sphere(self) -> float:
+        return float(min(self.diameter, self.height))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from packbed import params as tree
-from packbed.container import RectangularContainer
+from packbed.container import CylindricalContainer, RectangularContainer
 from packbed.kernels import deposition as _dep
 from packbed.kernels import filling as _fill
 from packbed.kernels import grid as _grid
@@ -79,9 +79,20 @@ class Box(RectangularContainer):
     def __post_init__(self):
         tree.check_leaves(self, "box")
 
-    def as_array(self) -> np.ndarray:
-        """(lx, ly, height) as the float64 array the kernels take."""
-        return np.array([self.lx, self.ly, self.height], dtype=np.float64)
+
+@dataclass(frozen=True)
+class Tube(CylindricalContainer):
+    """Vertical cylindrical tube of inner diameter D with its floor at z = 0, filled up to height.
+
+    Its wall, kernel arrays and geometry: packbed.container.CylindricalContainer."""
+
+    diameter: float = param(REQUIRED, "inner diameter D of the tube",
+                            tree.number(0.0, lo_open=True), unit="L")
+    height: float = param(REQUIRED, "bed height: filling stops when a sphere would stick out above "
+                          "it", tree.number(0.0, lo_open=True), unit="L")
+
+    def __post_init__(self):
+        tree.check_leaves(self, "box.tube")
 
 
 @dataclass(frozen=True)
@@ -306,7 +317,8 @@ class PackingSpec:
     """Everything that defines a packing except the random stream."""
 
     sizes: Sizes = block(DiscreteSizes, "sphere sizes", variants={"lognormal": LogNormalSizes})
-    box: Box = block(Box, "container")
+    box: Box | Tube = block(Box, "container: a box, or a tube (box: {tube: {diameter, height}})",
+                            variants={"tube": Tube})
     adhesion: Adhesion = block(ConstantAdhesion, "adhesion",
                                variants={"hamaker": HamakerAdhesion})
     max_spheres: int | None = param(None, "stop after this many spheres",
@@ -334,12 +346,13 @@ class PackingSpec:
             tree.check_block(self, name, getattr(self, name))
         tree.check_leaves(self, "")
         d = 2.0 * self.sizes.max_radius
-        limit = min(self.box.lx, self.box.ly, self.box.height)
+        limit = self.box.largest_sphere
         _require(
             d <= limit,
             "sizes.radii",
             self.sizes.max_radius,
-            f"the largest sphere (diameter {d:g}) must fit in the box (smallest side {limit:g})",
+            f"the largest sphere (diameter {d:g}) must fit in the {type(self.box).__name__.lower()}"
+            f" (smallest inner extent {limit:g})",
         )
 
 
@@ -439,7 +452,7 @@ def _estimated_fraction(spec: PackingSpec) -> float:
 
 def estimate_spheres(spec: PackingSpec) -> int:
     """Rough number of spheres of a packing of spec (for ordering tasks, memory and grids)."""
-    volume = _estimated_fraction(spec) * spec.box.lx * spec.box.ly * spec.box.height
+    volume = _estimated_fraction(spec) * spec.box.volume
     if spec.max_solid_volume is not None:
         volume = min(volume, spec.max_solid_volume)
     n = volume / spec.sizes.mean_sphere_volume()
@@ -808,6 +821,9 @@ def drop_sphere(
     for name, value, (lo, hi) in zip(("x", "y"), (x, y), box.entry_bounds(radius), strict=True):
         _require(lo <= value <= hi, name, value,
                  f"must keep the sphere inside the walls: [{lo:g}, {hi:g}]")
+    gaps = box.wall_gaps(np.array([[x, y, radius]], dtype=np.float64), [radius])
+    _require(min(float(g[0]) for g in gaps.values()) >= 0.0, "(x, y)", (x, y),
+             "must keep the sphere inside the walls")
     class_radii = np.unique(np.append(radii, radius))
     box_array, wall_normals, wall_offsets = box.kernel_arrays()
     top = float(centers[:, 2].max(initial=0.0)) + 4.0 * class_radii[-1]

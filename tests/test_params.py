@@ -77,7 +77,9 @@ def test_print_config_pack_options_and_both_files_use_the_same_names(tmp_path):
     spec_paths = [path for path, _ in tree.leaves(eng.PackingSpec)]
     # --print-config: the same key paths (the variants' are commented out).
     printed = set(_yaml_paths(yaml.safe_load(DEFAULT_CONFIG_YAML)))
-    defaults = [p for p in spec_paths if ".lognormal." not in p and ".hamaker." not in p]
+    variant_names = {name for f in dataclasses.fields(eng.PackingSpec) if tree.is_block(f)
+                     for name in f.metadata["variants"]}
+    defaults = [p for p in spec_paths if not set(p.split(".")[1:-1]) & variant_names]
     assert set(defaults) <= printed
     for path in set(spec_paths) - set(defaults):
         assert f"  #   {path.rsplit('.', 1)[-1]}: " in DEFAULT_CONFIG_YAML, path
@@ -94,6 +96,7 @@ def test_print_config_pack_options_and_both_files_use_the_same_names(tmp_path):
     assert options.keys() <= helps.keys()
     assert options["--lognormal"] == "sizes.lognormal"
     assert options["--hamaker"] == "adhesion.hamaker"
+    assert options["--tube"] == "box.tube"
     # The results file's case parameters and the packing file's parameters/ group.
     cfg = load_config("adhesion: {hamaker: {hamaker_constant: 1e-19, separation: 4e-10, "
                       "density: 2650, length_scale: 1e-3}}\nstopping: {max_spheres: 20}\n")

@@ -29,7 +29,7 @@ import numpy as np
 
 from packbed.kernels.flight import ZERO_TOL, first_entering_root
 from packbed.kernels.geometry import FORCE_TOL, solve3
-from packbed.kernels.jit import kernel
+from packbed.kernels.jit import inlined
 
 # How a groove path of the wall and one support sphere ends (groove_end).
 GROOVE_LOWEST = 0  # the lowest point of the groove curve (a rest on two supports, groove_rest)
@@ -45,13 +45,13 @@ _SUB_ARC = 0.5 * math.pi
 MAX_ADVANCE = 10_000
 
 
-@kernel
+@inlined
 def tube_gap(ax, ay, rt, px, py, r):
     """Distance between the surface of a sphere (radius r, centre p) and the tube wall."""
     return (rt - r) - math.sqrt((px - ax) ** 2 + (py - ay) ** 2)
 
 
-@kernel
+@inlined
 def tube_normal(ax, ay, px, py):
     """Unit contact normal of the wall at a sphere centred at p (from the wall to the centre:
     towards the axis, horizontal); (0, 0, 0) on the axis itself, where no sphere smaller than
@@ -63,13 +63,13 @@ def tube_normal(ax, ay, px, py):
     return dx / d, dy / d, 0.0
 
 
-@kernel
+@inlined
 def inside_tube(ax, ay, rt, px, py, r, tol):
     """Whether a sphere lies inside the wall to within tol (a gap of at least -tol)."""
     return tube_gap(ax, ay, rt, px, py, r) >= -tol
 
 
-@kernel
+@inlined
 def tube_entry_point(rng, ax, ay, rt, r):
     """Uniformly random (x, y) of an entering centre over the disc of radius rt - r (uniform in
     area: the radius is the square root of a uniform number; two draws, radius first)."""
@@ -78,7 +78,7 @@ def tube_entry_point(rng, ax, ay, rt, r):
     return ax + rad * math.cos(phi), ay + rad * math.sin(phi)
 
 
-@kernel
+@inlined
 def tube_arc_coefficients(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy):
     """(a0, a1, b1, a2, b2) of F(s) = |p_xy(s) - axis|^2 - rw^2 = a0 + a1 cos s + b1 sin s
     + a2 cos 2s + b2 sin 2s along the arc p(s) = Q + rho (cos s u + sin s v) (F > 0: overlap)."""
@@ -93,14 +93,14 @@ def tube_arc_coefficients(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy):
     return a0, a1, b1, a2, b2
 
 
-@kernel
+@inlined
 def _half_angle_quartic(a0, a1, b1, a2, b2):
     """(c4, c3, c2, c1, c0) of (1 + t^2)^2 F(s), t = tan(s / 2), F as in tube_arc_coefficients."""
     return (a0 - a1 + a2, 2.0 * b1 - 4.0 * b2, 2.0 * a0 - 6.0 * a2, 2.0 * b1 + 4.0 * b2,
             a0 + a1 + a2)
 
 
-@kernel
+@inlined
 def _arc_gap_at(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s):
     """The wall gap rw - |p_xy(s) - axis| at s on the arc."""
     c, sn = math.cos(s), math.sin(s)
@@ -108,7 +108,7 @@ def _arc_gap_at(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s):
                           + (qy - ay + rho * (c * uy + sn * vy)) ** 2)
 
 
-@kernel
+@inlined
 def _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_to, h_tol, speed):
     """First s in [s_from, s_to] where the wall gap falls to zero (see tube_arc_root), or inf.
 
@@ -146,7 +146,7 @@ def _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_to, h_tol, sp
     return found
 
 
-@kernel
+@inlined
 def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, skip_below):
     """First s in [s_lo, s_hi] where the wall gap g(s) = rw - |p_xy(s) - axis| falls through
     zero along the arc p(s) = Q + rho (cos s u + sin s v), rw = rt - r; inf if none.
@@ -184,14 +184,14 @@ def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, sk
     return s
 
 
-@kernel
+@inlined
 def _support_offset(ax, ay, cx, cy):
     """(ex, ey, rho_c): the support's horizontal offset from the tube axis and its length."""
     ex, ey = cx - ax, cy - ay
     return ex, ey, math.sqrt(ex * ex + ey * ey)
 
 
-@kernel
+@inlined
 def groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     """Centre (x, y, z, exists) at azimuth phi on the groove of the wall and the support sphere
     c (contact distance rs); branch +1 above the support's equator, -1 below. exists is False
@@ -202,7 +202,7 @@ def groove_point(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     return x, y, cz + branch * math.sqrt(max(w2, 0.0)), w2 >= 0.0
 
 
-@kernel
+@inlined
 def groove_forces(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     """Normal forces (f_s, f_w), in units of the weight, of the support and the wall that hold
     a sphere at azimuth phi in their groove while it moves along it quasi-statically: the
@@ -215,7 +215,7 @@ def groove_forces(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     return nsz / det, -k * nsz / det
 
 
-@kernel
+@inlined
 def groove_downhill(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     """The sense (+1: increasing phi, -1: decreasing, 0: at the top or bottom of the curve, or
     level everywhere when the support is on the axis) in which gravity moves the sphere.
@@ -229,7 +229,7 @@ def groove_downhill(ax, ay, rw, cx, cy, cz, rs, branch, phi):
     return 1 if branch * s > 0.0 else -1
 
 
-@kernel
+@inlined
 def _psi(ax, ay, cx, cy, phi):
     """The azimuth phi - phi_c relative to the support's, in (-pi, pi] (0 for a support on the
     axis)."""
@@ -238,7 +238,7 @@ def _psi(ax, ay, cx, cy, phi):
                       math.cos(phi) * ex + math.sin(phi) * ey)
 
 
-@kernel
+@inlined
 def groove_end(ax, ay, rw, cx, cy, cz, rs, branch, phi0, tie_sense):
     """(phi_end, kind) where the downhill groove path from phi0 ends: GROOVE_LOWEST (the lowest
     point, psi = phi - phi_c = +-pi on the upper branch), GROOVE_SUPPORT_RELEASE (the support's
@@ -271,7 +271,7 @@ def groove_end(ax, ay, rw, cx, cy, cz, rs, branch, phi0, tie_sense):
     return phi_end, kind
 
 
-@kernel
+@inlined
 def groove_rest(ax, ay, rw, cx, cy, cz, rs, phi):
     """(rests, f_s, f_w): whether a sphere at azimuth phi on the upper branch of the groove is
     at rest on the wall and the support alone: both forces above FORCE_TOL at the lowest point of
@@ -287,7 +287,7 @@ def groove_rest(ax, ay, rw, cx, cy, cz, rs, phi):
     return f_s > FORCE_TOL and f_w > FORCE_TOL and lowest, f_s, f_w
 
 
-@kernel
+@inlined
 def wall_rest_forces(ax, ay, px, py, pz, c1x, c1y, c1z, c2x, c2y, c2z):
     """(rests, f_w, f_1, f_2): a sphere centred at p held by the wall and two support spheres
     (centres c1, c2, touching): the forces of e_z = f_w n_w + f_1 n_1 + f_2 n_2 (Cramer's rule,
@@ -303,7 +303,7 @@ def wall_rest_forces(ax, ay, px, py, pz, c1x, c1y, c1z, c2x, c2y, c2z):
     return ok and min(f_w, f_1, f_2) > FORCE_TOL, f_w, f_1, f_2
 
 
-@kernel
+@inlined
 def groove_floor_root(ax, ay, rw, cx, cy, cz, rs, branch, r, phi0, phi1):
     """First phi from phi0 towards phi1 (a downhill path: z monotone) where the sphere reaches
     the floor (z = r), phi0 if it starts there, inf if it does not reach it; closed form."""
@@ -325,7 +325,7 @@ def groove_floor_root(ax, ay, rw, cx, cy, cz, rs, branch, r, phi0, phi1):
     return result
 
 
-@kernel
+@inlined
 def _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi):
     """(gap, x, y, z): the centre at azimuth phi on the groove and its gap to sphere b
     (contact distance rr)."""
@@ -333,7 +333,7 @@ def _groove_gap(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi):
     return math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2) - rr, x, y, z
 
 
-@kernel
+@inlined
 def _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, phi, sense):
     """(slope, speed): the rate of change of the distance to b per unit path length at phi,
     moving in sense (+-1), and the path length per radian of phi there (inf at the branch
@@ -352,14 +352,14 @@ def _groove_slope(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, phi, sense):
     return sense * (dx * tx + dy * ty + dz * tz) / max(tn * dn, 1e-300), speed
 
 
-@kernel
+@inlined
 def _safe_length(h, slope, curv):
     """Path length over which a gap h > 0 with this slope and |h''| <= curv stays positive: the
     first zero of h + slope l - curv l^2 / 2."""
     return 2.0 * h / (math.sqrt(slope * slope + 2.0 * curv * h) - slope)
 
 
-@kernel
+@inlined
 def _length_bound(rw, dphi, xa, ya, za, xb, yb, zb, kappa):
     """An upper bound of the path length between two points of the groove curve dphi apart.
 
@@ -377,7 +377,7 @@ def _length_bound(rw, dphi, xa, ya, za, xb, yb, zb, kappa):
     return bound
 
 
-@kernel
+@inlined
 def groove_sphere_root(ax, ay, rw, cx, cy, cz, rs, branch, bx, by, bz, rr, phi0, phi1, h_tol,
                        skip_below):
     """(phi, exhausted): first azimuth from phi0 towards phi1 where the sphere moving in the

@@ -19,15 +19,18 @@ import math
 
 import numpy as np
 
+from packbed.kernels import cylinder
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.arcs import groove_release_coefficients, normal_z_terms
 from packbed.kernels.contact_lists import add_released, member, remove
 from packbed.kernels.container import (
     N_WALLS,
     NO_SUPPORT,
+    WALL_CYLINDER,
     groove_axis,
     wall_arc_root,
     wall_gap,
+    wall_kind,
     wall_normal,
     wall_parallel,
 )
@@ -42,6 +45,7 @@ from packbed.kernels.geometry import (
     lowest_point_angle,
     solve_supports,
 )
+from packbed.kernels.groove import GROOVE_CONTACT, GROOVE_FLOOR, GROOVE_SAFE_POINT, groove_step
 from packbed.kernels.jit import kernel
 from packbed.kernels.search import RELEASE_SKIP, arc_sphere_event, fall_event
 from packbed.kernels.ties import blocking_release, forbidden_mask, tie_direction
@@ -298,6 +302,79 @@ def settle_sphere(
         for a in range(m):
             contacts[a] = kept[a]
         n_contacts = m
+
+        # In the groove of a curved wall and one sphere the centre leaves the circles below: the
+        # groove path of packbed.kernels.groove (docs/model.md, "Containers").
+        tube_wall = -1
+        if m == 2:
+            for a in range(2):
+                if contacts[a] < 0 and wall_kind(
+                    wall_normals, wall_offsets, _wall_index(contacts[a])
+                ) == WALL_CYLINDER:
+                    tube_wall = a
+        if tube_wall >= 0:
+            wall = contacts[tube_wall]
+            sphere = contacts[1 - tube_wall]
+            w = _wall_index(wall)
+            tax, tay = wall_normals[w, 0], wall_normals[w, 1]
+            rw = wall_normals[w, 2] - r
+            cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
+            rs = r + radii[sphere]
+            phi0 = math.atan2(py - tay, px - tax)
+            sense = cylinder.groove_downhill(tax, tay, rw, cx, cy, cz, rs, 1.0, phi0)
+            rests, _, _ = cylinder.groove_rest(tax, tay, rw, cx, cy, cz, rs, phi0)
+            if sense == 0 and rests:
+                supports[0], supports[1] = sphere, wall
+                state = RESTED
+                continue
+            # At the top of the groove curve gravity chooses no sense: away from the contacts
+            # just released (the sum of their normals along the curve's tangent), else at random.
+            tie = 0.0
+            for a in range(n_released):
+                tie += released_normals[a, 1] * math.cos(phi0) - released_normals[a, 0] * math.sin(
+                    phi0
+                )
+            tie_sense = 1.0 if tie > 0.0 else -1.0
+            if sense == 0 and abs(tie) <= 1e-9:
+                counters[COUNT_RANDOM_TIES] += 1
+                tie_sense = 1.0 if rng.random() < 0.5 else -1.0
+            phi_end, end_kind = cylinder.groove_end(
+                tax, tay, rw, cx, cy, cz, rs, 1.0, phi0, tie_sense
+            )
+            phi, kind, who = groove_step(
+                tax, tay, rw, r, sphere, phi0, phi_end, end_kind, RELEASE_SKIP, released,
+                n_released, centers, radii, grid_sizes, layout, head, next_in_cell
+            )
+            px, py, pz, _ = cylinder.groove_point(tax, tay, rw, cx, cy, cz, rs, 1.0, phi)
+            moved = abs(phi - phi0) > RELEASE_SKIP
+            if moved:
+                n_released = 0
+                n_blocked = 0
+            if kind == GROOVE_FLOOR:
+                pz = r
+                supports[0], supports[1] = sphere, wall
+                state = ON_BOTTOM
+            elif kind == GROOVE_CONTACT and n_contacts == MAX_CONTACTS:
+                state = FAILED
+            elif kind == GROOVE_CONTACT:
+                contacts[n_contacts] = who
+                n_contacts += 1
+                n_released = remove(who, released, n_released)
+                pending = who
+                rejoin = not moved
+            elif kind == cylinder.GROOVE_SUPPORT_RELEASE:
+                n_released = add_released(sphere, released, n_released)
+                contacts[0] = wall
+                n_contacts = 1
+            elif kind == cylinder.GROOVE_WALL_RELEASE:
+                n_released = add_released(wall, released, n_released)
+                contacts[0] = sphere
+                n_contacts = 1
+            elif kind != GROOVE_SAFE_POINT and not moved:
+                # At the lowest point already, but not held there (a force at FORCE_TOL): give up
+                # rather than loop.
+                state = FAILED
+            continue
 
         if m == FREE_FALL:
             z_land, hit = fall_event(

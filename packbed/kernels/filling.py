@@ -105,7 +105,7 @@ def deposit(
             r, c = discrete_radius(rng, size_cdf, size_values)
         else:
             r, c = tabulated_radius(rng, size_cdf, size_values, class_edges)
-        px, py = entry_point(rng, r, box)
+        px, py = entry_point(rng, r, box, wall_normals, wall_offsets)
         pz = start_height(px, py, r, grid_sizes, layout, column_top)
         # The motion model's settle step. A second model is a second branch here, calling its own
         # step with these same arguments: each branch must use every array (see settle_sphere),

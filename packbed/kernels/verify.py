@@ -12,7 +12,14 @@ from math import sqrt
 
 import numpy as np
 
-from packbed.kernels.container import N_WALLS, wall_gap, wall_index, wall_normal
+from packbed.kernels.container import (
+    N_WALLS,
+    NO_SUPPORT,
+    wall_cradles,
+    wall_gap,
+    wall_index,
+    wall_normal,
+)
 from packbed.kernels.deposition import ON_BOTTOM, RESTED, STUCK
 from packbed.kernels.jit import kernel
 
@@ -218,6 +225,15 @@ def sphere_checks(x, y, z, r, status, supports, dims, wall_normals, wall_offsets
             outside = outside or wall_gap(wall_normals, wall_offsets, w, xi, yi, zi, ri) < -slack
         bad[0] = outside
         held_by = 1 if status[i] == STUCK else 3 if status[i] == RESTED else 0
+        # A rest on two supports: a wall and a sphere at the lowest point of their groove
+        # (wall_cradles; the third support id unused).
+        cradled = False
+        if status[i] == RESTED and supports[i, 2] == NO_SUPPORT:
+            s0, s1 = supports[i, 0], supports[i, 1]
+            sw, ss = (s0, s1) if s0 < 0 else (s1, s0)
+            w = wall_index(sw)
+            cradled = (sw < 0 and ss >= 0 and 0 <= w < N_WALLS
+                       and wall_cradles(wall_normals, wall_offsets, w, xi, yi, x[ss], y[ss]))
         for k in range(held_by):
             s = supports[i, k]
             w = wall_index(s)
@@ -237,6 +253,24 @@ def sphere_checks(x, y, z, r, status, supports, dims, wall_normals, wall_offsets
             bad[1] = abs(zi - ri) > slack
         elif status[i] == STUCK:
             bad[2] = abs(touch[0, 0]) > tol
+        elif status[i] == RESTED and cradled:
+            # On a curved wall and one sphere at the lowest point of their groove: gravity in
+            # the plane of the two normals, e_z = f0 n0 + f1 n1 (the 2 x 2 normal equations),
+            # held when both forces are at least -tol and the residual is within tol.
+            bad[3] = max(abs(touch[0, 0]), abs(touch[1, 0])) > tol
+            ax, ay, az = touch[0, 1], touch[0, 2], touch[0, 3]
+            bx, by, bz = touch[1, 1], touch[1, 2], touch[1, 3]
+            k = ax * bx + ay * by + az * bz
+            det = 1.0 - k * k
+            force = -np.inf
+            if det > SINGULAR_DET:
+                f0 = (az - k * bz) / det
+                f1 = (bz - k * az) / det
+                rx, ry, rz = f0 * ax + f1 * bx, f0 * ay + f1 * by, f0 * az + f1 * bz - 1.0
+                if sqrt(rx * rx + ry * ry + rz * rz) <= tol:
+                    force = min(f0, f1)
+            smallest = min(smallest, force)
+            bad[4] = not force >= -tol and not bad[3]
         elif status[i] == RESTED:
             bad[3] = max(abs(touch[0, 0]), abs(touch[1, 0]), abs(touch[2, 0])) > tol
             ax, ay, az = touch[0, 1], touch[0, 2], touch[0, 3]
