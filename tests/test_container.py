@@ -136,7 +136,7 @@ def test_wall_arc_root_is_the_first_entry_found_by_sampling():
     assert entered > 50
 
 
-def test_wall_normal_is_the_gap_gradient_and_the_groove_axis():
+def test_wall_normal_is_the_gap_gradient():
     normals, offsets = kc.box_walls(0.7, 0.4)
     p = np.array([0.3, 0.2, 0.5])
     for w in range(kc.N_WALLS):
@@ -145,7 +145,6 @@ def test_wall_normal_is_the_gap_gradient_and_the_groove_axis():
                  - kc.wall_gap(normals, offsets, w, *(p - 1e-6 * e), 0.05)) / 2e-6
                 for e in np.eye(3)]
         np.testing.assert_allclose(grad, n, atol=1e-9)
-        assert kc.groove_axis(normals, offsets, w, 0.1, 0.1, 0.1, *p) == tuple(n)
 
 
 def test_wall_parallel_snaps_only_a_touching_arc_within_rounding():

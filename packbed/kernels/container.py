@@ -55,15 +55,18 @@ import numpy as np
 
 from packbed.kernels import cylinder
 from packbed.kernels.geometry import entering_root
-from packbed.kernels.jit import kernel
+from packbed.kernels.jit import inlined, kernel
 
 N_WALLS = 4
-# Kinds of a row of the wall table (wall_kind), read from its offset.
+# Kinds of a row of the wall table (row_kind).
 WALL_PLANE = 0
 WALL_CYLINDER = 1
 WALL_NONE = 2
-CYLINDER = np.inf  # the offset of a cylinder's row
-NO_WALL = -np.inf  # the offset of an unused row
+# The offset of a row that is no plane: its plane gap is +inf everywhere. Such a row is a
+# cylinder when its third entry (the radius) is positive, else no wall (a zero row).
+NO_PLANE = -np.inf
+# The one row that may hold a cylinder (the tube's wall, contact id WALL_ID_BASE).
+CURVED_ROW = 0
 WALL_ID_BASE = -2  # wall w has contact id WALL_ID_BASE - w (packbed.container.BOX_WALLS names them)
 NO_SUPPORT = -1
 # An arc is made parallel to a wall the sphere touches (gap within WALL_SNAP_GAP radii) when its
@@ -83,123 +86,101 @@ def box_walls(lx, ly):
 
 
 def tube_walls(ax, ay, rt):
-    """The wall table of a vertical tube of axis (ax, ay) and radius rt: row 0 the cylinder,
-    the other rows no wall."""
+    """The wall table of a vertical tube of axis (ax, ay) and radius rt: row CURVED_ROW the
+    cylinder, the other rows no wall."""
     normals = np.zeros((N_WALLS, 3), dtype=np.float64)
-    offsets = np.full(N_WALLS, NO_WALL, dtype=np.float64)
-    normals[0] = ax, ay, rt
-    offsets[0] = CYLINDER
+    offsets = np.full(N_WALLS, NO_PLANE, dtype=np.float64)
+    normals[CURVED_ROW] = ax, ay, rt
     return normals, offsets
 
 
-@kernel
-def wall_kind(wall_normals, wall_offsets, w):
-    """WALL_PLANE, WALL_CYLINDER or WALL_NONE: what row w of the wall table holds."""
-    o = wall_offsets[w]
-    return WALL_CYLINDER if o == CYLINDER else WALL_NONE if o == NO_WALL else WALL_PLANE
+# The row functions: one row of the wall table as its four scalars (nx, ny, nz, o). Numba inlines
+# them; they take no array, so they cost the caller no reference counts.
 
 
-@kernel
-def wall_id(w):
-    """Contact id of wall number w."""
-    return WALL_ID_BASE - w
+@inlined
+def row_kind(nz, o):
+    """WALL_PLANE, WALL_CYLINDER or WALL_NONE: what the row (.., nz, o) holds."""
+    return WALL_PLANE if o != NO_PLANE else WALL_CYLINDER if nz > 0.0 else WALL_NONE
 
 
-@kernel
-def wall_index(contact_id):
-    """Wall number of a (negative) wall contact id."""
-    return WALL_ID_BASE - contact_id
-
-
-@kernel
-def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
-    """Distance between a sphere's surface and wall w (negative when it crosses the wall; +inf
+@inlined
+def row_gap(nx, ny, nz, o, px, py, pz, r):
+    """Distance between a sphere's surface and the row's wall (negative when it crosses it; +inf
     for no wall)."""
-    if wall_offsets[w] == CYLINDER:
-        gap = cylinder.tube_gap(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], px, py,
-                                r)
-    else:
-        gap = (wall_normals[w, 0] * px + wall_normals[w, 1] * py + wall_normals[w, 2] * pz
-               - wall_offsets[w] - r)
+    gap = nx * px + ny * py + nz * pz - o - r
+    if o == NO_PLANE and nz > 0.0:
+        gap = cylinder.tube_gap(nx, ny, nz, px, py, r)
     return gap
 
 
-@kernel
-def wall_normal(wall_normals, wall_offsets, w, px, py, pz):
-    """Unit normal of wall w towards a centre at p touching it: a plane's inward normal, the
-    same at every p; a cylinder's radial direction towards the axis at p."""
-    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
-    if wall_offsets[w] == CYLINDER:
+@inlined
+def row_normal(nx, ny, nz, o, px, py, pz):
+    """Unit normal of the row's wall towards a centre at p touching it: a plane's inward normal,
+    the same at every p; a cylinder's radial direction towards the axis at p."""
+    if o == NO_PLANE and nz > 0.0:
         nx, ny, nz = cylinder.tube_normal(nx, ny, px, py)
     return nx, ny, nz
 
 
-@kernel
-def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
-                          r):
+@inlined
+def plane_arc_coefficients(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r):
     """(D, A, B) of a plane's gap D + A cos s + B sin s along the arc Q + rho (cos s u + sin s v)
-    (the box's own; callers use wall_arc_root and wall_reenters)."""
-    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
-    D = nx * qx + ny * qy + nz * qz - wall_offsets[w] - r
+    (D = +inf for a row that is no plane)."""
+    D = nx * qx + ny * qy + nz * qz - o - r
     A = rho * (nx * ux + ny * uy + nz * uz)
     B = rho * (nx * vx + ny * vy + nz * vz)
     return D, A, B
 
 
-@kernel
-def wall_arc_root(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
-                  s_max, h_tol, skip):
-    """First s in [0, s_max] where the gap to wall w along the arc falls through zero, else inf
-    (entering_root's rules for h_tol and skip): for a plane the root of a sinusoid, for a
-    cylinder that of a quartic in tan(s/2) (cylinder.tube_arc_root)."""
-    if wall_offsets[w] == CYLINDER:
-        s = cylinder.tube_arc_root(
-            wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2] - r, qx, qy, rho, ux, uy,
-            vx, vy, 0.0, s_max, h_tol, skip
-        )
-    else:
-        D, A, B = wall_arc_coefficients(
-            wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r
-        )
-        s = entering_root(D, A, B, s_max, h_tol, skip)
+@inlined
+def plane_arc_root(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, s_max, h_tol,
+                   skip):
+    """First s in [0, s_max] where a plane's gap along the arc falls through zero (the root of a
+    sinusoid, entering_root's rules for h_tol and skip), else inf: inf for a row that is no
+    plane (its gap +inf)."""
+    D, A, B = plane_arc_coefficients(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r)
+    return entering_root(D, A, B, s_max, h_tol, skip)
+
+
+@inlined
+def curved_arc_root(nx, ny, nz, o, qx, qy, rho, ux, uy, vx, vy, r, s_max, h_tol, skip):
+    """First s in [0, s_max] where a cylinder's gap along the arc falls through zero (a quartic
+    in tan(s/2): cylinder.tube_arc_root, entering_root's rules for h_tol and skip), else inf:
+    inf for a row that is no cylinder."""
+    s = np.inf
+    if o == NO_PLANE and nz > 0.0:
+        s = cylinder.tube_arc_root(nx, ny, nz - r, qx, qy, rho, ux, uy, vx, vy, 0.0, s_max, h_tol,
+                                   skip)
     return s
 
 
-@kernel
-def wall_reenters(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
-                  skip):
-    """Whether the arc starts touching wall w (within 1e-9 r) and curves into it (h''(0) < 0)
-    with the gap's next zero before s = skip: 2 atan2(B, A) for a plane; for a cylinder that of
-    the overlap F(s) = |p_xy - axis|^2 - rw^2 to second order, -2 F'(0) / F''(0)."""
-    if wall_offsets[w] == CYLINDER:
-        rw = wall_normals[w, 2] - r
-        _, a1, b1, a2, b2 = cylinder.tube_arc_coefficients(
-            wall_normals[w, 0], wall_normals[w, 1], rw, qx, qy, rho, ux, uy, vx, vy
-        )
-        touching = abs(cylinder.tube_gap(wall_normals[w, 0], wall_normals[w, 1],
-                                         wall_normals[w, 2], qx + rho * ux, qy + rho * uy, r))
+@inlined
+def row_reenters(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, skip):
+    """Whether the arc starts touching the row's wall (within 1e-9 r) and curves into it
+    (h''(0) < 0) with the gap's next zero before s = skip: 2 atan2(B, A) for a plane; for a
+    cylinder that of the overlap F(s) = |p_xy - axis|^2 - rw^2 to second order, -2 F'(0) / F''(0)
+    (never for no wall: its D is +inf)."""
+    D, A, B = plane_arc_coefficients(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r)
+    reenters = abs(D + A) <= 1e-9 * r and A > 0.0 and 2.0 * math.atan2(B, A) < skip
+    if o == NO_PLANE and nz > 0.0:
+        _, a1, b1, a2, b2 = cylinder.tube_arc_coefficients(nx, ny, nz - r, qx, qy, rho, ux, uy,
+                                                           vx, vy)
+        touching = abs(cylinder.tube_gap(nx, ny, nz, qx + rho * ux, qy + rho * uy, r))
         curve = -a1 - 4.0 * a2  # F''(0)
         reenters = touching <= 1e-9 * r and curve > 0.0 and -2.0 * (b1 + 2.0 * b2) < skip * curve
-    else:
-        D, A, B = wall_arc_coefficients(
-            wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r
-        )
-        reenters = abs(D + A) <= 1e-9 * r and A > 0.0 and 2.0 * math.atan2(B, A) < skip
     return reenters
 
 
-@kernel
-def wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r, ux, uy, uz, vx, vy, vz):
-    """(u, v) of an arc from p made exactly parallel to wall w when the sphere touches it (gap
-    within WALL_SNAP_GAP r) and the arc's plane is parallel to it within rounding (WALL_SNAP_U,
-    WALL_SNAP_V); else unchanged. A drift of the direction by 1e-10 would otherwise count as
-    closing on the wall at s = 0, for ever. A cylinder has no such arc but the horizontal circle
-    about its axis, which the groove path follows instead: unchanged (as for no wall, whose gap
-    is +inf)."""
-    gap = wall_gap(wall_normals, wall_offsets, w, px, py, pz, r)
-    if wall_offsets[w] == CYLINDER:
-        gap = np.inf
-    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+@inlined
+def row_parallel(nx, ny, nz, o, px, py, pz, r, ux, uy, uz, vx, vy, vz):
+    """(u, v) of an arc from p made exactly parallel to the row's plane when the sphere touches
+    it (gap within WALL_SNAP_GAP r) and the arc's plane is parallel to it within rounding
+    (WALL_SNAP_U, WALL_SNAP_V); else unchanged. A drift of the direction by 1e-10 would otherwise
+    count as closing on the wall at s = 0, for ever. A row that is no plane leaves it unchanged
+    (its plane gap is +inf): a cylinder has no such arc but the horizontal circle about its
+    axis, which the groove path follows instead."""
+    gap = nx * px + ny * py + nz * pz - o - r
     nu = nx * ux + ny * uy + nz * uz
     nv = nx * vx + ny * vy + nz * vz
     if (abs(gap) <= WALL_SNAP_GAP * r and (nu != 0.0 or nv != 0.0) and abs(nu) <= WALL_SNAP_U
@@ -215,26 +196,92 @@ def wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r, ux, uy, uz, vx, 
     return ux, uy, uz, vx, vy, vz
 
 
+@inlined
+def row_cradles(nx, ny, nz, o, px, py, cx, cy):
+    """Whether a centre p touching the row's wall is at the lowest point of its groove with the
+    sphere centred at c: for a cylinder, c on p's radial line beyond the axis (p - axis and
+    c - axis antiparallel to within 1e-9); a plane's groove is a circle whose lowest point is
+    never a rest on two supports (False)."""
+    ex, ey = px - nx, py - ny
+    fx, fy = cx - nx, cy - ny
+    cross = ex * fy - ey * fx
+    dot = ex * fx + ey * fy
+    scale = math.sqrt((ex * ex + ey * ey) * (fx * fx + fy * fy))
+    return o == NO_PLANE and nz > 0.0 and (dot <= 0.0 and abs(cross) <= 1e-9 * scale)
+
+
 @kernel
-def groove_axis(wall_normals, wall_offsets, w, ox, oy, oz, px, py, pz):
-    """Axis of the circle a centre p rolls on in the groove of the sphere at o and wall w: for a
-    plane its normal (a curved wall has no such circle; see the module's docstring)."""
-    return wall_normal(wall_normals, wall_offsets, w, px, py, pz)
+def wall_id(w):
+    """Contact id of wall number w."""
+    return WALL_ID_BASE - w
+
+
+@kernel
+def wall_index(contact_id):
+    """Wall number of a (negative) wall contact id."""
+    return WALL_ID_BASE - contact_id
+
+
+# The table functions: row w of the table read and passed to its row function, for callers off
+# the per-sphere path of the quasi-static kernel (packbed.kernels.verify, the inertial settle
+# step, the tests).
+
+
+@kernel
+def wall_gap(wall_normals, wall_offsets, w, px, py, pz, r):
+    """row_gap of wall w."""
+    return row_gap(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w],
+                   px, py, pz, r)
+
+
+@kernel
+def wall_normal(wall_normals, wall_offsets, w, px, py, pz):
+    """row_normal of wall w."""
+    return row_normal(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                      wall_offsets[w], px, py, pz)
+
+
+@kernel
+def wall_arc_coefficients(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
+                          r):
+    """plane_arc_coefficients of wall w (a plane of the box)."""
+    return plane_arc_coefficients(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                                  wall_offsets[w], qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r)
+
+
+@kernel
+def wall_arc_root(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
+                  s_max, h_tol, skip):
+    """First s in [0, s_max] where the gap to wall w along the arc falls through zero, else inf:
+    the least of plane_arc_root and curved_arc_root (each inf for the other kind)."""
+    nx, ny, nz, o = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w]
+    return min(
+        plane_arc_root(nx, ny, nz, o, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, s_max, h_tol,
+                       skip),
+        curved_arc_root(nx, ny, nz, o, qx, qy, rho, ux, uy, vx, vy, r, s_max, h_tol, skip),
+    )
+
+
+@kernel
+def wall_reenters(wall_normals, wall_offsets, w, qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r,
+                  skip):
+    """row_reenters of wall w."""
+    return row_reenters(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                        wall_offsets[w], qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, skip)
+
+
+@kernel
+def wall_parallel(wall_normals, wall_offsets, w, px, py, pz, r, ux, uy, uz, vx, vy, vz):
+    """row_parallel of wall w."""
+    return row_parallel(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                        wall_offsets[w], px, py, pz, r, ux, uy, uz, vx, vy, vz)
 
 
 @kernel
 def wall_cradles(wall_normals, wall_offsets, w, px, py, cx, cy):
-    """Whether a centre p touching wall w is at the lowest point of its groove with the sphere
-    centred at c: for a cylinder, c on p's radial line beyond the axis (p - axis and c - axis
-    antiparallel to within 1e-9); a plane's groove is a circle whose lowest point is never a
-    rest on two supports (False)."""
-    ax, ay = wall_normals[w, 0], wall_normals[w, 1]
-    ex, ey = px - ax, py - ay
-    fx, fy = cx - ax, cy - ay
-    cross = ex * fy - ey * fx
-    dot = ex * fx + ey * fy
-    scale = math.sqrt((ex * ex + ey * ey) * (fx * fx + fy * fy))
-    return wall_offsets[w] == CYLINDER and (dot <= 0.0 and abs(cross) <= 1e-9 * scale)
+    """row_cradles of wall w."""
+    return row_cradles(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                       wall_offsets[w], px, py, cx, cy)
 
 
 @kernel
@@ -242,9 +289,10 @@ def entry_point(rng, r, dims, wall_normals, wall_offsets):
     """Uniformly random (x, y) of a sphere entering at the top, inside the side walls: over the
     rectangle [r, lx - r] x [r, ly - r] of the box (x first), over the disc of radius rt - r in
     a tube (cylinder.tube_entry_point: radius first)."""
-    if wall_offsets[0] == CYLINDER:
-        x, y = cylinder.tube_entry_point(rng, wall_normals[0, 0], wall_normals[0, 1],
-                                         wall_normals[0, 2], r)
+    w = CURVED_ROW
+    nx, ny, nz = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
+    if row_kind(nz, wall_offsets[w]) == WALL_CYLINDER:
+        x, y = cylinder.tube_entry_point(rng, nx, ny, nz, r)
     else:
         x = r + (dims[0] - 2.0 * r) * rng.random()
         y = r + (dims[1] - 2.0 * r) * rng.random()

@@ -167,20 +167,24 @@ def tube_arc_root(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, sk
     speed = rho * math.sqrt(lam)
     if math.sqrt((qx - ax) ** 2 + (qy - ay) ** 2) + speed < rw - h_tol:
         return np.inf
-    s = _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo, s_hi, h_tol, speed)
-    if skip_below > 0.0 and s < s_lo + skip_below:
-        c, sn = math.cos(s_lo), math.sin(s_lo)
-        x = qx - ax + rho * (c * ux + sn * vx)
-        y = qy - ay + rho * (c * uy + sn * vy)
-        dx = rho * (c * vx - sn * ux)
-        dy = rho * (c * vy - sn * uy)
-        rate = -(x * dx + y * dy) / max(math.sqrt(x * x + y * y), 1e-300)  # g'(s_lo)
-        if rate >= -1000.0 * h_tol and s_lo + skip_below < s_hi:
-            s = _arc_search(
-                ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_lo + skip_below, s_hi, h_tol, speed
-            )
-        elif rate >= -1000.0 * h_tol:
-            s = np.inf
+    # A second search from s_lo + skip_below when the first found the release point itself (one
+    # call site of _arc_search: numba inlines it, and its root finder, once).
+    s = np.inf
+    s_from = s_lo
+    for attempt in range(2):
+        if attempt == 0 or s_from > s_lo:
+            s = _arc_search(ax, ay, rw, qx, qy, rho, ux, uy, vx, vy, s_from, s_hi, h_tol, speed)
+        if attempt == 0 and skip_below > 0.0 and s < s_lo + skip_below:
+            c, sn = math.cos(s_lo), math.sin(s_lo)
+            x = qx - ax + rho * (c * ux + sn * vx)
+            y = qy - ay + rho * (c * uy + sn * vy)
+            dx = rho * (c * vx - sn * ux)
+            dy = rho * (c * vy - sn * uy)
+            rate = -(x * dx + y * dy) / max(math.sqrt(x * x + y * y), 1e-300)  # g'(s_lo)
+            if rate >= -1000.0 * h_tol and s_lo + skip_below < s_hi:
+                s_from = s_lo + skip_below
+            elif rate >= -1000.0 * h_tol:
+                s = np.inf
     return s
 
 

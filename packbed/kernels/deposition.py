@@ -24,15 +24,16 @@ from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.arcs import groove_release_coefficients, normal_z_terms
 from packbed.kernels.contact_lists import add_released, member, remove
 from packbed.kernels.container import (
+    CURVED_ROW,
     N_WALLS,
     NO_SUPPORT,
     WALL_CYLINDER,
-    groove_axis,
-    wall_arc_root,
-    wall_gap,
-    wall_kind,
-    wall_normal,
-    wall_parallel,
+    curved_arc_root,
+    plane_arc_root,
+    row_gap,
+    row_kind,
+    row_normal,
+    row_parallel,
 )
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
@@ -98,8 +99,10 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, r
         out[row, 1] = dy / d
         out[row, 2] = dz / d
     else:
-        out[row, 0], out[row, 1], out[row, 2] = wall_normal(
-            wall_normals, wall_offsets, _wall_index(cid), px, py, pz
+        w = _wall_index(cid)
+        out[row, 0], out[row, 1], out[row, 2] = row_normal(
+            wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], px, py,
+            pz
         )
 
 
@@ -197,7 +200,8 @@ def settle_sphere(
                 if (
                     rejoin
                     and n_contacts < MAX_CONTACTS
-                    and abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r))
+                    and abs(row_gap(wall_normals[wall, 0], wall_normals[wall, 1],
+                                    wall_normals[wall, 2], wall_offsets[wall], px, py, pz, r))
                     <= WALL_TOUCH * r
                     and not member(cid, contacts, n_contacts)
                 ):
@@ -306,11 +310,11 @@ def settle_sphere(
         # In the groove of a curved wall and one sphere the centre leaves the circles below: the
         # groove path of packbed.kernels.groove (docs/model.md, "Containers").
         tube_wall = -1
-        if m == 2:
+        if m == 2 and row_kind(
+            wall_normals[CURVED_ROW, 2], wall_offsets[CURVED_ROW]
+        ) == WALL_CYLINDER:
             for a in range(2):
-                if contacts[a] < 0 and wall_kind(
-                    wall_normals, wall_offsets, _wall_index(contacts[a])
-                ) == WALL_CYLINDER:
+                if contacts[a] == _wall_id(CURVED_ROW):
                     tube_wall = a
         if tube_wall >= 0:
             wall = contacts[tube_wall]
@@ -423,9 +427,10 @@ def settle_sphere(
                 sphere = first if first >= 0 else second
                 wall = second if first >= 0 else first
                 ox, oy, oz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
-                ax, ay, az = groove_axis(
-                    wall_normals, wall_offsets, _wall_index(wall), ox, oy, oz, px, py, pz
-                )
+                # A plane's groove circle is about its normal (the groove of a cylinder is
+                # the groove path above).
+                w = _wall_index(wall)
+                ax, ay, az = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
             an = math.sqrt(ax * ax + ay * ay + az * az)
             axis[0], axis[1], axis[2] = ax / an, ay / an, az / an
             t_axis = (px - ox) * axis[0] + (py - oy) * axis[1] + (pz - oz) * axis[2]
@@ -467,8 +472,9 @@ def settle_sphere(
         # A wall the sphere touches while the arc runs along it within rounding (the support's
         # centre in the same wall plane) gets the arc exactly parallel to it.
         for wall in range(N_WALLS):
-            u[0], u[1], u[2], v[0], v[1], v[2] = wall_parallel(
-                wall_normals, wall_offsets, wall, px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
+            u[0], u[1], u[2], v[0], v[1], v[2] = row_parallel(
+                wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2],
+                wall_offsets[wall], px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
             )
         if n_released > 0:
             blocker = blocking_release(
@@ -536,9 +542,21 @@ def settle_sphere(
             if member(cid, contacts, n_contacts):
                 continue
             skip = RELEASE_SKIP if member(cid, released, n_released) else 0.0
-            s = wall_arc_root(
-                wall_normals, wall_offsets, wall, Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0],
-                v[1], v[2], r, best_s, 1e-12 * r, skip
+            s = plane_arc_root(
+                wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2],
+                wall_offsets[wall], Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0], v[1], v[2], r,
+                best_s, 1e-12 * r, skip
+            )
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_CONTACT, cid
+        # The curved wall (a tube's), once: its root is a quartic's (inf for a box).
+        cid = _wall_id(CURVED_ROW)
+        if not member(cid, contacts, n_contacts):
+            skip = RELEASE_SKIP if member(cid, released, n_released) else 0.0
+            s = curved_arc_root(
+                wall_normals[CURVED_ROW, 0], wall_normals[CURVED_ROW, 1],
+                wall_normals[CURVED_ROW, 2], wall_offsets[CURVED_ROW], Q[0], Q[1], rho, u[0],
+                u[1], v[0], v[1], r, best_s, 1e-12 * r, skip
             )
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid

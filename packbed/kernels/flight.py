@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from packbed.kernels.jit import kernel
+from packbed.kernels.jit import inlined, kernel
 
 # A polynomial coefficient c_k below ZERO_TOL * f_scale / t_scale^k counts as zero (rounding of a
 # contact at t = 0), with f_scale the unit of the gap function and t_scale its time unit.
@@ -34,7 +34,7 @@ MAX_POLISH = 200
 MAX_ADVANCE = 100_000
 
 
-@kernel
+@inlined
 def _poly(c4, c3, c2, c1, c0, t):
     """Value and derivative of c4 t^4 + c3 t^3 + c2 t^2 + c1 t + c0."""
     p = (((c4 * t + c3) * t + c2) * t + c1) * t + c0
@@ -42,7 +42,7 @@ def _poly(c4, c3, c2, c1, c0, t):
     return p, dp
 
 
-@kernel
+@inlined
 def quadratic_roots(a, b, c):
     """Real roots (n, x1, x2), x1 <= x2, of a x^2 + b x + c (a may be zero; n = 0, 1 or 2).
 
@@ -67,7 +67,7 @@ def quadratic_roots(a, b, c):
     return 2, x1, x2
 
 
-@kernel
+@inlined
 def polish_root(c4, c3, c2, c1, c0, lo, hi):
     """Root of the polynomial in [lo, hi], given p(lo) > 0 >= p(hi) or p(lo) < 0 <= p(hi).
 
@@ -105,7 +105,7 @@ def polish_root(c4, c3, c2, c1, c0, lo, hi):
     return lo
 
 
-@kernel
+@inlined
 def _cubic_roots_in(d3, d2, d1, d0, lo, hi):
     """Simple real roots (n, x1, x2, x3) of d3 t^3 + d2 t^2 + d1 t + d0 strictly inside (lo, hi),
     ascending: the critical points (a quadratic) split it into monotone pieces, each sign change
@@ -144,7 +144,7 @@ def _cubic_roots_in(d3, d2, d1, d0, lo, hi):
     return n, x1, x2, x3
 
 
-@kernel
+@inlined
 def first_entering_root(c4, c3, c2, c1, c0, t_max, f_scale, t_scale):
     """First t in [0, t_max] where the gap polynomial f(t) = sum c_k t^k falls to zero, else inf
     (t_max may be inf).

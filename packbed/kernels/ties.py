@@ -6,10 +6,10 @@ blocked at the current point.
 import math
 
 from packbed.kernels.arcs import sphere_arc_coefficients
-from packbed.kernels.container import NO_SUPPORT, wall_reenters
+from packbed.kernels.container import NO_SUPPORT, row_reenters
 from packbed.kernels.container import wall_index as _wall_index
 from packbed.kernels.geometry import TWO_PI, subset_bit
-from packbed.kernels.jit import inlined, kernel
+from packbed.kernels.jit import inlined
 from packbed.kernels.search import RELEASE_SKIP
 
 
@@ -57,7 +57,7 @@ def tie_direction(m, ux, uy, uz, ax, ay, az, tx, ty, tz, draw):
     return vx, vy, vz, decided
 
 
-@kernel
+@inlined
 def blocking_release(
     qx, qy, qz, rho, ux, uy, uz, vx, vy, vz, r, released, n_released, centers, radii, wall_normals,
     wall_offsets
@@ -68,11 +68,15 @@ def blocking_release(
     within the separation tolerance (it grazes it) is still entered at second order when the arc
     curves towards it (h''(0) < 0) and the gap's next zero comes within RELEASE_SKIP, where the
     event search takes it for the release point itself: such an arc must not be taken.
-    h(s) = D + A cos s + B sin s is the gap along the arc, about 0 at s = 0.
+    h(s) = D + A cos s + B sin s is the gap along the arc, about 0 at s = 0. One way out (the
+    first such support, in the order of released).
     """
+    blocker = NO_SUPPORT
     for k in range(n_released):
         cid = released[k]
-        if cid >= 0:
+        if blocker != NO_SUPPORT:
+            reenters = False
+        elif cid >= 0:
             rr = r + radii[cid]
             D, A, B = sphere_arc_coefficients(
                 qx, qy, qz, rho, ux, uy, uz, vx, vy, vz,
@@ -82,13 +86,14 @@ def blocking_release(
                 abs(D + A) <= 1e-9 * rr * rr and A > 0.0 and 2.0 * math.atan2(B, A) < RELEASE_SKIP
             )
         else:
-            reenters = wall_reenters(
-                wall_normals, wall_offsets, _wall_index(cid), qx, qy, qz, rho, ux, uy, uz, vx, vy,
-                vz, r, RELEASE_SKIP
+            w = _wall_index(cid)
+            reenters = row_reenters(
+                wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], qx,
+                qy, qz, rho, ux, uy, uz, vx, vy, vz, r, RELEASE_SKIP
             )
         if reenters:
-            return cid
-    return NO_SUPPORT
+            blocker = cid
+    return blocker
 
 
 @inlined
