@@ -1,52 +1,60 @@
 """The container's side walls: everything a motion model asks of a wall, for the box and the tube.
 
 The deposition kernel (packbed.kernels.deposition) and packbed.kernels.verify reach the walls only
-through the names below; a container is one module that provides them all, with these signatures.
-The floor z = 0 and the height are common to every container and stay with the callers.
+through the names below. The floor z = 0 and the height are common to every container and stay
+with the callers.
 
 Kernel arrays, as packbed.container.Container.kernel_arrays() builds them: ``dims``, the
 bounding box (lx, ly, height) that the grids cover (a tube of diameter D: (D, D, height)), and
 the wall table ``wall_normals`` (N_WALLS, 3), ``wall_offsets`` (N_WALLS,). Row w is one of three
-kinds, told apart by its offset (``wall_kind``): a plane n . p = o (n its inward unit normal,
-o finite: the box's four walls), a vertical cylinder (o = CYLINDER, +inf, which no plane has; the
-row holds its axis (ax, ay) and radius rt: the tube's one wall, row 0) or no wall (o = NO_WALL,
--inf, a zero row: its gap is +inf everywhere, so the loops over N_WALLS need no test; the tube's
-rows 1 to 3). Every function branches on the kind (one comparison per call: docs/architecture.md,
-"Adding a container", says why this and not a settle step per container), takes both tables, the
-wall number w and scalars, and has one way out ("One rule for speed"); none is called with a row
-of a table (a view costs reference counts).
+kinds (``row_kind``): a plane n . p = o (n its inward unit normal, o finite: the box's four
+walls); a vertical cylinder, only in row CURVED_ROW (o = NO_PLANE, -inf, and the row holds its
+axis (ax, ay) and radius rt > 0: the tube's one wall); or no wall (o = NO_PLANE, a zero row: the
+tube's other rows). A row whose offset is NO_PLANE has a plane gap of +inf everywhere, so the
+plane formulas (the sinusoid's root, the parallel snap) need no branch: the box's hot loops are
+main's, and the cylinder's quartic is solved once, for CURVED_ROW, after them.
 
+Two layers (docs/architecture.md, "One rule for speed" and "Adding a container"):
+- Row functions, on the per-sphere path: the row as four scalars (nx, ny, nz, o) read by the
+  caller from the table, so that no array enters a call (a table or a row of it costs reference
+  counts wherever LLVM declines to inline), and numba inlines them (``inlined``):
+  - ``row_kind(nz, o)``: WALL_PLANE, WALL_CYLINDER or WALL_NONE.
+  - ``row_gap(.., px, py, pz, r)``: distance between the sphere's surface and the wall (+inf for
+    no wall).
+  - ``row_normal(.., px, py, pz)``: unit normal from the wall to a centre p touching it (for a
+    plane a constant, also the axis of the groove circle of a plane and a sphere; for a cylinder
+    the radial direction at p).
+  - ``plane_arc_root(.., Q, rho, u, v, r, s_max, h_tol, skip)`` and ``curved_arc_root(.., qx, qy,
+    rho, ux, uy, vx, vy, r, s_max, h_tol, skip)``: first s in [0, s_max] where the gap along the
+    arc Q + rho (cos s u + sin s v) falls through zero, with entering_root's rules for h_tol and
+    skip (inf if none, and inf for a row of the other kind). For a plane the gap is a sinusoid
+    D + A cos s + B sin s (``plane_arc_coefficients``); for a cylinder a trigonometric polynomial
+    of degree 2 in s (a quartic in tan(s/2)).
+  - ``row_reenters(.., Q, rho, u, v, r, skip)``: the arc starts touching the wall and curves
+    into it, its gap's next zero before s = skip (a just-released wall the arc must not take).
+  - ``row_parallel(.., px, py, pz, r, u, v)``: the arc's (u, v) made exactly parallel to a plane
+    the sphere touches, when it runs along it within rounding (else returned unchanged).
+  - ``row_cradles(.., px, py, cx, cy)``: whether a centre p touching the wall sits at the lowest
+    point of its groove with the sphere centred at c (a rest on two supports held by the wall's
+    curvature: only a cylinder has one, c beyond the axis on p's radial line).
+  Against a cylinder and one sphere the centre moves on a sphere-cylinder intersection curve, not
+  a circle: the motion model takes a second path type there (packbed.kernels.groove and the
+  groove functions of packbed.kernels.cylinder; docs/model.md, "Containers").
+- Table functions ``wall_gap``, ``wall_normal``, ``wall_arc_coefficients``, ``wall_arc_root``,
+  ``wall_reenters``, ``wall_parallel``, ``wall_cradles`` (..., the table, w, ...): row w read and
+  passed to its row function, for callers off the quasi-static per-sphere path (verify, the
+  inertial settle step, the tests).
 - ``N_WALLS``; ``wall_id(w)`` / ``wall_index(cid)``: wall w's contact id WALL_ID_BASE - w, so
   that walls sit beside sphere indices (>= 0) and NO_SUPPORT (-1) in one support list.
-- ``wall_gap(..., w, px, py, pz, r)``: distance between the sphere's surface and the wall.
-- ``wall_normal(..., w, px, py, pz)``: unit normal from the wall to a centre p touching it (for a
-  plane a constant; for a cylinder the radial direction at p).
-- ``wall_arc_root(..., w, Q, rho, u, v, r, s_max, h_tol, skip)``: first s in [0, s_max] where the
-  gap along the arc Q + rho (cos s u + sin s v) falls through zero, with entering_root's rules
-  for h_tol and skip (inf if none). For a plane the gap is a sinusoid D + A cos s + B sin s; for
-  a cylinder it is a trigonometric polynomial of degree 2 in s (a quartic in tan(s/2)).
-- ``wall_reenters(..., w, Q, rho, u, v, r, skip)``: the arc starts touching wall w and curves
-  into it, its gap's next zero before s = skip (a just-released wall the arc must not take).
-- ``wall_parallel(..., w, px, py, pz, r, u, v)``: the arc's (u, v) made exactly parallel to a
-  wall the sphere touches, when it runs along it within rounding (else returned unchanged).
-- ``groove_axis(..., w, ox, oy, oz, px, py, pz)``: axis of the circle on which a centre p rolls
-  in the groove of the sphere centred at o and wall w. Only a plane has one (its normal): against
-  a cylinder the centre moves on a sphere-cylinder intersection curve, not a circle, and the
-  motion model takes a second path type there (``wall_kind`` CYLINDER: the groove functions of
-  packbed.kernels.cylinder; docs/model.md, "Containers").
-- ``wall_cradles(..., w, px, py, cx, cy)``: whether a centre p touching wall w sits at the lowest
-  point of its groove with the sphere centred at c (a rest on two supports held by the wall's
-  curvature: only a cylinder has one, c beyond the axis on p's radial line).
 - ``entry_point(rng, r, dims, wall_normals, wall_offsets)``: a uniform random (x, y) where a
   sphere of radius r fits (the same bounds as packbed.container's entry_bounds): over the
   rectangle inside the box, over the disc of radius rt - r in a tube.
 
 Not yet behind it: kernels/inertial.py, which knows planes only (a tube is refused above the
-kernels for that model), (the inertial settle step) reads the wall normals itself
-for its contacts, its groove axis and its flight to a wall (sliding's plane_touch_time), and
-calls wall_arc_coefficients; those should become wall_normal, groove_axis and wall_arc_root,
-and the flight a function of this interface that it does not have yet (a parabola's first
-contact with the wall).
+kernels for that model): it reads the wall normals itself for its contacts, its groove axis and
+its flight to a wall (sliding's plane_touch_time), and calls wall_arc_coefficients; those should
+become the row functions, and the flight a function of this interface that it does not have yet
+(a parabola's first contact with the wall).
 """
 
 import math
