@@ -19,17 +19,21 @@ import math
 
 import numpy as np
 
+from packbed.kernels import cylinder
 from packbed.kernels.adhesion import adhesion_coefficient, sticks
 from packbed.kernels.arcs import groove_release_coefficients, normal_z_terms
 from packbed.kernels.contact_lists import add_released, member, remove
 from packbed.kernels.container import (
+    CURVED_ROW,
     N_WALLS,
     NO_SUPPORT,
-    groove_axis,
-    wall_arc_root,
-    wall_gap,
-    wall_normal,
-    wall_parallel,
+    WALL_CYLINDER,
+    curved_arc_root,
+    plane_arc_root,
+    row_gap,
+    row_kind,
+    row_normal,
+    row_parallel,
 )
 from packbed.kernels.container import wall_id as _wall_id
 from packbed.kernels.container import wall_index as _wall_index
@@ -42,6 +46,7 @@ from packbed.kernels.geometry import (
     lowest_point_angle,
     solve_supports,
 )
+from packbed.kernels.groove import GROOVE_CONTACT, GROOVE_FLOOR, GROOVE_SAFE_POINT, groove_step
 from packbed.kernels.jit import kernel
 from packbed.kernels.search import RELEASE_SKIP, arc_sphere_event, fall_event
 from packbed.kernels.ties import blocking_release, forbidden_mask, tie_direction
@@ -94,8 +99,10 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, r
         out[row, 1] = dy / d
         out[row, 2] = dz / d
     else:
-        out[row, 0], out[row, 1], out[row, 2] = wall_normal(
-            wall_normals, wall_offsets, _wall_index(cid), px, py, pz
+        w = _wall_index(cid)
+        out[row, 0], out[row, 1], out[row, 2] = row_normal(
+            wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], px, py,
+            pz
         )
 
 
@@ -193,7 +200,8 @@ def settle_sphere(
                 if (
                     rejoin
                     and n_contacts < MAX_CONTACTS
-                    and abs(wall_gap(wall_normals, wall_offsets, wall, px, py, pz, r))
+                    and abs(row_gap(wall_normals[wall, 0], wall_normals[wall, 1],
+                                    wall_normals[wall, 2], wall_offsets[wall], px, py, pz, r))
                     <= WALL_TOUCH * r
                     and not member(cid, contacts, n_contacts)
                 ):
@@ -299,6 +307,79 @@ def settle_sphere(
             contacts[a] = kept[a]
         n_contacts = m
 
+        # In the groove of a curved wall and one sphere the centre leaves the circles below: the
+        # groove path of packbed.kernels.groove (docs/model.md, "Containers").
+        tube_wall = -1
+        if m == 2 and row_kind(
+            wall_normals[CURVED_ROW, 2], wall_offsets[CURVED_ROW]
+        ) == WALL_CYLINDER:
+            for a in range(2):
+                if contacts[a] == _wall_id(CURVED_ROW):
+                    tube_wall = a
+        if tube_wall >= 0:
+            wall = contacts[tube_wall]
+            sphere = contacts[1 - tube_wall]
+            w = _wall_index(wall)
+            tax, tay = wall_normals[w, 0], wall_normals[w, 1]
+            rw = wall_normals[w, 2] - r
+            cx, cy, cz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
+            rs = r + radii[sphere]
+            phi0 = math.atan2(py - tay, px - tax)
+            sense = cylinder.groove_downhill(tax, tay, rw, cx, cy, cz, rs, 1.0, phi0)
+            rests, _, _ = cylinder.groove_rest(tax, tay, rw, cx, cy, cz, rs, phi0)
+            if sense == 0 and rests:
+                supports[0], supports[1] = sphere, wall
+                state = RESTED
+                continue
+            # At the top of the groove curve gravity chooses no sense: away from the contacts
+            # just released (the sum of their normals along the curve's tangent), else at random.
+            tie = 0.0
+            for a in range(n_released):
+                tie += released_normals[a, 1] * math.cos(phi0) - released_normals[a, 0] * math.sin(
+                    phi0
+                )
+            tie_sense = 1.0 if tie > 0.0 else -1.0
+            if sense == 0 and abs(tie) <= 1e-9:
+                counters[COUNT_RANDOM_TIES] += 1
+                tie_sense = 1.0 if rng.random() < 0.5 else -1.0
+            phi_end, end_kind = cylinder.groove_end(
+                tax, tay, rw, cx, cy, cz, rs, 1.0, phi0, tie_sense
+            )
+            phi, kind, who = groove_step(
+                tax, tay, rw, r, sphere, phi0, phi_end, end_kind, RELEASE_SKIP, released,
+                n_released, centers, radii, grid_sizes, layout, head, next_in_cell
+            )
+            px, py, pz, _ = cylinder.groove_point(tax, tay, rw, cx, cy, cz, rs, 1.0, phi)
+            moved = abs(phi - phi0) > RELEASE_SKIP
+            if moved:
+                n_released = 0
+                n_blocked = 0
+            if kind == GROOVE_FLOOR:
+                pz = r
+                supports[0], supports[1] = sphere, wall
+                state = ON_BOTTOM
+            elif kind == GROOVE_CONTACT and n_contacts == MAX_CONTACTS:
+                state = FAILED
+            elif kind == GROOVE_CONTACT:
+                contacts[n_contacts] = who
+                n_contacts += 1
+                n_released = remove(who, released, n_released)
+                pending = who
+                rejoin = not moved
+            elif kind == cylinder.GROOVE_SUPPORT_RELEASE:
+                n_released = add_released(sphere, released, n_released)
+                contacts[0] = wall
+                n_contacts = 1
+            elif kind == cylinder.GROOVE_WALL_RELEASE:
+                n_released = add_released(wall, released, n_released)
+                contacts[0] = sphere
+                n_contacts = 1
+            elif kind != GROOVE_SAFE_POINT and not moved:
+                # At the lowest point already, but not held there (a force at FORCE_TOL): give up
+                # rather than loop.
+                state = FAILED
+            continue
+
         if m == FREE_FALL:
             z_land, hit = fall_event(
                 px,
@@ -346,9 +427,10 @@ def settle_sphere(
                 sphere = first if first >= 0 else second
                 wall = second if first >= 0 else first
                 ox, oy, oz = centers[sphere, 0], centers[sphere, 1], centers[sphere, 2]
-                ax, ay, az = groove_axis(
-                    wall_normals, wall_offsets, _wall_index(wall), ox, oy, oz, px, py, pz
-                )
+                # A plane's groove circle is about its normal (the groove of a cylinder is
+                # the groove path above).
+                w = _wall_index(wall)
+                ax, ay, az = wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]
             an = math.sqrt(ax * ax + ay * ay + az * az)
             axis[0], axis[1], axis[2] = ax / an, ay / an, az / an
             t_axis = (px - ox) * axis[0] + (py - oy) * axis[1] + (pz - oz) * axis[2]
@@ -390,8 +472,9 @@ def settle_sphere(
         # A wall the sphere touches while the arc runs along it within rounding (the support's
         # centre in the same wall plane) gets the arc exactly parallel to it.
         for wall in range(N_WALLS):
-            u[0], u[1], u[2], v[0], v[1], v[2] = wall_parallel(
-                wall_normals, wall_offsets, wall, px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
+            u[0], u[1], u[2], v[0], v[1], v[2] = row_parallel(
+                wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2],
+                wall_offsets[wall], px, py, pz, r, u[0], u[1], u[2], v[0], v[1], v[2]
             )
         if n_released > 0:
             blocker = blocking_release(
@@ -459,9 +542,21 @@ def settle_sphere(
             if member(cid, contacts, n_contacts):
                 continue
             skip = RELEASE_SKIP if member(cid, released, n_released) else 0.0
-            s = wall_arc_root(
-                wall_normals, wall_offsets, wall, Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0],
-                v[1], v[2], r, best_s, 1e-12 * r, skip
+            s = plane_arc_root(
+                wall_normals[wall, 0], wall_normals[wall, 1], wall_normals[wall, 2],
+                wall_offsets[wall], Q[0], Q[1], Q[2], rho, u[0], u[1], u[2], v[0], v[1], v[2], r,
+                best_s, 1e-12 * r, skip
+            )
+            if s < best_s:
+                best_s, kind, who = s, _EVENT_CONTACT, cid
+        # The curved wall (a tube's), once: its root is a quartic's (inf for a box).
+        cid = _wall_id(CURVED_ROW)
+        if not member(cid, contacts, n_contacts):
+            skip = RELEASE_SKIP if member(cid, released, n_released) else 0.0
+            s = curved_arc_root(
+                wall_normals[CURVED_ROW, 0], wall_normals[CURVED_ROW, 1],
+                wall_normals[CURVED_ROW, 2], wall_offsets[CURVED_ROW], Q[0], Q[1], rho, u[0],
+                u[1], v[0], v[1], r, best_s, 1e-12 * r, skip
             )
             if s < best_s:
                 best_s, kind, who = s, _EVENT_CONTACT, cid
