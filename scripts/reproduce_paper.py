@@ -799,8 +799,8 @@ MISSING = (
 # Why a run may be missing under a motion model (none: the invocations' --only or --quick).
 MISSING_BECAUSE = {
     "inertial": ("the inertial model is far slower than the quasi-static one (docs/inertial.md "
-                 "gives both speeds, side by side): a run of millions of spheres a packing would "
-                 "take hours a packing"),
+                 "gives both speeds, side by side): a packing of millions of spheres would "
+                 "take hours"),
 }
 
 
