@@ -1,6 +1,11 @@
 """Degenerate geometry the engine must get right (issue 2): ties, wall planes, flat wedges."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -346,3 +351,66 @@ def test_a_sphere_lowered_to_an_equator_stops_on_the_sphere_below_it():
     assert drop.status == STUCK
     assert set(drop.supports) == {len(bed) - 1, len(bed) - 3}
     assert drop.center[2] == pytest.approx(0.12, abs=1e-9)
+
+
+# A fine of radius 0.0025 on the floor and one of 0.005 on the floor touching it: a third fine of
+# 0.0025 on the apex of the first also touches the second, exactly (true whenever the second is
+# twice as large). Staged feeds (sand, then 0.005 and 0.0025) send fines down the same grooves,
+# released at the same point, onto such apexes. The sphere at the apex is left in the direction
+# of the sum of the unloaded contacts' normals (the wall's and the second fine's), which ran into
+# the second fine: met at s = 0, it was back at the apex with the same contacts and the same
+# direction, without end (seeds 1 and 2 of the reported command, spheres 266 and 522).
+_FINE = 0.0025
+_APEX_WALL_BED = (  # seed 1, spheres 162 and 235, by the wall x = 0
+    (0.0025000000000000022, 0.47236067977499785, 0.0025, 0.0025),
+    (0.009187734767689207, 0.47465724322438063, 0.005, 0.005),
+)
+
+
+def _apex_mid_bed():
+    """A 0.0025 fine on the floor mid-box between two 0.005 fines touching it, exactly opposite:
+    their normals at its apex cancel, so the way off is random, and each random way ran into
+    one of them (s = 0), forever."""
+    d = math.sqrt((0.005 + _FINE) ** 2 - _FINE**2)
+    return ((0.25, 0.25, _FINE, _FINE), (0.25 + d, 0.25, 0.005, 0.005),
+            (0.25 - d, 0.25, 0.005, 0.005))
+
+
+def _apex_drops():
+    """(status, centre) of fines dropped onto the apexes of the two beds, for a few seeds."""
+    out = []
+    for bed in (np.array(_APEX_WALL_BED), np.array(_apex_mid_bed())):
+        for seed in range(3):
+            drop = drop_sphere(bed[:, :3], bed[:, 3], _FINE, bed[0, 0], bed[0, 1],
+                               box=Box(0.5, 0.5, 0.5), rng=np.random.default_rng(seed))
+            out.append([int(drop.status), *drop.center.tolist(), *drop.supports])
+    return out
+
+
+@pytest.mark.parametrize("bed", ["wall", "mid"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_fine_on_the_apex_of_a_fine_leaves_every_unloaded_contact(bed, seed):
+    """A fine dropped exactly onto the apex of a fine on the floor that a twice larger fine (and
+    the wall) also touches rolls off the apex away from all of them, down to the floor."""
+    spheres = np.array(_APEX_WALL_BED if bed == "wall" else _apex_mid_bed())
+    drop = drop_sphere(spheres[:, :3], spheres[:, 3], _FINE, spheres[0, 0], spheres[0, 1],
+                       box=Box(0.5, 0.5, 0.5), rng=np.random.default_rng(seed))
+    assert drop.status == ON_BOTTOM
+    assert drop.center[2] == pytest.approx(_FINE)
+    assert drop.supports[0] == 0  # it rolled off the fine below it
+    _with_drop(spheres[:, :3].tolist(), spheres[:, 3].tolist(), drop, _FINE,
+               Box(0.5, 0.5, 0.5)).raise_if_failed()
+
+
+def test_apex_drops_agree_jitted_and_interpreted():
+    """The apex drops with NUMBA_DISABLE_JIT=1 in a subprocess end where the compiled ones do."""
+    script = (
+        "import sys, json; sys.path.insert(0, 'tests')\n"
+        "from test_degenerate import _apex_drops\n"
+        "print(json.dumps(_apex_drops()))\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(root))
+    done = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, check=True,
+                          capture_output=True, text=True)
+    assert json.loads(done.stdout) == _apex_drops()

@@ -49,7 +49,12 @@ from packbed.kernels.geometry import (
 from packbed.kernels.groove import GROOVE_CONTACT, GROOVE_FLOOR, GROOVE_SAFE_POINT, groove_step
 from packbed.kernels.jit import kernel
 from packbed.kernels.search import RELEASE_SKIP, arc_sphere_event, fall_event
-from packbed.kernels.ties import blocking_release, forbidden_mask, tie_direction
+from packbed.kernels.ties import (
+    blocking_release,
+    forbidden_mask,
+    leaving_direction,
+    tie_direction,
+)
 
 # Final state of a sphere (Packing.status).
 ON_BOTTOM = 0
@@ -455,6 +460,10 @@ def settle_sphere(
                 v[0], v[1], v[2], _ = tie_direction(
                     m, u[0], u[1], u[2], axis[0], axis[1], axis[2], tx, ty, tz, rng.random()
                 )
+            # The sum of their normals (or the random way) may still run into one of them.
+            v[0], v[1], v[2] = leaving_direction(
+                m, u[0], u[1], u[2], v[0], v[1], v[2], released_normals, n_released
+            )
         elif m == 1:
             dot = dx * u[0] + dy * u[1] + dz * u[2]
             vx, vy, vz = dx - dot * u[0], dy - dot * u[1], dz - dot * u[2]
