@@ -23,6 +23,7 @@ import math
 import os
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -220,10 +221,15 @@ def kernel_refcounts() -> dict[str, dict[str, int]]:
     return counts
 
 
-def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
+def refcounts_by_target(
+    targets=REFCOUNT_TARGETS, keep_caches: str | None = None
+) -> dict[str, dict]:
     """kernel_refcounts() for each CPU target, each in a child process with an empty numba cache
     and NUMBA_CPU_NAME set (with NUMBA_CPU_FEATURES empty: the named CPU's own features), as many
-    at a time as there are cores. A target this LLVM does not know gives {"unknown_cpu": why}."""
+    at a time as there are cores. A target this LLVM does not know gives {"unknown_cpu": why}.
+    With keep_caches, each target's cache is keep_caches/<target> (emptied first) and is kept: a
+    later process with that NUMBA_CACHE_DIR and NUMBA_CPU_NAME loads the code instead of
+    compiling it again (the tests run the generic target's packings so)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from llvmlite import binding
@@ -241,17 +247,20 @@ def refcounts_by_target(targets=REFCOUNT_TARGETS) -> dict[str, dict]:
             raise RuntimeError(f"--refcounts for target {target} failed:\n{done.stderr}")
         return json.loads(done.stdout)
 
-    with tempfile.TemporaryDirectory() as caches, ThreadPoolExecutor(os.cpu_count()) as pool:
+    with tempfile.TemporaryDirectory() as scratch, ThreadPoolExecutor(os.cpu_count()) as pool:
+        caches = keep_caches or scratch
+        for target in targets:
+            shutil.rmtree(os.path.join(caches, target), ignore_errors=True)
         found = pool.map(lambda target: inspect(target, caches), targets)
         return dict(zip(targets, found, strict=True))
 
 
-def _print_refcounts(targets) -> int:
+def _print_refcounts(targets, keep_caches: str | None) -> int:
     """Print {"refcounts": {target: {"machine": ..., "kernels": ...}}} (JSON, one line)."""
     if os.environ.get(_FRESH_CACHE):
         print(json.dumps({"machine": machine(), "kernels": kernel_refcounts()}), flush=True)
         return 0
-    print(json.dumps({"refcounts": refcounts_by_target(targets)}), flush=True)
+    print(json.dumps({"refcounts": refcounts_by_target(targets, keep_caches)}), flush=True)
     return 0
 
 
@@ -307,6 +316,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--refcounts", action="store_true",
                         help="print the reference-count operations left in the kernels for each "
                         "CPU target (JSON; compiles them afresh, about 20 s per target)")
+    parser.add_argument("--keep-caches", metavar="DIR",
+                        help="with --refcounts: keep each target's compiled kernels in "
+                        "DIR/<target>, a numba cache (NUMBA_CACHE_DIR) that a later run for that "
+                        "target (NUMBA_CPU_NAME) loads instead of compiling")
     parser.add_argument("--target", action="append", choices=REFCOUNT_TARGETS,
                         help="with --refcounts or --compare-targets: a CPU target to compile "
                         "for (repeatable; default: all of " + ", ".join(REFCOUNT_TARGETS)
@@ -325,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeat is not None and args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
     if args.refcounts:
-        return _print_refcounts(tuple(args.target or REFCOUNT_TARGETS))
+        return _print_refcounts(tuple(args.target or REFCOUNT_TARGETS), args.keep_caches)
     names = args.case or (
         sorted(SCALING) if args.scaling else list(THIN) if args.memory else list(CASES)
     )

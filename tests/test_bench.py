@@ -43,7 +43,7 @@ def test_repeat_must_be_positive(capsys):
     reason="checked free of reference counts with numba 0.68; 0.59 and 0.62 leave 24 in "
     "settle_sphere on some targets (correct results, slower; docs/performance.md)",
 )
-def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
+def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu(target_caches):
     """numba's atomic reference counts took a third of the deposition time until every kernel
     taking arrays got one way out (docs/performance.md). An early return or a break in such a
     kernel brings them back without changing a result, and so does a call that LLVM declines to
@@ -52,7 +52,7 @@ def test_per_sphere_kernels_leave_no_reference_counts_on_any_cpu():
     code: settle_sphere runs per sphere and must have no count and no call left; deposit runs
     per chunk and may have counts only in its first block."""
     done = subprocess.run(
-        [sys.executable, "-m", "packbed.bench", "--refcounts"],
+        [sys.executable, "-m", "packbed.bench", "--refcounts", "--keep-caches", str(target_caches)],
         capture_output=True, text=True, check=True,
     )
     by_target = json.loads(done.stdout)["refcounts"]

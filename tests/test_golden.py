@@ -76,11 +76,13 @@ def test_golden_packing_and_profile_are_unchanged(name):
     assert golden_hashes([name])[name] == list(GOLDEN[name][2:])
 
 
-def test_golden_packings_do_not_depend_on_the_compile_target(tmp_path):
+def test_golden_packings_do_not_depend_on_the_compile_target(target_caches):
     """The same packings with the kernels compiled for generic x86-64 (no FMA, no AVX), in a
-    fresh process with a cache of its own (numba keys its cache by CPU anyway)."""
+    fresh process with the generic target's own cache (numba keys its cache by CPU anyway),
+    which the reference-count guard has filled when it ran first."""
     names = ["mono-r0.05-K0", "binary-fig4-K0", "hamaker-wall"]
-    env = {**os.environ, "NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path)}
+    env = {**os.environ, "NUMBA_CPU_NAME": "generic",
+           "NUMBA_CACHE_DIR": str(target_caches / "generic")}
     code = ("import json, sys; sys.path.insert(0, 'tests'); from test_golden import golden_hashes;"
             f" print(json.dumps(golden_hashes({names!r})))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
