@@ -31,6 +31,7 @@ from packbed.profiles import (
     subset_order,
 )
 from packbed.quantities import of_stage, summarized
+from packbed.radial import height_porosity, radial_profile, shell_porosity
 from packbed.stats import summarize
 from packbed.steady import (
     MIN_CANDIDATE_BANDS,
@@ -84,10 +85,26 @@ def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
     return (x, tuple(map(float, y))), core
 
 
+def container_of(case: Case) -> str:
+    """The case's container, as the registry names it (quantities.CONTAINERS)."""
+    return "tube" if case.tube else "box"
+
+
+def tube_window(case: Case) -> tuple[float, float]:
+    """A tube's window (z0, z1): analysis.radial.z, or the margin clear of the floor and of
+    the tube's height."""
+    z = case.params.analysis.z
+    if z is not None:
+        return (float(z[0]), float(z[1]))
+    return (margin(case), case.params.box.height - margin(case))
+
+
 def band_edges_of(case: Case) -> np.ndarray:
     """The case's height bands, about one largest diameter each: from the floor margin to the
     container height, or spanning the config's analysis.window.z exactly."""
     p, m = case.params, margin(case)
+    if case.tube:  # no bands: the window is given before the packings are analysed
+        return np.array(tube_window(case))
     z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.box.height)
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
 
@@ -97,10 +114,17 @@ def shallow_bed(case: Case) -> str | None:
     with no analysis.window.z the window needs MIN_CANDIDATE_BANDS bands between the floor
     margin and the margin below the bed top (steady.steady_height of a bed with no floor layers
     or loose top)."""
-    if case.params.analysis.window.z is not None:
-        return None
     m = margin(case)
     top = engine.estimated_bed_height(case.packing_spec())
+    if case.tube:
+        z1 = tube_window(case)[1]
+        if top >= z1 + m:
+            return None
+        return (f"its bed is expected to be about {top:.3g} high, below the window's top "
+                f"{z1:.3g} plus the margin {m:.3g}, so its window takes in the loose top: more "
+                "spheres (max_spheres, max_solid_volume), or a lower analysis.radial.z")
+    if case.params.analysis.window.z is not None:
+        return None
     need = steady_height(0.0, 0.0, m, m / DEFAULT_MARGIN_DIAMETERS)
     if top >= need:
         return None
@@ -114,7 +138,8 @@ def shallow_bed(case: Case) -> str | None:
 def _packing_quantities(case: Case):
     """The registered quantities analyse() computes for a packing of this case (those of
     mixtures for a mixture, those of its motion model), in registry order."""
-    return of_stage("packing", mixture=n_classes(case) > 1, motion=case.params.motion)
+    return of_stage("packing", mixture=n_classes(case) > 1, motion=case.params.motion,
+                    container=container_of(case))
 
 
 def result_names(case: Case) -> tuple[str, ...]:
@@ -140,7 +165,10 @@ def result_bytes(case: Case) -> int:
     """Bytes of the arrays analyse() returns for one packing of the case, from the registry's
     axes at the case's sizes: what a checkpoint record and rank 0's assembly hold per packing.
     The band x profiles dominate for fine spheres in a tall container (bands times points)."""
-    sizes = {"band": band_edges_of(case).size - 1, "x": case.positions().size,
+    tube = case.tube
+    sizes = {"band": band_edges_of(case).size - 1,
+             "x": 0 if tube else case.positions().size,
+             "wall_distance": case.wall_distances().size if tube else 0,
              "class": n_classes(case), "sum_count": 2, "wall": len(BOX_WALLS),
              "z": case.heights().size}
     names = set(result_names(case))
@@ -168,6 +196,8 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     solid volume by class, coordination, wall contacts), the height profile, bed top, stuck and
     rested fractions, counts, and the engine's counters of its motion model (Packing.counters).
     ``contacts``: check()'s report.contacts, if at hand (else the contacts are searched for)."""
+    if case.tube:
+        return _analyse_tube(case, packing)
     p = case.params
     c, r = packing.centers, packing.radii
     box = (p.box.lx, p.box.ly, p.box.height)
@@ -187,18 +217,10 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
     column = Window(x0=rect[0][0], x1=rect[0][1], y0=rect[1][0], y1=rect[1][1])
     height_profile = porosity_profile(c, r, box, case.heights(), axis="z", window=column,
                                       order=z_order)
-    counts = packing.status_counts()
-    by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
     out = {
         **bands,
         "porosity_z": height_profile,
-        "bed_top": np.float64(bed_top(c, r)),
-        "stuck_fraction": np.float64(counts[STATUS_NAMES[STUCK]] / packing.n_spheres),
-        "rested_fraction": np.float64(counts[STATUS_NAMES[RESTED]] / packing.n_spheres),
-        "n_spheres": np.int64(packing.n_spheres),
-        "n_by_class": by_class,
-        **{f"n_{name}": np.int64(value) for name, value in counts.items()},
-        "solid_volume": np.float64(packing.solid_volume),
+        **_common(case, packing, classes),
     }
     if classes > 1:
         solid = np.zeros((classes, height_profile.size))
@@ -209,6 +231,60 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
                                                   axis="z", window=column,
                                                   order=subset_order(z_order, mine))
         out["solid_fraction_z_by_class"] = solid
+    return _with_counters(case, packing, out)
+
+
+def _analyse_tube(case: Case, packing) -> dict[str, np.ndarray]:
+    """analyse() of a packing in a tube: the radial profile against the distance from the wall
+    (in largest diameters) and the porosity of the whole cross-section, both in the window
+    (tube_window), the height profile over the cross-section, and what every packing has."""
+    p = case.params.analysis
+    c, r = packing.centers, packing.radii
+    tube = packing.spec.box
+    where = {"axis": tube.axis, "tube_radius": 0.5 * tube.diameter}
+    z = tube_window(case)
+    bin_width = None
+    if p.kind == "shell":
+        bin_width = p.spacing if p.bin_width is None else p.bin_width
+    profile = radial_profile(c, r, case.wall_distances(), z=z, kind=p.kind,
+                             bin_width_d=bin_width, diameter=case.diameter(), **where)
+    classes = n_classes(case)
+    heights = case.heights()
+    out = {
+        "porosity_z": height_porosity(c, r, heights, **where),
+        "porosity_radial": profile.porosity,
+        "window_porosity": np.float64(
+            shell_porosity(c, r, [0.0, where["tube_radius"]], z=z, **where)[0]),
+        **_common(case, packing, classes),
+    }
+    if classes > 1:
+        solid = np.zeros((classes, heights.size))
+        for j in range(classes):
+            mine = packing.size_class == j
+            if np.any(mine):
+                solid[j] = 1.0 - height_porosity(c[mine], r[mine], heights, **where)
+        out["solid_fraction_z_by_class"] = solid
+    return _with_counters(case, packing, out)
+
+
+def _common(case: Case, packing, classes: int) -> dict[str, np.ndarray]:
+    """What analyse() gives of a packing in any container: bed top, fractions and counts."""
+    c, r = packing.centers, packing.radii
+    counts = packing.status_counts()
+    by_class = np.bincount(packing.size_class, minlength=classes).astype(np.int64)
+    return {
+        "bed_top": np.float64(bed_top(c, r)),
+        "stuck_fraction": np.float64(counts[STATUS_NAMES[STUCK]] / packing.n_spheres),
+        "rested_fraction": np.float64(counts[STATUS_NAMES[RESTED]] / packing.n_spheres),
+        "n_spheres": np.int64(packing.n_spheres),
+        "n_by_class": by_class,
+        **{f"n_{name}": np.int64(value) for name, value in counts.items()},
+        "solid_volume": np.float64(packing.solid_volume),
+    }
+
+
+def _with_counters(case: Case, packing, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """out with the engine's counters of the case's motion model, in registry order."""
     for q in _packing_quantities(case):
         if q.counter:
             out[q.name] = np.int64(packing.counters[q.counter])
@@ -295,6 +371,28 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
     return Measurement(per_packing=out, attrs=attrs)
 
 
+def tube_window_attrs(case: Case, tops: np.ndarray) -> dict[str, object]:
+    """The verdicts of a tube's window (tube_window) on its packings' bed tops: the rule that
+    gave it, a note, and whether it takes in the loose top (within the margin of the mean bed
+    top: not a bulk value); window_z is the window itself."""
+    z0, z1 = tube_window(case)
+    m = margin(case)
+    given = case.params.analysis.z is not None
+    note = (f"window z = {fmt_z(z0)} to {fmt_z(z1)}, the tube's whole cross-section, "
+            + ("from the config (analysis.radial.z)" if given else
+               f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({m:.4g}) clear of the floor "
+               "and of box.tube.height"))
+    mean_top = float(np.mean(tops))
+    loose_top = z1 > mean_top - m
+    if loose_top:
+        where = ("lies above the bed" if z0 >= mean_top else
+                 f"reaches above z = {fmt_z(mean_top - m)}, into the loose top")
+        note += (f"; WARNING: it {where} (mean bed top {mean_top:.4g}; a bulk window ends at "
+                 f"least {m:.4g} below it): not a bulk value")
+    return {"window_rule": "given" if given else "default", "window_note": note,
+            "loose_top_warning": loose_top, "window_z": [z0, z1]}
+
+
 def derived_adhesion(case: Case) -> dict[str, np.ndarray] | None:
     """For a hamaker adhesion block: the radii it is evaluated at (each discrete size, or the
     edges of the log-normal radius bins), the force ratio F/(m g) and the coefficient
@@ -335,10 +433,13 @@ def ensemble(case: Case, rows: list[dict[str, np.ndarray]]) -> Ensemble:
     (rows in replica order, failed packings left out): the window's figures, the other arrays
     stacked, the profiles folded over the x walls, and the summary of each summarised one."""
     stacked = {name: stack(rows, name) for name in result_names(case)}
-    measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
+    if case.tube:
+        measured = Measurement(per_packing={}, attrs=tube_window_attrs(case, stacked["bed_top"]))
+    else:
+        measured = measure(case, {n: stacked.pop(n) for n in BAND_ARRAYS}, stacked["bed_top"])
     per_packing = {**measured.per_packing, **stacked}
     distance = None
-    if case.params.analysis.fold:
+    if not case.tube and case.params.analysis.fold:
         folded = fold(case.positions(), per_packing["porosity"], case.params.box.lx)
         distance = folded.distance
         per_packing["porosity_folded"] = folded.values

@@ -561,8 +561,11 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
                          "on_failure: abort: resume with --on-failure record to keep them out of "
                          "the statistics, or --overwrite to start afresh")
     spec = case.packing_spec()
+    tube = case.tube  # its profile is radial, its window given: no x and no bands
     common = {"index": case.index, "label": case.label, "parameters": case_parameters(case),
-              "x": case.positions(), "z": case.heights(), "bands": band_edges_of(case),
+              "x": None if tube else case.positions(), "z": case.heights(),
+              "bands": None if tube else band_edges_of(case),
+              "wall_distance": case.wall_distances() if tube else None,
               "datasets": derived_adhesion(case) or {},
               "failures": failures_of(cfg, case, failed) if failed else None}
     counts = {"replicas": n_packings, "n_analysed": len(rows), "n_failed": len(failed),
@@ -668,7 +671,8 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
     min packings, whose standard error gives the expected replicas."""
     spec_cap = case.params.stopping.max_spheres
     estimate = estimate_spheres(case)
-    capped = estimate > PILOT_MAX_SPHERES and case.auto is None
+    # (A tube is timed whole: no smaller floor of the same kind is written here yet.)
+    capped = estimate > PILOT_MAX_SPHERES and case.auto is None and not case.tube
     timed = case
     if capped:
         # A wide bed is timed on a smaller floor of the same height, so that its spheres meet

@@ -31,6 +31,7 @@ from packbed import packing as eng
 from packbed import params as tree
 from packbed.params import REQUIRED, ParameterError, block, param, show
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
+from packbed.radial import RADIAL_KINDS
 
 
 class ConfigError(Exception):
@@ -148,6 +149,23 @@ class AnalysisConfig:
 
 
 @dataclass(frozen=True)
+class RadialAnalysisConfig:
+    """Tube: radial porosity profile against the distance from the wall, and the window's mean."""
+
+    spacing: float = param(0.02, "profile spacing from the wall (0) towards the axis, in largest "
+                           "diameters d", tree.number(0.0, lo_open=True), unit="d")
+    kind: str = param("surface", "surface: porosity of the coaxial cylinder at that distance; "
+                      "shell: of a coaxial shell of width bin_width centred on it",
+                      tree.choice(*RADIAL_KINDS))
+    bin_width: float | None = param(None, "shell width for kind: shell (null: the spacing)",
+                                    tree.optional(tree.number(0.0, lo_open=True)), unit="d")
+    z: tuple[float, float] | None = param(None, "[lo, hi] height range of the window (null: "
+                                          f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters "
+                                          "clear of the floor and of box.tube.height)",
+                                          tree.optional(_range_pair), unit="L", vector=True)
+
+
+@dataclass(frozen=True)
 class OutputConfig:
     """What goes into the results file besides the profiles."""
 
@@ -234,7 +252,8 @@ def _case_template():
         ("replicas", Any, param(2000, "independent packings per case, or {auto: {target_se: "
                                 "0.001}} (README)", _replicas, sweep=False)),
         *[(k, Any, entries[k]) for k in keys],
-        ("analysis", AnalysisConfig, block(AnalysisConfig, "profiles")),
+        ("analysis", Any, block(AnalysisConfig, "profiles",
+                                variants={"radial": RadialAnalysisConfig})),
     ]
     made = dataclasses.make_dataclass("CaseTemplate", specs, frozen=True,
                                       namespace={"__module__": __name__})
@@ -286,15 +305,36 @@ class Case:
         auto = self.auto
         return self.params.replicas if auto is None else auto.max
 
+    @property
+    def tube(self) -> bool:
+        """Whether the case's container is a tube (box: {tube: ...}): its analysis is radial."""
+        return is_tube(self.params.box)
+
     def positions(self):
-        """Profile positions along x: n_points evenly spaced from 0 to lx inclusive."""
+        """Profile positions along x: n_points evenly spaced from 0 to lx inclusive (a box)."""
         return np.linspace(0.0, self.params.box.lx, self.params.analysis.n_points)
+
+    def diameter(self) -> float:
+        """The largest sphere diameter d, the unit of the radial profile's distances."""
+        return 2.0 * self.packing_spec().sizes.max_radius
+
+    def wall_distances(self):
+        """Radial profile positions of a tube, in largest diameters: 0 (the wall), spacing, ...
+        up to the last whole step not past the axis (R / d)."""
+        radius_d = 0.5 * self.params.box.diameter / self.diameter()
+        spacing = self.params.analysis.spacing
+        steps = int(np.floor(radius_d / spacing * (1.0 + 1e-12)))
+        return np.minimum(np.arange(steps + 1) * spacing, radius_d)
 
     def heights(self):
         """Height-profile positions: from the floor to the container height, at about the x
-        spacing (the nearest whole number of steps)."""
-        box, n_points = self.params.box, self.params.analysis.n_points
-        steps = max(1, round(box.height / (box.lx / (n_points - 1))))
+        spacing (a tube: the radial spacing; the nearest whole number of steps)."""
+        box = self.params.box
+        if self.tube:
+            step = self.params.analysis.spacing * self.diameter()
+        else:
+            step = box.lx / (self.params.analysis.n_points - 1)
+        steps = max(1, round(box.height / step))
         return np.linspace(0.0, box.height, steps + 1)
 
     def packing_spec(self) -> eng.PackingSpec:
@@ -536,14 +576,57 @@ def _substitute(obj, values: dict[str, Any], path: str = ""):
     return dataclasses.replace(obj, **changes)
 
 
+def is_tube(box) -> bool:
+    """Whether a case's box block is the tube variant (box: {tube: {diameter, height}})."""
+    return not hasattr(box, "lx")
+
+
+_RADIAL_KEYS = ", ".join(f"analysis.radial.{f.name}"
+                         for f in dataclasses.fields(RadialAnalysisConfig))
+
+
+def _changed(obj, default, path: str):
+    """(key path, value, default) of every leaf of obj that differs from default's."""
+    for f in dataclasses.fields(obj):
+        value, base = getattr(obj, f.name), getattr(default, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from _changed(value, base, _join(path, f.name))
+        elif value != base:
+            yield _join(path, f.name), value, base
+
+
+def _resolve_tube(params: CaseTemplate) -> CaseTemplate:
+    """A tube's analysis: the radial block (the box's keys at their defaults stand for it at
+    its defaults; a box key set is refused), checked against the tube."""
+    box, analysis = params.box, params.analysis
+    if isinstance(params.replicas, AutoReplicasConfig):
+        raise _bad("replicas", {"auto": {"target_se": params.replicas.target_se}},
+                   "a number of packings for a tube (replicas: auto decides on the box's bulk "
+                   "porosity or x profile; not yet on a tube's radial profile)")
+    if isinstance(analysis, AnalysisConfig):
+        for path, value, default in _changed(analysis, AnalysisConfig(), "analysis"):
+            raise _bad(path, list(value) if isinstance(value, tuple) else value,
+                       f"{show(default)} for a tube (a key of the box's profile along x); a "
+                       f"tube's analysis keys are {_RADIAL_KEYS}")
+        analysis = RadialAnalysisConfig()
+    if analysis.bin_width is not None and analysis.kind != "shell":
+        raise _bad("analysis.radial.bin_width", analysis.bin_width,
+                   "null unless analysis.radial.kind is shell")
+    if analysis.z is not None and analysis.z[1] > box.height:
+        raise _bad("analysis.radial.z", list(analysis.z),
+                   f"a range inside [0, box.tube.height = {box.height:g}]")
+    return dataclasses.replace(params, analysis=analysis)
+
+
 def _resolve(params: CaseTemplate) -> CaseTemplate:
     """Check what involves several parameters; turn dx into n_points."""
     box, analysis = params.box, params.analysis
-    if not hasattr(box, "lx"):
-        raise _bad("box.tube", {"diameter": box.diameter, "height": box.height},
-                   "a box here: the sweep's window, profiles and figures are the box's, along "
-                   "x (build a tube with packbed.pack --tube or packing.build_packing; radial "
-                   "profiles in the sweep are issue 14's next slice)")
+    if is_tube(box):
+        return _resolve_tube(params)
+    if isinstance(analysis, RadialAnalysisConfig):
+        raise _bad("analysis.radial", dataclasses.asdict(analysis),
+                   "for a tube only (box: {tube: ...}); a box's analysis takes the keys "
+                   + ", ".join(f"analysis.{f.name}" for f in dataclasses.fields(AnalysisConfig)))
     if analysis.dx is not None:
         steps = box.lx / analysis.dx
         if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
@@ -565,10 +648,28 @@ def _resolve(params: CaseTemplate) -> CaseTemplate:
     return dataclasses.replace(params, analysis=analysis)
 
 
-def _check_measurable(spec: eng.PackingSpec) -> None:
-    """The default window must leave a core: every side longer than twice its margin."""
+def _check_measurable(case: Case) -> None:
+    """The default window must leave a core: every side longer than twice its margin (a tube:
+    its height, and the radial grid must fit in its radius)."""
+    spec = case.packing_spec()
     box = spec.box
     margin = DEFAULT_MARGIN_DIAMETERS * 2.0 * spec.sizes.max_radius
+    if case.tube:
+        analysis = case.params.analysis
+        radius_d = 0.5 * box.diameter / case.diameter()
+        for key in ("spacing", "bin_width"):
+            value = getattr(analysis, key)
+            if value is not None and value > radius_d:
+                raise _bad(f"analysis.radial.{key}", value,
+                           f"at most the tube's radius in largest diameters, "
+                           f"box.tube.diameter / 2 / d = {radius_d:g}")
+        if analysis.z is None and box.height <= 2.0 * margin:
+            raise _bad("box.tube.height", box.height,
+                       f"more than {2.0 * margin:g}: the default window lies "
+                       f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of "
+                       "the floor and of the top (or give analysis.radial.z, or use smaller "
+                       "spheres)")
+        return
     if min(box.lx, box.ly, box.height) <= 2.0 * margin:
         raise _bad("box", {"lx": box.lx, "ly": box.ly, "height": box.height},
                    f"every side longer than {2.0 * margin:g}: the bulk porosity is measured "
@@ -625,7 +726,7 @@ def expand_cases(cfg: SweepConfig) -> list[Case]:
             try:
                 params = _resolve(_substitute(template, dict(swept)))
                 case = Case(index=index, label=label, params=params, swept=swept)
-                _check_measurable(case.packing_spec())
+                _check_measurable(case)
             except (ConfigError, ValueError) as exc:
                 where = f"case {index}" if label == f"case {index}" else f"case {index} ({label})"
                 raise ConfigError(f"{where}: {exc}") from None

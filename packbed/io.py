@@ -262,7 +262,7 @@ class CaseData:
     index: int
     label: str
     parameters: list[tuple[str, Any, str]]  # (key path, value, unit)
-    x: np.ndarray  # (n_points,) profile positions
+    x: np.ndarray | None  # (n_points,) profile positions along x (a box; None: a tube)
     per_packing: dict[str, np.ndarray]  # name -> (replicas, ...) array
     summaries: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # name -> (mean, se, n)
     timing: dict[str, np.ndarray]  # name -> (replicas,) run-dependent figures
@@ -274,6 +274,7 @@ class CaseData:
     particles: Callable[[int], Mapping[str, np.ndarray]] | None = None  # replica -> arrays
     replica: np.ndarray | None = None  # replica number of each row (None: 0, 1, ... replicas-1)
     failures: dict[str, np.ndarray] | None = None  # the failed packings (FAILURE_INFO names)
+    wall_distance: np.ndarray | None = None  # (m,) a tube's radial positions, in diameters
 
 
 # Units and descriptions of the datasets of a case's failures group (on_failure: record).
@@ -354,7 +355,14 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         for name, values in case.failures.items():
             group = timing if name in FAILURE_TIMING else failures
             _dataset(group, name, values, table=FAILURE_INFO)
-    scales = {"x": _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")}
+    scales = {}
+    if case.x is not None:
+        scales["x"] = _scale(g, "x", case.x, LENGTH_UNIT, "profile positions", "x")
+    if case.wall_distance is not None:
+        scales["wall_distance"] = _scale(
+            g, "wall_distance", case.wall_distance, "d",
+            "distance from the tube wall, in diameters d of the largest size class (the case "
+            "attribute diameter, in L)", "distance from the tube wall")
     if case.distance is not None:
         scales["distance"] = _scale(g, "distance", case.distance, LENGTH_UNIT,
                                     f"distance from the nearer wall ({_FOLDED_WALLS})",
@@ -367,9 +375,11 @@ def _write_case(f: h5py.File, case: CaseData) -> None:
         edges.attrs["description"] = "edges of the height bands the window is made of"
         scales["band"] = _scale(g, "z_band", 0.5 * (case.bands[:-1] + case.bands[1:]),
                                 LENGTH_UNIT, "height of the middle of each band", "z_band")
-    names = [wall.name for wall in BOX_WALLS]
-    scales["wall"] = _scale(g, "wall", np.array(names, dtype=h5py.string_dtype()), "",
-                            "side walls " + ", ".join(w.description for w in BOX_WALLS), "wall")
+    if case.x is not None:  # the box's side walls (a tube's wall is one, with no profile of it)
+        names = [wall.name for wall in BOX_WALLS]
+        scales["wall"] = _scale(g, "wall", np.array(names, dtype=h5py.string_dtype()), "",
+                                "side walls " + ", ".join(w.description for w in BOX_WALLS),
+                                "wall")
     # The scale of each profile's last axis (after replica, and class where there is one).
     for name, values in case.per_packing.items():
         ds = _dataset(g, name, values)

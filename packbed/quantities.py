@@ -34,7 +34,11 @@ STAGES = {
 }
 
 # Datasets whose last axis has a dimension scale of that name in a case's group.
-SCALED_AXES = ("x", "distance", "z", "band", "wall")
+SCALED_AXES = ("x", "distance", "z", "band", "wall", "wall_distance")
+
+# The containers a quantity may be restricted to: the box's (analysis along x, the window's
+# bands) and the tube's (radial profile; config.is_tube).
+CONTAINERS = ("box", "tube")
 
 # The datasets a summarised quantity adds: suffix and what it holds.
 SUMMARY_SUFFIXES = {"_mean": "mean over the packings",
@@ -47,8 +51,9 @@ class Quantity:
     """One quantity: stage (a key of STAGES), unit (in L), description, the axes after the
     replica axis (of the array itself for a case-wide one), numpy dtype code, and whether it is
     summarised, for mixtures only, and written to the results file (False: checkpoints only).
-    counter: the key of Packing.counters it holds (an engine counter of the packing), and
-    motions: the motion models whose packings have it (empty: every model)."""
+    counter: the key of Packing.counters it holds (an engine counter of the packing),
+    motions: the motion models whose packings have it (empty: every model), and containers
+    the containers whose cases have it (a key of CONTAINERS; empty: every container)."""
 
     name: str
     stage: str
@@ -61,6 +66,7 @@ class Quantity:
     in_results: bool = True
     counter: str = ""
     motions: tuple[str, ...] = ()
+    containers: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.stage not in STAGES:
@@ -70,6 +76,14 @@ class Quantity:
         if unknown:
             raise ValueError(f"quantity {self.name}: motion {unknown[0]!r} is none of "
                              f"{', '.join(MOTION_MODELS)}")
+        unknown = [c for c in self.containers if c not in CONTAINERS]
+        if unknown:
+            raise ValueError(f"quantity {self.name}: container {unknown[0]!r} is none of "
+                             f"{', '.join(CONTAINERS)}")
+
+    def for_container(self, container: str | None) -> bool:
+        """Whether cases in that container have it (None: any container)."""
+        return container is None or not self.containers or container in self.containers
 
     def for_motion(self, motion: str | None) -> bool:
         """Whether packings of that motion model have it (None: any model)."""
@@ -83,24 +97,26 @@ def _counter(key: str, description: str, motions: tuple[str, ...] = ()) -> Quant
 
 
 _L = LENGTH_UNIT
+_BOX = ("box",)
+_TUBE = ("tube",)
 QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     # analysis.analyse, per packing: the band figures the window is made of (checkpoints only)
     Quantity("porosity_bands", "packing", "1",
              "x profile over the window's y range in each height band",
-             ("band", "x"), in_results=False),
+             ("band", "x"), in_results=False, containers=_BOX),
     Quantity("solid_volume_bands", "packing", f"{_L}3",
              "solid volume of each size class in the core and each band",
-             ("band", "class"), in_results=False),
+             ("band", "class"), in_results=False, containers=_BOX),
     Quantity("coordination_bands", "packing", "1",
              "sum of the coordination numbers of the centres in each band, and their count",
-             ("band", "sum_count"), in_results=False),
+             ("band", "sum_count"), in_results=False, containers=_BOX),
     Quantity("wall_contacts_bands", "packing", "1",
              "spheres touching each side wall in its window face and each band",
-             ("band", "wall"), in_results=False),
+             ("band", "wall"), in_results=False, containers=_BOX),
     # analysis.analyse, per packing, written as computed
     Quantity("porosity_z", "packing", "1",
-             "porosity profile along z over the window's x-y rectangle (replica, z)",
-             ("z",), summarized=True),
+             "porosity profile along z over the window's x-y rectangle (a tube: its whole "
+             "cross-section) (replica, z)", ("z",), summarized=True),
     Quantity("bed_top", "packing", _L, "height of the highest sphere top max(z + r)"),
     Quantity("stuck_fraction", "packing", "1", "fraction of the spheres stuck by adhesion",
              summarized=True),
@@ -138,33 +154,43 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
              "(the collapse rule fired)", ("inertial",)),
     _counter("held_by_adhesion", "rests held on three contacts by their adhesion pulls "
              "(recorded as stuck)", ("inertial",)),
+    # analysis.analyse, per packing in a tube: its window is the config's (or the default)
+    Quantity("porosity_radial", "packing", "1",
+             "radial porosity profile against the distance from the tube wall in the window "
+             "(replica, wall_distance)", ("wall_distance",), summarized=True, containers=_TUBE),
+    Quantity("window_porosity", "packing", "1",
+             "porosity of the window: the tube's whole cross-section between its z0 and z1",
+             summarized=True, containers=_TUBE),
     # analysis.measure, once the case's window is known
     Quantity("porosity", "window", "1", "porosity profile along x of each packing (replica, x)",
-             ("x",), summarized=True),
+             ("x",), summarized=True, containers=_BOX),
     Quantity("bulk_porosity", "window", "1",
-             "porosity of the window's core (3 diameters clear of side walls)", summarized=True),
+             "porosity of the window's core (3 diameters clear of side walls)", summarized=True,
+             containers=_BOX),
     Quantity("bulk_porosity_bands", "window", "1",
              "porosity of the core in each height band (replica, band)", ("band",),
-             summarized=True),
+             summarized=True, containers=_BOX),
     Quantity("porosity_drift", "window", "1",
-             "change of core porosity across the window (slope x height)", summarized=True),
+             "change of core porosity across the window (slope x height)", summarized=True,
+             containers=_BOX),
     Quantity("mean_coordination", "window", "1",
-             "mean contacts per sphere (spheres, walls, floor) in the window", summarized=True),
+             "mean contacts per sphere (spheres, walls, floor) in the window", summarized=True,
+             containers=_BOX),
     Quantity("wall_contact_density", "window", f"{_L}-2",
              "spheres touching each side wall per area of its window face", ("wall",),
-             summarized=True),
+             summarized=True, containers=_BOX),
     Quantity("window", "window", _L,
              "measuring window [[x0, x1], [y0, y1], [z0, z1]], the case's own",
-             ("axis", "bounds")),
+             ("axis", "bounds"), containers=_BOX),
     Quantity("class_fraction", "window", "1",
              "volume fraction of each size class in the window core's solid", ("class",),
-             summarized=True, mixtures_only=True),
+             summarized=True, mixtures_only=True, containers=_BOX),
     Quantity("composition_drift", "window", "1",
              "change of each class fraction across the window (slope x height)", ("class",),
-             summarized=True, mixtures_only=True),
+             summarized=True, mixtures_only=True, containers=_BOX),
     Quantity("porosity_folded", "fold", "1",
              "profile averaged over the walls x=0 and x=lx (replica, distance)", ("distance",),
-             summarized=True),
+             summarized=True, containers=_BOX),
     # the task's record
     Quantity("seed_entropy", "task", "1",
              "SeedSequence entropy [base_seed, case, replica] of each packing", ("entropy",),
@@ -200,15 +226,16 @@ def quantity(name: str) -> Quantity:
         raise KeyError(f"{name!r} is not a registered quantity (packbed/quantities.py)") from None
 
 
-def of_stage(stage: str, *, mixture: bool = True,
-             motion: str | None = None) -> tuple[Quantity, ...]:
+def of_stage(stage: str, *, mixture: bool = True, motion: str | None = None,
+             container: str | None = None) -> tuple[Quantity, ...]:
     """The quantities a stage produces, in registry order; mixture=False leaves out those that
-    exist for mixtures only, a motion model those its packings do not have."""
+    exist for mixtures only, a motion model those its packings do not have, a container (a
+    key of CONTAINERS) those its cases do not have."""
     if stage not in STAGES:
         raise ValueError(f"stage {stage!r} is none of {', '.join(STAGES)}")
     return tuple(q for q in QUANTITIES.values()
                  if q.stage == stage and (mixture or not q.mixtures_only)
-                 and q.for_motion(motion))
+                 and q.for_motion(motion) and q.for_container(container))
 
 
 def summarized() -> tuple[str, ...]:
@@ -267,6 +294,8 @@ def markdown_table() -> str:
             notes.append("mixtures only")
         if q.motions:
             notes.append(f"motion: {', '.join(q.motions)} only")
+        if q.containers:
+            notes.append(f"{', '.join(q.containers)} only")
         note = f" ({'; '.join(notes)})" if notes else ""
         rows.append(f"| `{q.name}` | {axes} | {q.unit or '-'} | "
                     f"{'yes' if q.summarized else 'no'} | {where} | {q.description}{note} |")

@@ -118,9 +118,12 @@ class RadialProfile:
 
 
 def radial_profile(centers, radii, distances_d, *, axis, tube_radius, z, kind: str = "surface",
-                   bin_width_d: float | None = None, fraction: int = 0) -> RadialProfile:
+                   bin_width_d: float | None = None, fraction: int = 0,
+                   diameter: float | None = None) -> RadialProfile:
     """Porosity at each distance from the wall (in diameters of size fraction ``fraction``,
-    0 the largest), from 0 (the wall) to tube_radius / d (the axis).
+    0 the largest, or in units of ``diameter`` if given: the sweep's largest diameter of the
+    case, which a packing's own spheres need not reach), from 0 (the wall) to tube_radius / d
+    (the axis).
 
     ``kind="surface"``: the coaxial cylinder at rho = R_t - distance (exact; 1 at the wall for
     spheres inside the tube). ``kind="shell"``: the shell of width ``bin_width_d`` centred on it,
@@ -130,7 +133,12 @@ def radial_profile(centers, radii, distances_d, *, axis, tube_radius, z, kind: s
         raise ValueError(f"kind {kind!r} not in options: {', '.join(RADIAL_KINDS)}")
     t = _tube_radius(tube_radius)
     _, r = _spheres(centers, radii)
-    d = fraction_diameter(r, fraction)
+    if diameter is None:
+        d = fraction_diameter(r, fraction)
+    else:
+        d = float(diameter)
+        if not np.isfinite(d) or d <= 0.0:
+            raise ValueError(f"diameter must be finite and positive, got {diameter!r}")
     dist = np.atleast_1d(np.asarray(distances_d, dtype=np.float64)) * d
     rho = _radii_in_tube(t - dist, t, "tube_radius - distances_d * d")
     if kind == "surface":

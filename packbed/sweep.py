@@ -289,7 +289,8 @@ def _print_dry_run(cfg: SweepConfig, cases: list[Case], measured: campaign.Pilot
               for c, p in zip(cases, pilots, strict=True)]
     n_packings = sum(counts)
     spheres = sum(n * e for n, e in zip(counts, estimates, strict=True))
-    profile_bytes = sum(n * c.params.analysis.n_points * 8 * 1.5
+    profile_bytes = sum(n * (c.wall_distances().size if c.tube else c.params.analysis.n_points)
+                        * 8 * 1.5
                         for n, c in zip(counts, cases, strict=True))
     auto = any(c.auto for c in cases)
     print(f"{cfg.source}: {len(cases)} case(s), {n_packings} packings"
@@ -546,14 +547,18 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
                          f"failed: no figure; seeds, errors and last positions in {g}/failures. "
                          f"The first: {_first_error(data, g)}")
             continue
-        mean, se = mean_se(data, g, "bulk_porosity")
+        # A tube's figure is the porosity of its window's whole cross-section (wall layers in).
+        mean, se = mean_se(data, g, "window_porosity" if case.tube else "bulk_porosity")
         n_rep = int(attrs["n_analysed"])
         spread = (f"+/- {float(se):.4f} over {n_rep} packings" if n_rep > 1
                   else "from one packing (no standard error)")
-        z0, z1 = data[f"{g}/window"][0, 2]
+        z0, z1 = attrs["window_z"] if case.tube else data[f"{g}/window"][0, 2]
         not_bulk = (attrs["window_rule"] == "no steady range"
                     or bool(attrs.get("loose_top_warning", False)))
         what = "porosity of the window (not a bulk value)" if not_bulk else "bulk porosity"
+        if case.tube:
+            what = ("mean porosity of the tube's window" + (" (not a bulk value)"
+                                                           if not_bulk else ""))
         lines.append(f"  {campaign.case_name(case)}: {what} {float(mean):.4f} {spread}, "
                      f"z = {fmt_z(z0)} to {fmt_z(z1)} {unit}")
         lines.append(f"    window: {attrs['window_note']}")
@@ -578,7 +583,7 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
                          f"of {which[attrs['target_quantity']]}: {verdict}, with {n_rep} "
                          f"packings (standard error {attrs['target_figure']:.3g})")
         lines.extend(adhesion_lines(case))
-        if attrs["drift_warning"]:
+        if attrs.get("drift_warning"):  # (a tube's window has no drift check yet)
             change, change_se = mean_se(data, g, "porosity_drift")
             lines.append(f"    WARNING: the porosity drifts with height by "
                          f"{_signed_pm(change, change_se)} across the window, more "

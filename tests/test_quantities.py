@@ -46,7 +46,8 @@ def test_analyse_returns_the_registered_packing_quantities(which):
     cfg = load_config(CONFIG)
     case = expand_cases(cfg)[which]
     arrays = campaign.build_and_analyse(cfg, case, 0)[1]
-    expected = list(quantities.of_stage("packing", mixture=which == 1, motion="quasistatic"))
+    expected = list(quantities.of_stage("packing", mixture=which == 1, motion="quasistatic",
+                                        container="box"))
     assert list(arrays) == [q.name for q in expected] == list(analysis.result_names(case))
     for q in expected:
         value = np.asarray(arrays[q.name])
@@ -87,7 +88,8 @@ def test_every_case_dataset_is_registered_with_its_unit_description_and_scale(re
                         assert last == (["replica"] if per_packing and ds.ndim == 1 else []), name
             wanted = {q.name for q in quantities.QUANTITIES.values()
                       if q.in_results and (mixture or not q.mixtures_only)
-                      and (mixture or q.stage != "case") and q.for_motion("quasistatic")}
+                      and (mixture or q.stage != "case") and q.for_motion("quasistatic")
+                      and q.for_container("box")}
             assert seen == wanted
             summarised = {n[:-len("_mean")] for n in g if n.endswith("_mean")}
             assert summarised == {n for n in quantities.summarized() if n in wanted}

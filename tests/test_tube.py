@@ -149,12 +149,3 @@ def test_tube_parameters_and_checks():
         PackingSpec(sizes=DiscreteSizes((0.25,), (1.0,)), box=tube)
     with pytest.raises(ParameterError, match=r"box\.tube\.diameter"):
         Tube(diameter=-1.0, height=1.0)
-
-
-def test_a_sweep_config_with_a_tube_is_refused_with_the_reason():
-    """The sweep's analysis is the box's (along x): a tube there is refused by name, not left
-    to fail inside the analysis."""
-    from packbed.config import ConfigError, expand_cases, load_config
-
-    with pytest.raises(ConfigError, match=r"box\.tube: .*packbed\.pack --tube"):
-        expand_cases(load_config("box: {tube: {diameter: 0.5, height: 1.0}}\n"))

@@ -1,0 +1,166 @@
+"""The sweep in a tube (issue 14): each packing's radial porosity profile against the distance from
+the wall and the porosity of its window, their ensemble means and standard errors in the results
+file with units and dimension scales, the same file on 1 and 2 ranks, and the strict config."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from packbed import analysis, campaign, parallel, sweep
+from packbed.config import ConfigError, RadialAnalysisConfig, expand_cases, load_config
+from packbed.io import read_results, result_differences
+from packbed.radial import radial_profile, shell_porosity
+
+# D/d = 4, about 110 spheres of r = 0.05 a packing: a fraction of a second each.
+CONFIG = """\
+base_seed: 3
+name: tube
+replicas: 3
+box: {tube: {diameter: 0.4, height: 0.8}}
+sizes: {radii: [0.05]}
+analysis: {radial: {spacing: 0.1, z: [0.2, 0.45]}}
+"""
+
+
+def _env():
+    env = {k: v for k, v in os.environ.items() if k not in parallel.LAUNCHER_VARIABLES}
+    env["NUMBA_NUM_THREADS"] = "1"
+    return env
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("tube")
+    (directory / "tube.yaml").write_text(CONFIG)
+    return directory
+
+
+@pytest.fixture(scope="module")
+def results(workdir):
+    out = workdir / "tube.h5"
+    assert sweep.main([str(workdir / "tube.yaml"), "-o", str(out), "-q"]) == sweep.EXIT_OK
+    return out
+
+
+def test_a_tube_sweep_stores_the_radial_profile_with_units_scales_and_errors(results):
+    with h5py.File(results, "r") as f:
+        g = f["case_000"]
+        distance = g["wall_distance"][()]
+        assert distance[0] == 0.0
+        assert distance[-1] == pytest.approx(2.0)
+        np.testing.assert_allclose(np.diff(distance), 0.1)
+        assert g["wall_distance"].attrs["units"] == "d"
+        assert g.attrs["diameter"] == pytest.approx(0.1)
+        profile = g["porosity_radial"][()]
+        assert profile.shape == (3, distance.size)
+        # Spheres inside the tube meet its wall in points: 1 at the wall, to rounding (the
+        # engine's wall contacts lie up to an ulp past the wall, which leaves ~1e-16 of area).
+        np.testing.assert_allclose(profile[:, 0], 1.0, rtol=0, atol=1e-15)
+        assert np.all(profile[:, 1] < 1.0)
+        assert np.all((profile >= 0.0) & (profile <= 1.0))
+        for name in ("porosity_radial", "porosity_radial_mean", "porosity_radial_se",
+                     "porosity_radial_n"):
+            ds = g[name]
+            assert ds.attrs["units"] == "1"
+            assert [s.name for s in ds.dims[ds.ndim - 1].values()] == [g["wall_distance"].name]
+        assert [s.name for s in g["porosity_radial"].dims[0].values()] == [g["replica"].name]
+        np.testing.assert_allclose(g["porosity_radial_mean"][()], profile.mean(axis=0))
+        np.testing.assert_allclose(g["porosity_radial_se"][()],
+                                   profile.std(axis=0, ddof=1) / np.sqrt(3))
+        assert np.all(g["porosity_radial_n"][()] == 3)
+        eps = g["window_porosity"][()]
+        assert eps.shape == (3,)
+        assert np.all((eps > 0.3) & (eps < 0.7))
+        assert g["window_porosity_se"][()] == pytest.approx(eps.std(ddof=1) / np.sqrt(3))
+        assert list(g.attrs["window_z"]) == [0.2, 0.45]
+        assert g.attrs["window_rule"] == "given"
+        assert g["parameters/analysis/radial/spacing"][()] == 0.1
+        # The box's datasets and scales are not there.
+        for name in ("x", "porosity", "bulk_porosity", "window", "z_band_edges", "wall"):
+            assert name not in g, name
+
+
+def test_the_stored_profile_is_the_radial_profile_of_the_rebuilt_packing(results):
+    """Replica 1 rebuilt from its seed: the sweep's numbers are packbed.radial's."""
+    cfg = load_config(CONFIG)
+    case = expand_cases(cfg)[0]
+    packing, arrays, _ = campaign.build_and_analyse(cfg, case, 1)
+    tube = packing.spec.box
+    where = {"axis": tube.axis, "tube_radius": 0.5 * tube.diameter, "z": (0.2, 0.45)}
+    expected = radial_profile(packing.centers, packing.radii, case.wall_distances(), **where)
+    data = read_results(results)
+    np.testing.assert_array_equal(data["/case_000/porosity_radial"][1], expected.porosity)
+    np.testing.assert_array_equal(arrays["porosity_radial"], expected.porosity)
+    assert data["/case_000/window_porosity"][1] == shell_porosity(
+        packing.centers, packing.radii, [0.0, 0.2], **where)[0]
+
+
+def test_the_shell_kind_and_the_default_window():
+    cfg = load_config(CONFIG.replace("spacing: 0.1, z: [0.2, 0.45]",
+                                     "spacing: 0.25, kind: shell, bin_width: 0.5"))
+    case = expand_cases(cfg)[0]
+    assert analysis.tube_window(case) == pytest.approx((0.3, 0.5))  # 3 d clear of floor, top
+    arrays = campaign.build_and_analyse(cfg, case, 0)[1]
+    assert arrays["porosity_radial"].shape == (9,)
+    assert np.all((arrays["porosity_radial"] >= 0.0) & (arrays["porosity_radial"] <= 1.0))
+    assert arrays["porosity_radial"][0] > 0.5  # the half shell at the wall is loose
+
+
+def test_a_tube_without_an_analysis_block_takes_the_radial_defaults():
+    case = expand_cases(load_config("box: {tube: {diameter: 0.5, height: 1.0}}\n"))[0]
+    assert case.params.analysis == RadialAnalysisConfig()
+    assert case.wall_distances()[-1] == pytest.approx(2.5)
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("analysis: {window: {y: [0.1, 0.3]}}",
+     (r"analysis\.window\.y: \[0\.1, 0\.3\] is not allowed: null for a tube .*"
+     r"analysis\.radial\.spacing")),
+    ("analysis: {n_points: 11}", r"analysis\.n_points: 11 is not allowed: 1001 for a tube"),
+    ("analysis: {window: {z: [0.1, 0.3]}}", r"analysis\.window\.z: .*analysis\.radial\.z"),
+    ("analysis: {radial: {spacing: 0}}",
+     r"analysis\.radial\.spacing: 0 is not allowed: a number > 0"),
+    ("analysis: {radial: {spacing: 3}}",
+     r"analysis\.radial\.spacing: 3\.0 is not allowed: at most the tube's radius .* = 2\.5"),
+    ("analysis: {radial: {kind: plane}}",
+     r"analysis\.radial\.kind: 'plane' is not allowed: one of surface, shell"),
+    ("analysis: {radial: {bin_width: 0.1}}",
+     (r"analysis\.radial\.bin_width: 0\.1 is not allowed: null unless analysis\.radial\.kind is "
+     r"shell")),
+    ("analysis: {radial: {z: [0.2, 1.5]}}",
+     (r"analysis\.radial\.z: \[0\.2, 1\.5\] is not allowed: a range inside \[0, "
+     r"box\.tube\.height = 1\]")),
+    ("analysis: {radial: {z: [0.5, 0.2]}}", r"analysis\.radial\.z: .*lo < hi"),
+    ("analysis: {radial: {dr: 0.1}}",
+     r"analysis\.radial\.dr: unknown key; allowed keys: spacing"),
+    ("replicas: {auto: {target_se: 0.01}}", r"replicas: .*not yet on a tube's radial profile"),
+])
+def test_a_tube_config_refuses_what_makes_no_sense_for_it_by_key_path(text, expected):
+    with pytest.raises(ConfigError, match=expected):
+        load_config(f"box: {{tube: {{diameter: 0.5, height: 1.0}}}}\n{text}\n")
+
+
+def test_a_box_refuses_the_radial_analysis_and_a_low_tube_its_default_window():
+    with pytest.raises(ConfigError, match=r"analysis\.radial: .*for a tube only"):
+        load_config("analysis: {radial: {spacing: 0.1}}\n")
+    with pytest.raises(ConfigError, match=r"box\.tube\.height: 0\.5 is not allowed: more than "
+                                          r"0\.6.*analysis\.radial\.z"):
+        load_config("box: {tube: {diameter: 0.5, height: 0.5}}\n")
+
+
+@pytest.mark.skipif(shutil.which("mpiexec") is None, reason="needs mpiexec (the mpich wheel)")
+def test_same_tube_results_on_1_and_2_ranks(workdir, results):
+    out = workdir / "n2.h5"
+    run = subprocess.run([shutil.which("mpiexec"), "-n", "2", sys.executable, "-m",
+                          "packbed.sweep", str(workdir / "tube.yaml"), "-o", str(out), "-q"],
+                         capture_output=True, text=True, env=_env(), timeout=300, check=False)
+    assert run.returncode == 0, run.stderr
+    assert result_differences(results, out) == []
+    data = read_results(out)
+    assert data["/run@attrs"]["n_ranks"] == 2
+    assert set(data["/case_000/timing/rank"].tolist()) == {0, 1}
