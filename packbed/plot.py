@@ -159,7 +159,29 @@ def _diameter(data: Mapping[str, Any], group: str, fraction: int) -> float:
 def _box(data: Mapping[str, Any], group: str) -> Box:
     """The container of a case of a results file, or of a packing file (group "")."""
     box = f"{group}/parameters/box"
+    if f"{box}/lx" not in data:
+        where = f"case {int(group[-3:])}" if group else "the packing"
+        raise PlotError(f"{where} is in a tube: this picture is drawn for a box only (a tube's "
+                        "radial profile: the default picture)")
     return Box(*(float(data[f"{box}/{k}"]) for k in ("lx", "ly", "height")))
+
+
+def _is_tube(data: Mapping[str, Any], group: str) -> bool:
+    """Whether a case of a results file is in a tube (its profile is radial)."""
+    return f"{group}/wall_distance" in data
+
+
+def _bulk(data: Mapping[str, Any], group: str) -> float:
+    """The porosity a case's dashed line shows: the box's bulk, a tube's window porosity."""
+    name = "window_porosity" if _is_tube(data, group) else "bulk_porosity"
+    return float(_mean_se(data, group, name)[0])
+
+
+def _window_z(data: Mapping[str, Any], group: str) -> np.ndarray:
+    """A case's window [z0, z1]."""
+    if _is_tube(data, group):
+        return np.asarray(data[f"{group}@attrs"]["window_z"])
+    return data[f"{group}/window"][0, 2]
 
 
 def _folded_walls(box: Box) -> str:
@@ -285,12 +307,20 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
         handles, labels, diameters = [], [], []
         for group in groups:
             label = _label(data, group)
-            diameter = _diameter(data, group, fraction)
-            distance, mean, se = _wall_profile(data, group)
-            s = distance / diameter
+            if _is_tube(data, group):  # the radial profile, in largest diameters already
+                if fraction:
+                    raise PlotError(f"case {int(group[-3:])} is in a tube: its radial profile is "
+                                    "against the distance in largest diameters (no --fraction)")
+                diameter = float(data[f"{group}@attrs"]["diameter"])
+                s = data[f"{group}/wall_distance"]
+                mean, se = _mean_se(data, group, "porosity_radial")
+            else:
+                diameter = _diameter(data, group, fraction)
+                distance, mean, se = _wall_profile(data, group)
+                s = distance / diameter
             # up to the first point past xmax, so the curve reaches the edge of the axes
             end = min(int(np.searchsorted(s, xmax, side="right")) + 1, s.size)
-            bulk = float(_mean_se(data, group, "bulk_porosity")[0])
+            bulk = _bulk(data, group)
             handles.append(_mean_with_band(ax, s[:end], mean[:end], se[:end], label, bulk))
             labels.append(_legend_label(data, group))
             diameters.append(diameter)
@@ -307,10 +337,12 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
                               label="Mueller (1992), flat wall")
             handles.append(line)
             labels.append(line.get_label())
+        boxes = [g for g in groups if not _is_tube(data, g)]
+        walls = (f"mean of the walls {_folded_walls(_box(data, boxes[0]))}" if boxes else
+                 "the tube wall, window porosity dashed")
         _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
                      f"{_diameter_label(diameters, fraction, _unit(data))}]",
-                     f"{path.name}: mean of the walls {_folded_walls(_box(data, groups[0]))}, "
-                     "band $\\pm$1 SE",
+                     f"{path.name}: {walls}, band $\\pm$1 SE",
                      handles, labels)
         return fig
 
@@ -360,11 +392,11 @@ def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = Fa
                     labels.append(f"{_legend_label(data, group)}: class {j}, {size}")
             else:
                 z, mean, se = _height_profile(data, group)
-                bulk = float(_mean_se(data, group, "bulk_porosity")[0])
+                bulk = _bulk(data, group)
                 handles.append(_mean_with_band(ax, z / diameter, mean, se, label, bulk))
                 labels.append(_legend_label(data, group))
             colour = handles[-1][0].get_color()
-            for edge in data[f"{group}/window"][0, 2]:
+            for edge in _window_z(data, group):
                 ax.axvline(edge / diameter, color=colour, ls=":", lw=0.9)
             tops.append(z[-1] / diameter)
             diameters.append(diameter)

@@ -164,3 +164,16 @@ def test_same_tube_results_on_1_and_2_ranks(workdir, results):
     data = read_results(out)
     assert data["/run@attrs"]["n_ranks"] == 2
     assert set(data["/case_000/timing/rank"].tolist()) == {0, 1}
+
+
+def test_plot_draws_a_tube_results_file_and_refuses_the_box_only_pictures(results, tmp_path,
+                                                                          capsys):
+    pytest.importorskip("matplotlib")
+    from packbed import plot
+
+    for extra in ([], ["--height"]):
+        out = tmp_path / f"tube{len(extra)}.png"
+        assert plot.main([str(results), "-o", str(out), *extra]) == plot.EXIT_OK
+        assert out.stat().st_size > 0
+    assert plot.main([str(results), "-o", str(tmp_path / "f.png"), "--fraction", "1"]) != 0
+    assert "in a tube" in capsys.readouterr().err
