@@ -206,6 +206,13 @@ def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
     if assembles and available is not None:
         for case in cases:
             need = assembly_bytes(case, case.replicas)
+            if need > available and case.tube:
+                return (f"{case_name(case)}: assembling its {case.replicas:,} packings' "
+                        f"results needs about {format_bytes(need)} on rank 0 "
+                        f"({format_bytes(result_bytes(case))} a packing: the radial profile of "
+                        f"{case.wall_distances().size:,} points and the height profile), more "
+                        f"than the {format_bytes(available)} of memory available: use fewer "
+                        "replicas or a coarser analysis.radial.spacing")
             if need > available:
                 return (f"{case_name(case)}: assembling its {case.replicas:,} packings' "
                         f"results needs about {format_bytes(need)} on rank 0 "

@@ -177,3 +177,47 @@ def test_plot_draws_a_tube_results_file_and_refuses_the_box_only_pictures(result
         assert out.stat().st_size > 0
     assert plot.main([str(results), "-o", str(tmp_path / "f.png"), "--fraction", "1"]) != 0
     assert "in a tube" in capsys.readouterr().err
+
+
+def test_the_summary_gives_the_tube_window_porosity(results):
+    cases = expand_cases(load_config(CONFIG))
+    lines = sweep.summary_lines(read_results(results), cases)
+    mean = read_results(results)["/case_000/window_porosity_mean"]
+    assert lines[0].startswith(f"  case 0 (tube): mean porosity of the tube's window {mean:.4f} "
+                               "+/- ")
+    assert "z = 0.2 to 0.45" in lines[0]
+    assert "analysis.radial.z" in lines[1]
+
+
+def test_a_tube_mixture_stores_only_registered_tube_datasets_with_their_scales(tmp_path):
+    """Every dataset of a binary tube case is a registered quantity of the tube's, with its unit
+    and the scale of its last axis; the box's are absent."""
+    from packbed import quantities
+
+    text = CONFIG.replace("radii: [0.05]", "radii: [0.05, 0.03], fractions: [0.5, 0.5]")
+    (tmp_path / "mix.yaml").write_text(text.replace("replicas: 3", "replicas: 2"))
+    out = tmp_path / "mix.h5"
+    assert sweep.main([str(tmp_path / "mix.yaml"), "-o", str(out), "-q"]) == sweep.EXIT_OK
+    scales = {"replica", "wall_distance", "z"}
+    with h5py.File(out, "r") as f:
+        g = f["case_000"]
+        seen = set()
+        for group in (g, g["timing"]):
+            for name, ds in group.items():
+                if not isinstance(ds, h5py.Dataset) or name in scales:
+                    continue
+                base = name.rsplit("_", 1)[0] if name.endswith(("_mean", "_se", "_n")) else name
+                q = quantities.quantity(base if base in quantities.QUANTITIES else name)
+                seen.add(q.name)
+                assert q.for_container("tube"), name
+                scale = quantities.scaled_axis(q.name)
+                if scale is not None:
+                    last = [s.name.rsplit("/", 1)[-1] for s in ds.dims[ds.ndim - 1].values()]
+                    assert last == [scale], name
+        wanted = {q.name for q in quantities.QUANTITIES.values()
+                  if q.in_results and q.stage not in ("case",) and q.for_container("tube")
+                  and q.for_motion("quasistatic")}
+        assert seen == wanted
+        solid = g["solid_fraction_z_by_class"][()]
+        assert solid.shape == (2, 2, g["z"].size)
+        np.testing.assert_allclose(solid.sum(axis=1), 1.0 - g["porosity_z"][()], atol=1e-12)
