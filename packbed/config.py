@@ -510,6 +510,36 @@ def _build(cls, given: dict, path: str):
 _TOP_ONLY = ("base_seed", "on_failure", "length_unit", "output", "cases")
 
 
+def _given_leaves(tree: dict, path: str):
+    """(key path, value) of every leaf given in a validated partial tree, in order."""
+    for key, value in tree.items():
+        if key == _VARIANT:
+            continue
+        if isinstance(value, dict):
+            yield from _given_leaves(value, _join(path, key))
+        else:
+            yield _join(path, key), value
+
+
+def _refuse_box_analysis(tree: dict, where: str) -> None:
+    """A tube's case tree that gives a key of the box's analysis block is refused by name, even
+    at its default value (a tube takes analysis: {radial: ...}; _resolve_tube sees only the
+    built values)."""
+    if tree.get("box", {}).get(_VARIANT) != "tube":
+        return
+    analysis = tree.get("analysis", {})
+    if analysis.get(_VARIANT) is not None:
+        return
+    for path, value in _given_leaves(analysis, "analysis"):
+        if isinstance(value, Sweep):
+            value = value.values[0]
+        shown = list(value) if isinstance(value, tuple) else value
+        case = f" (in {where}, a tube)" if where else ""
+        raise ConfigError(f"{path}: {show(shown)} is not allowed{case}: a key of the box's "
+                          f"profile along x, not for a tube, whose analysis keys are "
+                          f"{_RADIAL_KEYS}")
+
+
 def _parse_top(raw: Any) -> SweepConfig:
     if raw is None:
         raw = {}
@@ -538,6 +568,8 @@ def _parse_top(raw: Any) -> SweepConfig:
         paths = [f"cases[{i}]" for i in range(len(entries))]
     else:
         trees, paths = [base], [""]
+    for t, p in zip(trees, paths, strict=True):
+        _refuse_box_analysis(t, p)
     templates = tuple(_build(CaseTemplate, t, p) for t, p in zip(trees, paths, strict=True))
     output = _build(OutputConfig, top_tree.get("output", {}), "output")
     kwargs = {"output": output, "cases": templates}

@@ -119,9 +119,10 @@ def test_a_tube_without_an_analysis_block_takes_the_radial_defaults():
 
 @pytest.mark.parametrize(("text", "expected"), [
     ("analysis: {window: {y: [0.1, 0.3]}}",
-     (r"analysis\.window\.y: \[0\.1, 0\.3\] is not allowed: null for a tube .*"
-     r"analysis\.radial\.spacing")),
-    ("analysis: {n_points: 11}", r"analysis\.n_points: 11 is not allowed: 1001 for a tube"),
+     (r"analysis\.window\.y: \[0\.1, 0\.3\] is not allowed: a key of the box's profile along "
+      r"x, not for a tube, whose analysis keys are analysis\.radial\.spacing")),
+    ("analysis: {n_points: 11}", r"analysis\.n_points: 11 is not allowed: a key of the box's"),
+    ("analysis: {kind: plane}", r"analysis\.kind: 'plane' is not allowed: a key of the box's"),
     ("analysis: {window: {z: [0.1, 0.3]}}", r"analysis\.window\.z: .*analysis\.radial\.z"),
     ("analysis: {radial: {spacing: 0}}",
      r"analysis\.radial\.spacing: 0 is not allowed: a number > 0"),
@@ -143,6 +144,18 @@ def test_a_tube_without_an_analysis_block_takes_the_radial_defaults():
 def test_a_tube_config_refuses_what_makes_no_sense_for_it_by_key_path(text, expected):
     with pytest.raises(ConfigError, match=expected):
         load_config(f"box: {{tube: {{diameter: 0.5, height: 1.0}}}}\n{text}\n")
+
+
+def test_a_box_key_given_for_all_cases_is_refused_in_the_tube_case_by_name():
+    with pytest.raises(ConfigError, match=r"analysis\.n_points: 11 is not allowed \(in cases\[1\], "
+                                          r"a tube\)"):
+        load_config("analysis: {n_points: 11}\ncases:\n  - {name: box}\n  - {name: tube, box: "
+                    "{tube: {diameter: 0.5, height: 1.0}}}\n")
+    cfg = load_config("cases:\n  - {name: box, analysis: {n_points: 11}}\n  - {name: tube, box: "
+                      "{tube: {diameter: 0.5, height: 1.0}}}\n")
+    box, tube = expand_cases(cfg)
+    assert box.params.analysis.n_points == 11
+    assert tube.params.analysis == RadialAnalysisConfig()
 
 
 def test_a_box_refuses_the_radial_analysis_and_a_low_tube_its_default_window():
