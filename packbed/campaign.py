@@ -206,6 +206,13 @@ def memory_problem(cases: list[Case], *, assembles: bool) -> str | None:
     if assembles and available is not None:
         for case in cases:
             need = assembly_bytes(case, case.replicas)
+            if need > available and case.tube:
+                return (f"{case_name(case)}: assembling its {case.replicas:,} packings' "
+                        f"results needs about {format_bytes(need)} on rank 0 "
+                        f"({format_bytes(result_bytes(case))} a packing: the radial profile of "
+                        f"{case.wall_distances().size:,} points and the height profile), more "
+                        f"than the {format_bytes(available)} of memory available: use fewer "
+                        "replicas or a coarser analysis.radial.spacing")
             if need > available:
                 return (f"{case_name(case)}: assembling its {case.replicas:,} packings' "
                         f"results needs about {format_bytes(need)} on rank 0 "
@@ -561,8 +568,11 @@ def case_data(cfg: SweepConfig, case: Case, rows: list[tuple[dict, dict]], store
                          "on_failure: abort: resume with --on-failure record to keep them out of "
                          "the statistics, or --overwrite to start afresh")
     spec = case.packing_spec()
+    tube = case.tube  # its profile is radial, its window given: no x and no bands
     common = {"index": case.index, "label": case.label, "parameters": case_parameters(case),
-              "x": case.positions(), "z": case.heights(), "bands": band_edges_of(case),
+              "x": None if tube else case.positions(), "z": case.heights(),
+              "bands": None if tube else band_edges_of(case),
+              "wall_distance": case.wall_distances() if tube else None,
               "datasets": derived_adhesion(case) or {},
               "failures": failures_of(cfg, case, failed) if failed else None}
     counts = {"replicas": n_packings, "n_analysed": len(rows), "n_failed": len(failed),
@@ -668,7 +678,8 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
     min packings, whose standard error gives the expected replicas."""
     spec_cap = case.params.stopping.max_spheres
     estimate = estimate_spheres(case)
-    capped = estimate > PILOT_MAX_SPHERES and case.auto is None
+    # (A tube is timed whole: no smaller floor of the same kind is written here yet.)
+    capped = estimate > PILOT_MAX_SPHERES and case.auto is None and not case.tube
     timed = case
     if capped:
         # A wide bed is timed on a smaller floor of the same height, so that its spheres meet
