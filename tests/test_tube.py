@@ -55,6 +55,20 @@ def test_tube_beds_pass_check(ratio, radii, n):
     assert (packing.supports == WALL).any()
 
 
+def test_a_sphere_on_the_apex_of_a_wall_sphere_slides_down_the_groove():
+    """A sphere that lands on the apex of a sphere touching the wall touches the wall too, with a
+    wall force zero within rounding. Releasing the wall there sent it along the support alone,
+    whose arc curves back into the wall: blocked, with no motion left, and the packing failed
+    (jobs/tube-dd.yaml, D/d = 20, replica 63, sphere 3632). The wall holds it along the groove,
+    where its force grows."""
+    spec = PackingSpec(sizes=DiscreteSizes((0.5,), (1.0,)), box=Tube(diameter=20.0, height=24.0),
+                       max_spheres=3640)
+    packing = build_packing(spec, np.random.default_rng(np.random.SeedSequence([2016, 4, 63])))
+    assert packing.n_spheres == 3640
+    report = check(packing)
+    assert report.ok, report.problems
+
+
 def test_column_rests_on_wall_and_one_sphere_at_the_groove_bottom():
     """D/d close to 2: the second sphere rolls off the first to the wall and down their groove
     to its lowest point, across the axis from the first, and rests there on two supports."""

@@ -247,7 +247,8 @@ def groove_end(ax, ay, rw, cx, cy, cz, rs, branch, phi0, tie_sense):
     """(phi_end, kind) where the downhill groove path from phi0 ends: GROOVE_LOWEST (the lowest
     point, psi = phi - phi_c = +-pi on the upper branch), GROOVE_SUPPORT_RELEASE (the support's
     equator, where f_s = n_s,z / (1 - k^2) falls to zero) or GROOVE_WALL_RELEASE; phi_end = phi0
-    when a force is already at most FORCE_TOL there. tie_sense (+-1) is the sense taken from the
+    when the support's force is already at most FORCE_TOL there, or the wall's below -FORCE_TOL
+    (at most FORCE_TOL on the top of the curve). tie_sense (+-1) is the sense taken from the
     top of the curve (psi = 0), where gravity does not choose one.
 
     Along the downhill path of the upper branch |psi| grows, so f_w, of the sign of
@@ -260,7 +261,12 @@ def groove_end(ax, ay, rw, cx, cy, cz, rs, branch, phi0, tie_sense):
     phi_end, kind = phi0, GROOVE_LOWEST
     if f_s <= FORCE_TOL:
         kind = GROOVE_SUPPORT_RELEASE
-    elif f_w <= FORCE_TOL:
+    elif f_w < -FORCE_TOL or (f_w <= FORCE_TOL and sense == 0):
+        # A wall whose force is zero within FORCE_TOL is left only from the top of the curve
+        # (the apex of a support touching the wall, which a sphere on it touches too: the tie
+        # rule takes it away from the wall). Just off the top the wall holds it along the path,
+        # where that force grows; left there, the arc on the support alone curves back into
+        # the wall, is blocked, and no motion is left (a D/d = 20 tube, 1 packing in 100).
         kind = GROOVE_WALL_RELEASE
     elif rho_c > 0.0 and (sense != 0 or psi0 < 0.5 * math.pi):
         if sense == 0:
