@@ -11,7 +11,12 @@
 # spheres a packing, 0.01 s). One packing of D/d = 50: 45,882 spheres in 1.4 s on this machine.
 # Dry run first: python -m packbed.sweep jobs/tube-dd.yaml --dry-run (here: about 1.5 minutes of
 # compute in all, 5,532 packings).
+# Under on_failure: record a packing the engine cannot finish is kept out of every mean and listed
+# in the case's failures/ group (scripts/tube_validation.py reports how many): known, about 1
+# packing in 2000 of D/d = 2.01 (replica 1927: a sphere in the narrow column did not come to
+# rest, the near-degenerate column of wip/README.md).
 name: tube-dd
+on_failure: record
 base_seed: 2016
 sizes: {radii: [0.5], fractions: [1.0]}
 adhesion: {K: 0.0, K_wall: 0.0}
