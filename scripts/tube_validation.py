@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import platform
 import subprocess
 import sys
 import time
@@ -22,6 +21,8 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
+from packbed.bench import machine
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "jobs" / "tube-dd.yaml"
@@ -132,16 +133,6 @@ def _plots(cases: list[dict]) -> list[str]:
     return names
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def _sentence_mean(cases: list[dict]) -> str:
     """The sentence on the mean porosity against Benyahia & O'Neill, from the numbers."""
     diffs = [c["window"] - benyahia_oneill(c["dd"]) for c in cases]
@@ -179,7 +170,7 @@ def render(cases: list[dict], results: Path, seconds: float | None, ranks: int) 
     """docs/validation-tubes.md from the cases read from the results file."""
     compute = sum(c["seconds"] for c in cases)
     timing = (f"Its packings took {compute:.0f} s of compute (build, check() and analysis, "
-              f"summed over the ranks; {_cpu()})"
+              f"summed over the ranks; {machine()['cpu']})"
               + (f", {seconds:.0f} s on {ranks} ranks. " if seconds else ". "))
     lines = [
         "# Tubes: packbed against the literature",

@@ -1,5 +1,11 @@
 """Measurement helpers shared by the engine tests (imported by name, unlike conftest)."""
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from packbed.packing import Box, ConstantAdhesion, DiscreteSizes, PackingSpec, build_packing
@@ -35,3 +41,18 @@ def make_packing(radii, fractions, k=0.0, box=(1.0, 1.0, 1.0), seed=0, **kwargs)
         **kwargs,
     )
     return build_packing(spec, np.random.default_rng(seed))
+
+
+def interpreted(module: str, function: str):
+    """What tests/<module>.py's function() returns (JSON) in a subprocess with
+    NUMBA_DISABLE_JIT=1: the kernels run as plain Python there."""
+    script = (
+        "import sys, json; sys.path.insert(0, 'tests')\n"
+        f"from {module} import {function}\n"
+        f"print(json.dumps({function}()))\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(root))
+    done = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, check=True,
+                          capture_output=True, text=True)
+    return json.loads(done.stdout)

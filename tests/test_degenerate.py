@@ -1,14 +1,10 @@
 """Degenerate geometry the engine must get right (issue 2): ties, wall planes, flat wedges."""
 
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from engine_helpers import interpreted
 
 from packbed.check import check
 from packbed.packing import (
@@ -404,13 +400,4 @@ def test_a_fine_on_the_apex_of_a_fine_leaves_every_unloaded_contact(bed, seed):
 
 def test_apex_drops_agree_jitted_and_interpreted():
     """The apex drops with NUMBA_DISABLE_JIT=1 in a subprocess end where the compiled ones do."""
-    script = (
-        "import sys, json; sys.path.insert(0, 'tests')\n"
-        "from test_degenerate import _apex_drops\n"
-        "print(json.dumps(_apex_drops()))\n"
-    )
-    root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(root))
-    done = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, check=True,
-                          capture_output=True, text=True)
-    assert json.loads(done.stdout) == _apex_drops()
+    assert interpreted("test_degenerate", "_apex_drops") == _apex_drops()

@@ -1,16 +1,11 @@
 """The first inertial settle step (kernels/inertial.py): single spheres dropped onto small
 hand-built beds end non-overlapping, inside the box, and at rest."""
 
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from engine_helpers import make_packing
+from engine_helpers import interpreted, make_packing
 from inertial_helpers import drop_inertial, settle_from
 
 from packbed.kernels import deposition as dep
@@ -235,17 +230,7 @@ def test_near_rest_in_a_pocket_is_rest_not_a_loop_of_tiny_slides():
 
 def test_jitted_and_interpreted_settle_agree():
     """The same drops with NUMBA_DISABLE_JIT=1 in a subprocess give the same final centres."""
-    script = (
-        "import sys, json; sys.path.insert(0, 'tests')\n"
-        "from test_inertial_settle import _parity_drops\n"
-        "print(json.dumps(_parity_drops()))\n"
-    )
-    root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(root))
-    done = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, check=True,
-                          capture_output=True, text=True)
-    interpreted = json.loads(done.stdout)
-    assert interpreted == _parity_drops()
+    assert interpreted("test_inertial_settle", "_parity_drops") == _parity_drops()
 
 
 def _parity_drops():
