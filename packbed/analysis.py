@@ -91,12 +91,13 @@ def container_of(case: Case) -> str:
 
 
 def tube_window(case: Case) -> tuple[float, float]:
-    """A tube's window (z0, z1): analysis.radial.z, or the margin clear of the floor and of
-    the tube's height."""
+    """A tube's window (z0, z1): analysis.radial.z, or from one margin above the floor to two
+    below the tube's height (the bed's top lies a little below that height, and its loose top
+    reaches a margin below the bed's top: one margin only would always take it in)."""
     z = case.params.analysis.z
     if z is not None:
         return (float(z[0]), float(z[1]))
-    return (margin(case), case.params.box.height - margin(case))
+    return (margin(case), case.params.box.height - 2.0 * margin(case))
 
 
 def band_edges_of(case: Case) -> np.ndarray:
@@ -380,8 +381,8 @@ def tube_window_attrs(case: Case, tops: np.ndarray) -> dict[str, object]:
     given = case.params.analysis.z is not None
     note = (f"window z = {fmt_z(z0)} to {fmt_z(z1)}, the tube's whole cross-section, "
             + ("from the config (analysis.radial.z)" if given else
-               f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({m:.4g}) clear of the floor "
-               "and of box.tube.height"))
+               f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({m:.4g}) above the floor to "
+               f"twice that below box.tube.height"))
     mean_top = float(np.mean(tops))
     loose_top = z1 > mean_top - m
     if loose_top:

@@ -161,7 +161,7 @@ class RadialAnalysisConfig:
                                     tree.optional(tree.number(0.0, lo_open=True)), unit="d")
     z: tuple[float, float] | None = param(None, "[lo, hi] height range of the window (null: "
                                           f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters "
-                                          "clear of the floor and of box.tube.height)",
+                                          "above the floor to twice that below box.tube.height)",
                                           tree.optional(_range_pair), unit="L", vector=True)
 
 
@@ -695,12 +695,12 @@ def _check_measurable(case: Case) -> None:
                 raise _bad(f"analysis.radial.{key}", value,
                            f"at most the tube's radius in largest diameters, "
                            f"box.tube.diameter / 2 / d = {radius_d:g}")
-        if analysis.z is None and box.height <= 2.0 * margin:
+        if analysis.z is None and box.height <= 3.0 * margin:
             raise _bad("box.tube.height", box.height,
-                       f"more than {2.0 * margin:g}: the default window lies "
-                       f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of "
-                       "the floor and of the top (or give analysis.radial.z, or use smaller "
-                       "spheres)")
+                       f"a height above {3.0 * margin:g}: the default window runs from "
+                       f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) above the "
+                       "floor to twice that below the top (or give analysis.radial.z, or use "
+                       "smaller spheres)")
         return
     if min(box.lx, box.ly, box.height) <= 2.0 * margin:
         raise _bad("box", {"lx": box.lx, "ly": box.ly, "height": box.height},

@@ -465,6 +465,14 @@ class PackingSpec:
             f"the largest sphere (diameter {d:g}) must fit in the {type(self.box).__name__.lower()}"
             f" (smallest inner extent {limit:g})",
         )
+        if isinstance(self.box, Tube):
+            # A sphere as wide as the tube touches its wall along a whole circle: no event the
+            # engine knows (every such packing failed at its second sphere).
+            _require(d < self.box.diameter, "sizes.radii", self.sizes.max_radius,
+                     f"a largest sphere (diameter {d:g}) narrower than the tube "
+                     f"(box.tube.diameter {self.box.diameter:g})")
+            _require(self.motion != "inertial", "motion", self.motion,
+                     "quasistatic in a tube (the inertial model knows plane walls only)")
 
 
 @dataclass(frozen=True, eq=False)

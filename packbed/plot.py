@@ -131,9 +131,10 @@ def _legend_label(data: Mapping[str, Any], group: str) -> str:
     (files of earlier versions carry no verdicts)."""
     attrs = data[f"{group}@attrs"]
     text = f"{attrs['label']} ({attrs.get('n_analysed', attrs['replicas'])} packings)"
+    given = "given " if attrs.get("window_rule") == "given" else ""
     verdicts = [("no steady range: the dashes are not a bulk value",
                  attrs.get("window_rule") == "no steady range"),
-                ("given window in the loose top: not a bulk value",
+                (f"{given}window in the loose top: not a bulk value",
                  bool(attrs.get("loose_top_warning", False))),
                 ("porosity drifts with height", bool(attrs.get("drift_warning", False))),
                 ("segregating", bool(attrs.get("segregation_warning", False)))]
@@ -263,11 +264,11 @@ def _mean_with_band(ax: Axes, position, mean, se, label: str, bulk: float):
     return line, band
 
 
-def _legend(ax: Axes, handles: list, labels: list[str]) -> None:
+def _legend(ax: Axes, handles: list, labels: list[str], dashes: str) -> None:
     from matplotlib.lines import Line2D
 
     handles = [*handles, Line2D([], [], color="0.35", ls="--", lw=0.9)]
-    ax.legend(handles, [*labels, "bulk porosity (dashed)"], loc="upper left",
+    ax.legend(handles, [*labels, dashes], loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize="small")
 
 
@@ -343,17 +344,19 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
         _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
                      f"{_diameter_label(diameters, fraction, _unit(data))}]",
                      f"{path.name}: {walls}, band $\\pm$1 SE",
-                     handles, labels)
+                     handles, labels, "bulk porosity (dashed)" if boxes else
+                     "window porosity, wall layers in (dashed)")
         return fig
 
 
-def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels) -> None:
+def _finish_axes(ax, xmax: float, xlabel: str, title: str, handles, labels,
+                 dashes: str = "bulk porosity (dashed)") -> None:
     """Range, labels, title and legend shared by the profile pictures."""
     ax.set_xlim(0.0, xmax)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(POROSITY_LABEL)
     ax.set_title(title, fontsize="medium")
-    _legend(ax, handles, labels)
+    _legend(ax, handles, labels, dashes)
 
 
 def height_figure(results, *, cases=None, fraction: int = 0, by_class: bool = False) -> Figure:

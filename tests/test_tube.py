@@ -69,6 +69,16 @@ def test_a_sphere_on_the_apex_of_a_wall_sphere_slides_down_the_groove():
     assert report.ok, report.problems
 
 
+def test_a_tube_refuses_a_sphere_as_wide_as_itself_and_the_inertial_model():
+    """A sphere of the tube's diameter would touch its wall along a whole circle (every such
+    packing failed at its second sphere); the inertial model knows plane walls only (it hung)."""
+    with pytest.raises(ParameterError, match=r"sizes\.radii: 0\.5 .*narrower than the tube"):
+        PackingSpec(sizes=DiscreteSizes((0.5,), (1.0,)), box=Tube(diameter=1.0, height=5.0))
+    with pytest.raises(ParameterError, match=r"motion: .*quasistatic in a tube"):
+        PackingSpec(sizes=DiscreteSizes((0.1,), (1.0,)), box=Tube(diameter=1.0, height=5.0),
+                    motion="inertial")
+
+
 def test_column_rests_on_wall_and_one_sphere_at_the_groove_bottom():
     """D/d close to 2: the second sphere rolls off the first to the wall and down their groove
     to its lowest point, across the axis from the first, and rests there on two supports."""

@@ -102,9 +102,12 @@ def test_the_stored_profile_is_the_radial_profile_of_the_rebuilt_packing(results
 
 def test_the_shell_kind_and_the_default_window():
     cfg = load_config(CONFIG.replace("spacing: 0.1, z: [0.2, 0.45]",
-                                     "spacing: 0.25, kind: shell, bin_width: 0.5"))
+                                     "spacing: 0.25, kind: shell, bin_width: 0.5")
+                      .replace("height: 0.8", "height: 1.0"))
     case = expand_cases(cfg)[0]
-    assert analysis.tube_window(case) == pytest.approx((0.3, 0.5))  # 3 d clear of floor, top
+    # 3 d above the floor to 6 d below the top: the bed's top lies below 1.0, its loose top 3 d
+    # below that, so a window ending 3 d below the top always took it in.
+    assert analysis.tube_window(case) == pytest.approx((0.3, 0.4))
     arrays = campaign.build_and_analyse(cfg, case, 0)[1]
     assert arrays["porosity_radial"].shape == (9,)
     assert np.all((arrays["porosity_radial"] >= 0.0) & (arrays["porosity_radial"] <= 1.0))
@@ -161,9 +164,9 @@ def test_a_box_key_given_for_all_cases_is_refused_in_the_tube_case_by_name():
 def test_a_box_refuses_the_radial_analysis_and_a_low_tube_its_default_window():
     with pytest.raises(ConfigError, match=r"analysis\.radial: .*for a tube only"):
         load_config("analysis: {radial: {spacing: 0.1}}\n")
-    with pytest.raises(ConfigError, match=r"box\.tube\.height: 0\.5 is not allowed: more than "
-                                          r"0\.6.*analysis\.radial\.z"):
-        load_config("box: {tube: {diameter: 0.5, height: 0.5}}\n")
+    with pytest.raises(ConfigError, match=r"box\.tube\.height: 0\.8 is not allowed: a height "
+                                          r"above 0\.9.*analysis\.radial\.z"):
+        load_config("box: {tube: {diameter: 0.5, height: 0.8}}\n")
 
 
 @pytest.mark.skipif(shutil.which("mpiexec") is None, reason="needs mpiexec (the mpich wheel)")
