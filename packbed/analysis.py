@@ -90,22 +90,12 @@ def container_of(case: Case) -> str:
     return "tube" if case.tube else "box"
 
 
-def tube_window(case: Case) -> tuple[float, float]:
-    """A tube's window (z0, z1): analysis.radial.z, or from one margin above the floor to two
-    below the tube's height (the bed's top lies a little below that height, and its loose top
-    reaches a margin below the bed's top: one margin only would always take it in)."""
-    z = case.params.analysis.z
-    if z is not None:
-        return (float(z[0]), float(z[1]))
-    return (margin(case), case.params.box.height - 2.0 * margin(case))
-
-
 def band_edges_of(case: Case) -> np.ndarray:
     """The case's height bands, about one largest diameter each: from the floor margin to the
     container height, or spanning the config's analysis.window.z exactly."""
     p, m = case.params, margin(case)
     if case.tube:  # no bands: the window is given before the packings are analysed
-        return np.array(tube_window(case))
+        return np.array(case.tube_window())
     z = p.analysis.window.z if p.analysis.window.z is not None else (m, p.box.height)
     return band_edges(z[0], z[1], m / DEFAULT_MARGIN_DIAMETERS)
 
@@ -118,7 +108,7 @@ def shallow_bed(case: Case) -> str | None:
     m = margin(case)
     top = engine.estimated_bed_height(case.packing_spec())
     if case.tube:
-        z1 = tube_window(case)[1]
+        z1 = case.tube_window()[1]
         if top >= z1 + m:
             return None
         return (f"its bed is expected to be about {top:.3g} high, below the window's top "
@@ -238,12 +228,12 @@ def analyse(case: Case, packing, contacts=None) -> dict[str, np.ndarray]:
 def _analyse_tube(case: Case, packing) -> dict[str, np.ndarray]:
     """analyse() of a packing in a tube: the radial profile against the distance from the wall
     (in largest diameters) and the porosity of the whole cross-section, both in the window
-    (tube_window), the height profile over the cross-section, and what every packing has."""
+    (Case.tube_window), the height profile over the cross-section, and what every packing has."""
     p = case.params.analysis
     c, r = packing.centers, packing.radii
     tube = packing.spec.box
     where = {"axis": tube.axis, "tube_radius": 0.5 * tube.diameter}
-    z = tube_window(case)
+    z = case.tube_window()
     bin_width = None
     if p.kind == "shell":
         bin_width = p.spacing if p.bin_width is None else p.bin_width
@@ -373,10 +363,10 @@ def measure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> Measu
 
 
 def tube_window_attrs(case: Case, tops: np.ndarray) -> dict[str, object]:
-    """The verdicts of a tube's window (tube_window) on its packings' bed tops: the rule that
+    """The verdicts of a tube's window (Case.tube_window) on its packings' bed tops: the rule that
     gave it, a note, and whether it takes in the loose top (within the margin of the mean bed
     top: not a bulk value); window_z is the window itself."""
-    z0, z1 = tube_window(case)
+    z0, z1 = case.tube_window()
     m = margin(case)
     given = case.params.analysis.z is not None
     note = (f"window z = {fmt_z(z0)} to {fmt_z(z1)}, the tube's whole cross-section, "

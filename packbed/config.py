@@ -318,6 +318,17 @@ class Case:
         """The largest sphere diameter d, the unit of the radial profile's distances."""
         return 2.0 * self.packing_spec().sizes.max_radius
 
+    def tube_window(self) -> tuple[float, float]:
+        """A tube's window (z0, z1): analysis.radial.z, or from one margin (DEFAULT_MARGIN_DIAMETERS
+        largest diameters) above the floor to two below the tube's height (the bed's top lies a
+        little below that height, and its loose top reaches a margin below the bed's top: one
+        margin only would always take it in)."""
+        z = self.params.analysis.z
+        if z is not None:
+            return (float(z[0]), float(z[1]))
+        margin = DEFAULT_MARGIN_DIAMETERS * self.diameter()
+        return (margin, self.params.box.height - 2.0 * margin)
+
     def wall_distances(self):
         """Radial profile positions of a tube, in largest diameters: 0 (the wall), spacing, ...
         up to the last whole step not past the axis (R / d)."""
@@ -695,7 +706,8 @@ def _check_measurable(case: Case) -> None:
                 raise _bad(f"analysis.radial.{key}", value,
                            f"at most the tube's radius in largest diameters, "
                            f"box.tube.diameter / 2 / d = {radius_d:g}")
-        if analysis.z is None and box.height <= 3.0 * margin:
+        z0, z1 = case.tube_window()
+        if analysis.z is None and z1 <= z0:
             raise _bad("box.tube.height", box.height,
                        f"a height above {3.0 * margin:g}: the default window runs from "
                        f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) above the "

@@ -99,6 +99,14 @@ class Container:
         """The largest sphere diameter that fits (the smallest inner extent)."""
         raise NotImplementedError
 
+    # The motion models whose kernels know this container's walls (PackingSpec.motion).
+    motions = ("quasistatic", "inertial")
+
+    def fits(self, diameter: float) -> tuple[bool, str]:
+        """Whether a sphere of this diameter can be deposited here, and the rule, for messages."""
+        limit = self.largest_sphere
+        return diameter <= limit, f"at most the smallest inner extent {limit:g}"
+
     @property
     def volume(self) -> float:
         return self.cross_section_area * self.height
@@ -186,3 +194,12 @@ class CylindricalContainer(Container):
     @property
     def largest_sphere(self) -> float:
         return float(min(self.diameter, self.height))
+
+    motions = ("quasistatic",)  # kernels/inertial.py knows plane walls only
+
+    def fits(self, diameter: float) -> tuple[bool, str]:
+        """A sphere as wide as the tube would touch its wall along a whole circle: no event the
+        engine knows (every such packing failed at its second sphere)."""
+        rule = (f"narrower than the tube (box.tube.diameter {self.diameter:g}) and at most its "
+                f"height {self.height:g}")
+        return diameter < self.diameter and diameter <= self.height, rule

@@ -457,22 +457,13 @@ class PackingSpec:
                      "must be consecutive in size (every class whose radius lies between "
                      f"theirs listed too: {sorted(between)})")
         d = 2.0 * self.sizes.max_radius
-        limit = self.box.largest_sphere
-        _require(
-            d <= limit,
-            "sizes.radii",
-            self.sizes.max_radius,
-            f"the largest sphere (diameter {d:g}) must fit in the {type(self.box).__name__.lower()}"
-            f" (smallest inner extent {limit:g})",
-        )
-        if isinstance(self.box, Tube):
-            # A sphere as wide as the tube touches its wall along a whole circle: no event the
-            # engine knows (every such packing failed at its second sphere).
-            _require(d < self.box.diameter, "sizes.radii", self.sizes.max_radius,
-                     f"a largest sphere (diameter {d:g}) narrower than the tube "
-                     f"(box.tube.diameter {self.box.diameter:g})")
-            _require(self.motion != "inertial", "motion", self.motion,
-                     "quasistatic in a tube (the inertial model knows plane walls only)")
+        fits, rule = self.box.fits(d)
+        kind = type(self.box).__name__.lower()
+        _require(fits, "sizes.radii", self.sizes.max_radius,
+                 f"the largest sphere (diameter {d:g}) must fit in the {kind} ({rule})")
+        _require(self.motion in self.box.motions, "motion", self.motion,
+                 f"{' or '.join(self.box.motions)} in a {kind} (its walls are known to these "
+                 "motion models' kernels only)")
 
 
 @dataclass(frozen=True, eq=False)

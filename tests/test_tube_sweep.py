@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from packbed import analysis, campaign, parallel, sweep
+from packbed import campaign, parallel, sweep
 from packbed.config import ConfigError, RadialAnalysisConfig, expand_cases, load_config
 from packbed.io import read_results, result_differences
 from packbed.radial import radial_profile, shell_porosity
@@ -107,7 +107,7 @@ def test_the_shell_kind_and_the_default_window():
     case = expand_cases(cfg)[0]
     # 3 d above the floor to 6 d below the top: the bed's top lies below 1.0, its loose top 3 d
     # below that, so a window ending 3 d below the top always took it in.
-    assert analysis.tube_window(case) == pytest.approx((0.3, 0.4))
+    assert case.tube_window() == pytest.approx((0.3, 0.4))
     arrays = campaign.build_and_analyse(cfg, case, 0)[1]
     assert arrays["porosity_radial"].shape == (9,)
     assert np.all((arrays["porosity_radial"] >= 0.0) & (arrays["porosity_radial"] <= 1.0))
