@@ -927,6 +927,7 @@ def build_packing(
             "degenerate_solves": int(counters[_dep.COUNT_DEGENERATE_SOLVES]),
             "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
             "level_snaps": int(counters[_dep.COUNT_LEVEL_SNAPS]),
+            "rest_gaps_closed": int(counters[_dep.COUNT_REST_GAPS_CLOSED]),
             **_inertial_counters(inputs["inertial_workspace"]),
         },
     )

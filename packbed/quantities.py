@@ -142,6 +142,8 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
              "(solved again without them)", ("quasistatic",)),
     _counter("level_snaps", "spheres with no admissible motion lowered to the floor or a "
              "support's equator", ("quasistatic",)),
+    _counter("rest_gaps_closed", "rests moved onto all three supports (a support rejoined "
+             "where it was left was over 1e-12 r away)", ("quasistatic",)),
     _counter("impacts", "impacts that changed the velocity (plastic, normal part removed)",
              ("inertial",)),
     _counter("lift_offs", "lift-offs from a support (its push reached zero)", ("inertial",)),

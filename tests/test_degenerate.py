@@ -7,6 +7,9 @@ import pytest
 from engine_helpers import interpreted
 
 from packbed.check import check
+from packbed.container import BOX_WALLS
+from packbed.kernels.container import wall_index
+from packbed.kernels.deposition import close_rest_gaps
 from packbed.packing import (
     ON_BOTTOM,
     RESTED,
@@ -401,3 +404,86 @@ def test_a_fine_on_the_apex_of_a_fine_leaves_every_unloaded_contact(bed, seed):
 def test_apex_drops_agree_jitted_and_interpreted():
     """The apex drops with NUMBA_DISABLE_JIT=1 in a subprocess end where the compiled ones do."""
     assert interpreted("test_degenerate", "_apex_drops") == _apex_drops()
+
+
+def _rest_pocket(wall):
+    """(centres, radii, supports, p): a 0.0025 fine touching exactly two 0.005 fines on the
+    floor and a third support (a 0.005 fine, or the wall x = 0 when wall)."""
+    big = 0.005
+    if wall:
+        centers = np.array([[big, 0.25, big], [big, 0.25 + 2 * big, big]])
+        supports = (0, 1, BOX_WALLS[0].contact_id)
+    else:
+        centers = np.array([[0.25, 0.25, big], [0.25 + 2 * big, 0.25, big],
+                            [0.25 + big, 0.25 + math.sqrt(3) * big, big]])
+        supports = (0, 1, 2)
+    radii = np.full(len(centers), big)
+    # The point at distance big + _FINE from every support: on the x = _FINE plane by the wall,
+    # else above the triangle's centroid.
+    if wall:
+        px = _FINE
+        py = 0.25 + big
+    else:
+        px = 0.25 + big
+        py = 0.25 + big / math.sqrt(3)
+    horizontal = math.hypot(px - centers[0, 0], py - centers[0, 1])
+    p = np.array([px, py, big + math.sqrt((big + _FINE) ** 2 - horizontal**2)])
+    return centers, radii, supports, p
+
+
+def _support_gaps(centers, radii, supports, p, wall_normals, wall_offsets):
+    """(gaps, unit normals from support to p) of the fine at p to each support."""
+    gaps, normals = [], []
+    for cid in supports:
+        if cid >= 0:
+            gaps.append(np.linalg.norm(p - centers[cid]) - radii[cid] - _FINE)
+            normals.append((p - centers[cid]) / np.linalg.norm(p - centers[cid]))
+        else:
+            w = wall_index(cid)
+            gaps.append(float(wall_normals[w] @ p - wall_offsets[w] - _FINE))
+            normals.append(wall_normals[w])
+    return np.array(gaps), np.array(normals)
+
+
+def _closed_rests():
+    """close_rest_gaps on the two pockets with the third support's gap opened by 0, 1e-13 r,
+    1.5e-9 r (a rejoined support, over check()'s 1e-9 r) and 1e-6 r: (gap, closed, p) each."""
+    out = []
+    for wall in (False, True):
+        centers, radii, supports, exact = _rest_pocket(wall)
+        _, wall_normals, wall_offsets = Box(0.5, 0.5, 0.5).kernel_arrays()
+        n = [(exact - centers[c]) / np.linalg.norm(exact - centers[c]) for c in supports[:2]]
+        along = np.cross(n[0], n[1])  # keeps the first two gaps, to first order
+        probe = 1e-6 * _FINE
+        rate = _support_gaps(centers, radii, supports, exact + probe * along, wall_normals,
+                             wall_offsets)[0][2] / probe
+        for opened in (0.0, 1e-13, 1.5e-9, 1e-6):
+            p = exact + along * opened * _FINE / rate
+            before, normals = _support_gaps(centers, radii, supports, p, wall_normals,
+                                            wall_offsets)
+            x, y, z, closed = close_rest_gaps(*p, _FINE, *normals.ravel(), *before)
+            out.append([opened, float(before[2] / _FINE), bool(closed), [x, y, z], p.tolist()])
+    return out
+
+
+def test_a_rest_on_a_support_rejoined_short_of_it_is_moved_onto_all_three():
+    """A rest whose third support is 1.5e-9 r away (rejoined where it was left, as in a staged
+    feed's bed that failed check()) is moved to touch all three within rounding; one at a
+    rounding-level gap is left to the bit, and one 1e-6 r away (no rejoin makes it) as found."""
+    _, wall_normals, wall_offsets = Box(0.5, 0.5, 0.5).kernel_arrays()
+    for k, (opened, gap, closed, moved, p) in enumerate(_closed_rests()):
+        centers, radii, supports, _ = _rest_pocket(wall=k >= 4)
+        assert gap == pytest.approx(opened, rel=1e-4, abs=1e-14)
+        assert closed == (opened == 1.5e-9)
+        after, _ = _support_gaps(centers, radii, supports, np.array(moved), wall_normals,
+                                 wall_offsets)
+        if closed:
+            assert np.abs(after).max() <= 1e-13 * _FINE
+            assert np.linalg.norm(np.array(moved) - p) <= 1e-8 * _FINE
+        else:
+            assert moved == p
+
+
+def test_closed_rests_agree_jitted_and_interpreted():
+    """close_rest_gaps with NUMBA_DISABLE_JIT=1 moves the rests as the compiled one does."""
+    assert interpreted("test_degenerate", "_closed_rests") == _closed_rests()

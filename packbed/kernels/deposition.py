@@ -44,10 +44,11 @@ from packbed.kernels.geometry import (
     REST,
     entering_root,
     lowest_point_angle,
+    solve_rows,
     solve_supports,
 )
 from packbed.kernels.groove import GROOVE_CONTACT, GROOVE_FLOOR, GROOVE_SAFE_POINT, groove_step
-from packbed.kernels.jit import kernel
+from packbed.kernels.jit import inlined, kernel
 from packbed.kernels.search import RELEASE_SKIP, arc_sphere_event, fall_event
 from packbed.kernels.ties import (
     blocking_release,
@@ -70,7 +71,8 @@ COUNT_DEGENERATE_SOLVES = 2
 COUNT_FAILED_SPHERE = 3
 COUNT_BLOCKED_ARCS = 4
 COUNT_LEVEL_SNAPS = 5
-N_COUNTERS = 6
+COUNT_REST_GAPS_CLOSED = 6
+N_COUNTERS = 7
 # Arcs found blocked at one point (second-order re-entry) before the sphere gives up.
 MAX_BLOCKED = 6
 
@@ -84,6 +86,11 @@ FLOOR_SNAP = 1e-7
 FLOOR_SNAP_OVERLAP = 1e-11
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
+# A rest whose three supports are not all within REST_GAP_ROUNDING of its radius (a support
+# rejoined where it was left, up to RELEASE_SKIP (r + R) away) is moved onto all three, when that
+# moves it by at most REST_SHIFT_MAX of its radius (see close_rest_gaps).
+REST_GAP_ROUNDING = 1e-12
+REST_SHIFT_MAX = 1e-7
 
 _EVENT_LOWEST = 0
 _EVENT_BOTTOM = 1
@@ -109,6 +116,30 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, r
             wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], wall_offsets[w], px, py,
             pz
         )
+
+
+@inlined
+def close_rest_gaps(px, py, pz, r, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z, g0, g1, g2):
+    """(px, py, pz, closed): a rest at p moved to touch its three supports exactly, given their
+    unit normals n_k (support towards p) and gaps g_k there.
+
+    A support rejoined at the point where it was left (settle_sphere's rejoin: a new contact met
+    within RELEASE_SKIP of an arc from there) may be up to RELEASE_SKIP (r + R) away, over
+    check()'s tolerance for a fine on a coarse sphere. One Newton step on the three gaps (each
+    gradient the contact's normal, n_k . dp = -g_k) closes them to rounding; it is taken only when
+    a gap is above REST_GAP_ROUNDING r (else the rest is unchanged, to the bit) and moves the
+    sphere by at most REST_SHIFT_MAX r (else the rest is kept as found, for check() to report).
+    Scalars in: see solve_supports.
+    """
+    ok, dx, dy, dz = solve_rows(n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z, -g0, -g1, -g2)
+    closed = (
+        max(abs(g0), abs(g1), abs(g2)) > REST_GAP_ROUNDING * r
+        and ok
+        and math.sqrt(dx * dx + dy * dy + dz * dz) <= REST_SHIFT_MAX * r
+    )
+    if closed:
+        px, py, pz = px + dx, py + dy, pz + dz
+    return px, py, pz, closed
 
 
 @kernel
@@ -292,8 +323,24 @@ def settle_sphere(
                 state = FAILED  # every admissible motion from here is blocked: give up
                 continue
         if m == REST:
+            # The supports' normals into normals[:3] and their gaps into Q (free at a rest).
             for a in range(3):
-                supports[a] = contacts[active[a]]
+                cid = contacts[active[a]]
+                supports[a] = cid
+                _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, normals, a)
+                if cid >= 0:
+                    ex, ey, ez = px - centers[cid, 0], py - centers[cid, 1], pz - centers[cid, 2]
+                    Q[a] = math.sqrt(ex * ex + ey * ey + ez * ez) - r - radii[cid]
+                else:
+                    w = _wall_index(cid)
+                    Q[a] = row_gap(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                                   wall_offsets[w], px, py, pz, r)
+            px, py, pz, closed = close_rest_gaps(
+                px, py, pz, r, normals[0, 0], normals[0, 1], normals[0, 2], normals[1, 0],
+                normals[1, 1], normals[1, 2], normals[2, 0], normals[2, 1], normals[2, 2], Q[0],
+                Q[1], Q[2]
+            )
+            counters[COUNT_REST_GAPS_CLOSED] += closed
             state = RESTED
             continue
         # Contacts that carry no load are released here; the rest stay active.

@@ -118,6 +118,24 @@ def solve3(ax, ay, az, bx, by, bz, cx, cy, cz):
     return ok, (bx * cy - by * cx) / d, (cx * ay - cy * ax) / d, (ax * by - ay * bx) / d
 
 
+@inlined
+def solve_rows(ax, ay, az, bx, by, bz, cx, cy, cz, ga, gb, gc):
+    """(ok, x, y, z) with a . p = ga, b . p = gb, c . p = gc for the rows a, b, c, by Cramer's
+    rule: p = (ga (b x c) + gb (c x a) + gc (a x b)) / det; ok False if they are coplanar."""
+    bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+    cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
+    abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    det = ax * bcx + ay * bcy + az * bcz
+    ok = abs(det) >= GRAM_TOL
+    d = det if ok else 1.0  # one way out (see packbed.kernels.jit); p unused if not ok
+    return (
+        ok,
+        (ga * bcx + gb * cax + gc * abx) / d,
+        (ga * bcy + gb * cay + gc * aby) / d,
+        (ga * bcz + gb * caz + gc * abz) / d,
+    )
+
+
 @kernel
 def subset_bit(i, j):
     """Bit of a support subset of contacts (at most MAX_CONTACTS): {i} (j = -1) or the pair
