@@ -786,9 +786,23 @@ def render(report: dict) -> str:
         lines.append("")
     lines += ["## Figures", ""]
     lines += [f"![{name}](validation/{name}.png)" for name in meta["figures"]]
+    lines += ["", "## Companion reports", ""]
+    lines += [f"- {item}" for item in COMPANIONS]
     lines += ["", "## Not in this report yet", ""]
     lines += [f"- {item}" for item in meta["missing"]]
     return "\n".join(lines) + "\n"
+
+
+# Reports of their own, each written by its script from its job's results file.
+COMPANIONS = (
+    ("Motion model, bulk porosity against the drop height (dry, the Fig. 2 bed, inertial model "
+     "released h above the bed or at the top, beside the quasi-static model): "
+     "[validation-drop-height.md](validation-drop-height.md), by `python scripts/drop_height.py` "
+     "(jobs/drop-height.yaml)"),
+    ("Tubes, mean porosity against D/d and radial profiles against the literature: "
+     "[validation-tubes.md](validation-tubes.md), by `python scripts/tube_validation.py` "
+     "(jobs/tube-dd.yaml)"),
+)
 
 
 MISSING = (
