@@ -117,3 +117,22 @@ def test_a_quasistatic_bed_is_unchanged_by_the_wiring():
     b = build_packing(dataclasses.replace(spec, motion="quasistatic"), np.random.default_rng(4))
     assert np.array_equal(a.centers, b.centers)
     assert "impacts" not in a.counters
+
+
+def test_the_rest_rule_fires_by_its_threshold_and_is_counted():
+    """The rest rule (kinetic energy below rest_energy m g r on a statically stable set of
+    contacts) ends a plastic collapse in a pocket early. In a Fig. 2 bed (r = 0.05, K = 0) it
+    fires for a share of the spheres that falls with its threshold, never at 0, where impacts
+    that stop the sphere dead and the speed rule (below REST_SPEED after an impact is none) end
+    those collapses; each bed passes check()."""
+    fired = {}
+    for rest_energy in (1e-6, 1e-9, 0.0):
+        spec = PackingSpec(sizes=DiscreteSizes((0.05,), (1.0,)), box=Box(1.0, 1.0, 1.0),
+                           adhesion=ConstantAdhesion(0.0), motion="inertial",
+                           inertial=InertialMotion(rest_energy=rest_energy))
+        packing = build_packing(spec, np.random.default_rng(0))
+        assert check(packing).ok, rest_energy
+        fired[rest_energy] = packing.counters["rest_rule"] / len(packing.radii)
+    assert fired[1e-6] > 0.1  # about a quarter of the spheres at the default
+    assert 0.0 < fired[1e-9] < fired[1e-6]
+    assert fired[0.0] == 0.0
