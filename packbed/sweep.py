@@ -564,9 +564,11 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
         lines.append(f"    window: {attrs['window_note']}")
         top = float(np.max(data[f"{g}/bed_top"]))
         if z0 >= top:
+            why = ("the window given starts above it" if attrs["window_rule"] == "given"
+                   else "the bed is shallower than the floor margin")
             lines.append(f"    WARNING: the window lies above the bed (its highest top is at z = "
                          f"{fmt_z(top)}): the porosity {float(mean):.4f} is that of empty space, "
-                         "not of the bed; the bed is shallower than the floor margin")
+                         f"not of the bed; {why}")
         if attrs["n_failed"]:
             failed = data[f"{g}/failures/replica"]
             shown = ", ".join(str(r) for r in failed[:10]) + (", ..." if failed.size > 10 else "")

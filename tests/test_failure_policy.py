@@ -90,6 +90,7 @@ def test_record_leaves_failures_out_of_every_statistic_and_stores_them(config, t
     printed = capfd.readouterr()
     assert "WARNING: 2 of 12 packings failed (replicas 3, 11)" in printed.out
     assert "the window lies above the bed" in printed.out  # 30 spheres: under the floor margin
+    assert "the bed is shallower than the floor margin" in printed.out
     assert printed.err.count("recorded and left out of the statistics") == 2
     data = read_results(out)
     g = "/case_000"
@@ -209,3 +210,16 @@ def test_dry_run_goes_past_a_failed_pilot_under_record(config, capsys):
     assert "a pilot packing of --dry-run failed (1 of 4): " in capsys.readouterr().err
     assert _main(config, "--dry-run", "--on-failure", "record") == sweep.EXIT_OK
     assert "12 packings" in capsys.readouterr().out
+
+
+def test_a_given_window_above_the_bed_is_said_to_be_given(tmp_path, capfd):
+    """The warning names the cause: a window from the config that starts above the bed, not a
+    bed shallower than the floor margin (the default window's cause)."""
+    path = tmp_path / "given.yaml"
+    path.write_text("replicas: 2\nsizes: {radii: [0.05]}\nstopping: {max_spheres: 30}\n"
+                    "analysis: {n_points: 51, window: {z: [0.5, 0.6]}}\n")
+    assert _main(path, "-o", tmp_path / "given.h5") == sweep.EXIT_OK
+    out = capfd.readouterr().out
+    assert "the window lies above the bed" in out
+    assert "the window given starts above it" in out
+    assert "shallower than the floor margin" not in out
