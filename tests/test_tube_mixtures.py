@@ -1,0 +1,61 @@
+"""check() on the paper's mixtures in tubes (issue 14): binary r1/r2 = 10 with 24 vol% fines and
+four fractions r1/r2 = 10, r1/r3 = 20, r1/r4 = 30 in equal volume fractions, K = 0, for
+D/d = 3, 5 and 20 (d the largest diameter). The full beds of scripts/tube_mixture_checks.py take
+up to a minute; these are their small versions (whole beds where they are small, else the first
+spheres of one), under 10 s together."""
+
+import numpy as np
+import pytest
+
+from packbed.check import check
+from packbed.packing import ConstantAdhesion, DiscreteSizes, PackingSpec, Tube, build_packing
+
+R1 = 0.05
+BINARY = ((R1, R1 / 10), (0.76, 0.24))
+FOUR = ((R1, R1 / 10, R1 / 20, R1 / 30), (0.25, 0.25, 0.25, 0.25))
+
+
+def _bed(mixture, ratio, height_d, max_spheres, seed):
+    radii, fractions = mixture
+    d = 2.0 * R1
+    spec = PackingSpec(sizes=DiscreteSizes(radii, fractions),
+                       box=Tube(diameter=round(ratio * d, 12), height=round(height_d * d, 12)),
+                       adhesion=ConstantAdhesion(0.0), max_spheres=max_spheres)
+    return build_packing(spec, np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize(("mixture", "ratio", "height_d", "max_spheres", "seed"), [
+    (BINARY, 3.0, 3.0, None, 1),
+    (BINARY, 5.0, 3.0, None, 1),
+    (BINARY, 20.0, 3.0, None, 2),
+    (FOUR, 3.0, 3.0, None, 1),
+    (FOUR, 5.0, 3.0, 60000, 2),
+    (FOUR, 20.0, 2.0, 100000, 1),
+], ids=["binary-3", "binary-5", "binary-20", "four-3", "four-5-first-60000",
+        "four-20-first-100000"])
+def test_mixture_beds_in_tubes_pass_check(mixture, ratio, height_d, max_spheres, seed):
+    """No overlap, every sphere inside the tube and held; spheres of several sizes on the wall."""
+    packing = _bed(mixture, ratio, height_d, max_spheres, seed)
+    report = check(packing)
+    assert report.ok, report.problems
+    if max_spheres is None:
+        assert packing.stop_reason == "bed_full"
+        assert np.all(np.bincount(packing.size_class) > 0)  # every size is in a whole bed
+    else:
+        assert packing.n_spheres == max_spheres
+    gaps = packing.spec.box.wall_gaps(packing.centers, packing.radii)["tube"]
+    on_wall = np.abs(gaps) <= 1e-9 * 2.0 * R1
+    assert np.unique(packing.size_class[on_wall]).size >= 2
+
+
+@pytest.mark.xfail(strict=True, reason="known engine defect, recorded in docs/validation-tubes.md: "
+                   "a finest sphere rests on the wall and two fines with one of them 3.6e-7 r "
+                   "away")
+def test_four_fraction_tube_d5_seed1_sphere_16653_passes_check():
+    """scripts/tube_mixture_checks.py --dd 5 --mixtures four --seed 1 fails check(): sphere 16653
+    (r = 0.05/30, rested on the wall, sphere 56 and sphere 15676, 6.0e-10 = 3.6e-7 r from the
+    latter). The first 16,654 spheres of that bed reproduce it in half a second; strict, so the
+    fix of the engine turns this test red until it is made an ordinary one."""
+    packing = _bed(FOUR, 5.0, 3.0, 16654, 1)
+    report = check(packing)
+    assert report.ok, report.problems
