@@ -29,6 +29,7 @@ from packbed.profiles import (
     fold,
     porosity_profile,
     subset_order,
+    wall_contacts,
 )
 from packbed.quantities import of_stage, summarized
 from packbed.radial import height_porosity, radial_profile, shell_porosity
@@ -246,6 +247,8 @@ def _analyse_tube(case: Case, packing) -> dict[str, np.ndarray]:
         "porosity_radial": profile.porosity,
         "window_porosity": np.float64(
             shell_porosity(c, r, [0.0, where["tube_radius"]], z=z, **where)[0]),
+        "core_porosity": np.float64(tube_core_porosity(case, packing)),
+        "tube_wall_contact_density": np.float64(tube_wall_contact_density(case, packing)),
         **_common(case, packing, classes),
     }
     if classes > 1:
@@ -256,6 +259,31 @@ def _analyse_tube(case: Case, packing) -> dict[str, np.ndarray]:
                 solid[j] = 1.0 - height_porosity(c[mine], r[mine], heights, **where)
         out["solid_fraction_z_by_class"] = solid
     return _with_counters(case, packing, out)
+
+
+def tube_core_porosity(case: Case, packing) -> float:
+    """Porosity of a tube's core in its window: the coaxial cylinder clear of the wall by the
+    margin (DEFAULT_MARGIN_DIAMETERS largest diameters, as the box's core is clear of its side
+    walls), between the window's z0 and z1 (Case.tube_window); nan if the tube is no wider than
+    twice the margin."""
+    tube = packing.spec.box
+    core = 0.5 * tube.diameter - margin(case)
+    if core <= 0.0:
+        return math.nan
+    return float(shell_porosity(packing.centers, packing.radii, [0.0, core], axis=tube.axis,
+                                tube_radius=0.5 * tube.diameter, z=case.tube_window())[0])
+
+
+def tube_wall_contact_density(case: Case, packing) -> float:
+    """Spheres touching a tube's wall (packbed.profiles.wall_contacts' rule and tolerance) with
+    their centre in the window, z0 <= z < z1 (Case.tube_window), per area of the wall there,
+    pi D (z1 - z0)."""
+    tube = packing.spec.box
+    z0, z1 = case.tube_window()
+    c = packing.centers
+    touching = wall_contacts(c, packing.radii, tube)[tube.walls[0].name]
+    counted = touching & (c[:, 2] >= z0) & (c[:, 2] < z1)
+    return float(np.count_nonzero(counted) / (math.pi * tube.diameter * (z1 - z0)))
 
 
 def _common(case: Case, packing, classes: int) -> dict[str, np.ndarray]:

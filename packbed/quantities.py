@@ -163,6 +163,13 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     Quantity("window_porosity", "packing", "1",
              "porosity of the window: the tube's whole cross-section between its z0 and z1",
              summarized=True, containers=_TUBE),
+    Quantity("core_porosity", "packing", "1",
+             "porosity of the window's core: the coaxial cylinder 3 diameters clear of the tube "
+             "wall (as the box's core of its side walls) between z0 and z1 (nan if the tube is "
+             "no wider than 6 d)", summarized=True, containers=_TUBE),
+    Quantity("tube_wall_contact_density", "packing", f"{_L}-2",
+             "spheres touching the tube wall with their centre in the window (z0 <= z < z1), "
+             "per area of the wall there, pi D (z1 - z0)", summarized=True, containers=_TUBE),
     # analysis.measure, once the case's window is known
     Quantity("porosity", "window", "1", "porosity profile along x of each packing (replica, x)",
              ("x",), summarized=True, containers=_BOX),

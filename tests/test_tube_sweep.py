@@ -237,3 +237,33 @@ def test_a_tube_mixture_stores_only_registered_tube_datasets_with_their_scales(t
         solid = g["solid_fraction_z_by_class"][()]
         assert solid.shape == (2, 2, g["z"].size)
         np.testing.assert_allclose(solid.sum(axis=1), 1.0 - g["porosity_z"][()], atol=1e-12)
+
+
+def test_the_tube_core_porosity_and_wall_contact_density_of_a_rebuilt_packing():
+    """core_porosity is the porosity of the cylinder 3 d clear of the wall in the window (here
+    by the surface route: the radial surface porosity weighted by 2 pi rho, integrated), and
+    tube_wall_contact_density counts the spheres whose wall gap is within the contact tolerance,
+    centre in the window, per pi D (z1 - z0). A tube no wider than 6 d has no core (nan)."""
+    from packbed.radial import surface_porosity
+
+    text = CONFIG.replace("diameter: 0.4", "diameter: 0.8")
+    cfg = load_config(text)
+    case = expand_cases(cfg)[0]
+    packing, arrays, _ = campaign.build_and_analyse(cfg, case, 0)
+    tube = packing.spec.box
+    core = 0.4 - 0.3  # 3 largest diameters (d = 0.1) clear of the wall
+    rho = np.linspace(0.0, core, 2001)
+    eps = surface_porosity(packing.centers, packing.radii, rho, axis=tube.axis,
+                           tube_radius=0.4, z=(0.2, 0.45))
+    weights = 2.0 * np.pi * rho
+    integral = np.sum(0.5 * (eps[1:] * weights[1:] + eps[:-1] * weights[:-1]) * np.diff(rho))
+    assert arrays["core_porosity"] == pytest.approx(integral / (np.pi * core**2), abs=2e-5)
+    assert 0.3 < arrays["core_porosity"] < 0.6
+    c, r = packing.centers, packing.radii
+    gap = 0.4 - r - np.hypot(c[:, 0] - 0.4, c[:, 1] - 0.4)
+    counted = (np.abs(gap) <= 1e-9 * 0.1) & (c[:, 2] >= 0.2) & (c[:, 2] < 0.45)
+    assert np.count_nonzero(counted) > 10
+    assert arrays["tube_wall_contact_density"] == pytest.approx(
+        np.count_nonzero(counted) / (np.pi * 0.8 * 0.25), rel=1e-12)
+    narrow = expand_cases(load_config(CONFIG))[0]
+    assert np.isnan(campaign.build_and_analyse(load_config(CONFIG), narrow, 0)[1]["core_porosity"])
