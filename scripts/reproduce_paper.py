@@ -784,6 +784,9 @@ def render(report: dict) -> str:
                   "| " + " | ".join("---" for _ in table["header"]) + " |"]
         lines += ["| " + " | ".join(row) + " |" for row in table["rows"]]
         lines.append("")
+    tubes = report.get("tubes")
+    if tubes:  # written by scripts/tube_validation.py, kept by main (earlier_tubes)
+        lines += [f"## {tubes['title']}", "", *tubes["lines"], ""]
     lines += ["## Figures", ""]
     lines += [f"![{name}](validation/{name}.png)" for name in meta["figures"]]
     lines += ["", "## Not in this report yet", ""]
@@ -815,6 +818,15 @@ def _missing(results: dict, motions: list[str]) -> list[str]:
                                           "leaves out four-fraction, 100 s and 2.2 GB a packing")
             out.append(f"{motion}: the runs {', '.join(skipped)} ({because})")
     return out
+
+
+def earlier_tubes(docs: Path) -> dict | None:
+    """The "tubes" entry of the report in docs (scripts/tube_validation.py writes it from the
+    tube results files, which this script does not run), to keep it in a regenerated report."""
+    path = docs / "validation.json"
+    if not path.exists():
+        return None
+    return json.loads(path.read_text()).get("tubes")
 
 
 def reference_numbers(runs: dict) -> dict:
@@ -947,6 +959,9 @@ def main(argv: list[str] | None = None) -> int:
                  "features": list(FEATURES)})
     meta["preamble"] = preamble(meta)
     report = build_report(runs_figures, meta)
+    tubes = earlier_tubes(args.docs)
+    if tubes:
+        report["tubes"] = tubes
     (args.docs / "validation.json").write_text(json.dumps(report, indent=1) + "\n")
     (args.docs / "validation.md").write_text(render(report))
     if args.write_reference:

@@ -210,3 +210,18 @@ def test_the_motion_table_says_which_model_comes_closer_beyond_the_se():
     table = script.motion_table(runs, ["quasistatic", "inertial"])
     assert {(row[0], row[-1]) for row in table["rows"] if row[1] == bulk} >= {
         ("fig4: K=0.0", "only quasistatic gives it")}
+
+
+def test_the_tubes_section_is_rendered_and_kept_by_a_regenerated_report(tmp_path):
+    """scripts/tube_validation.py writes the report's "tubes" entry; render puts it before the
+    figures, and main keeps it (earlier_tubes) when it writes the report again."""
+    script = _script()
+    report = json.loads((ROOT / "docs" / "validation.json").read_text())
+    report["tubes"] = {"title": "Tubes (issue 14)", "lines": ["a line, 0.1234", "", "| a |"]}
+    text = script.render(report)
+    assert "\n## Tubes (issue 14)\n\na line, 0.1234\n\n| a |\n\n## Figures\n" in text
+    (tmp_path / "validation.json").write_text(json.dumps(report))
+    assert script.earlier_tubes(tmp_path) == report["tubes"]
+    assert script.earlier_tubes(tmp_path / "elsewhere") is None
+    del report["tubes"]
+    assert "## Tubes" not in script.render(report)
