@@ -105,3 +105,22 @@ def test_the_cores_from_profiles_are_the_volume_porosities(script):
     core = 0.5 * size - 4.0
     assert script.core_from_profiles("tube", s, tube, size, 4.0)[0] == pytest.approx(
         0.4 + 0.001 * core**2 / 2.0, rel=1e-6)
+
+
+def test_the_box_vs_tube_job_compares_equal_cross_sections_heights_and_windows(script):
+    """jobs/box-vs-tube.yaml: a square box and a tube of the same cross-section area, the same
+    sizes, heights and window, the box's y window 4 d clear of its y walls (its 4 d core)."""
+    from packbed.config import expand_cases, load_config
+
+    box, tube = expand_cases(load_config(script.BOX_TUBE_CONFIG.read_text()))
+    assert not box.tube
+    assert tube.tube
+    lx, ly = box.params.box.lx, box.params.box.ly
+    assert lx == ly
+    assert math.pi * tube.params.box.diameter**2 / 4.0 == pytest.approx(lx * ly, rel=1e-12)
+    assert box.params.box.height == tube.params.box.height
+    assert box.params.sizes == tube.params.sizes
+    assert box.params.adhesion == tube.params.adhesion
+    assert tuple(box.params.analysis.window.z) == tube.tube_window()
+    d = box.diameter()
+    assert tuple(box.params.analysis.window.y) == (4.0 * d, lx - 4.0 * d)
