@@ -26,7 +26,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -414,14 +413,27 @@ def _sentence_profiles(rows: list[tuple[dict, dict, dict]]) -> str:
 
 
 def _timing(compute: float, seconds: float | None, ranks: int) -> str:
+    m = machine()
     return (f"Its packings took {compute:.0f} s of compute (build, check() and analysis, "
-            f"summed over the ranks; {machine()['cpu']})"
-            + (f", {seconds:.0f} s on {ranks} ranks. " if seconds else ". "))
+            f"summed over the ranks; {m['cpu']}, family/model {m['cpu_family_model']}, target "
+            f"{m['host_target']}: the machine this script runs on, which the results file does "
+            "not name)" + (f", the sweep {seconds:.0f} s of wall time on {ranks} ranks. "
+                           if seconds else ". "))
+
+
+def run_record(path: Path) -> tuple[float | None, int]:
+    """(wall seconds, ranks) of the sweep that wrote a results file (its /run attributes; the
+    wall time of its last session only if it was resumed)."""
+    with h5py.File(path, "r") as f:
+        attrs = f["run"].attrs if "run" in f else {}
+        wall = float(attrs["wall_seconds"]) if "wall_seconds" in attrs else None
+        return wall, int(attrs.get("n_ranks", 1))
 
 
 def render(cases: list[dict], results: Path, seconds: float | None, ranks: int,
            pair: dict | None = None, pair_results: Path | None = None,
-           pair_seconds: float | None = None, mixtures: Path = MIXTURE_CHECKS) -> str:
+           pair_seconds: float | None = None, mixtures: Path = MIXTURE_CHECKS,
+           pair_ranks: int | None = None) -> str:
     """docs/validation-tubes.md from the cases read from the results files (pair: the box and
     the tube of jobs/box-vs-tube.yaml, read_box_tube; mixtures: the check() JSON)."""
     compute = sum(c["seconds"] for c in cases)
@@ -484,7 +496,7 @@ def render(cases: list[dict], results: Path, seconds: float | None, ranks: int,
         "",
         *wall_layer_lines(cases),
         "",
-        *box_tube_lines(pair, pair_results, pair_seconds, ranks),
+        *box_tube_lines(pair, pair_results, pair_seconds, pair_ranks or ranks),
         "",
         "## check() on binary and four-fraction beds in tubes",
         "",
@@ -493,9 +505,10 @@ def render(cases: list[dict], results: Path, seconds: float | None, ranks: int,
         "## de Klerk's correlation",
         "",
         ("Not shown: anchors.md gives de Klerk's (AIChE J. 49 (2003) 2022) radial porosity "
-         "correlation as recalled, to be checked against the paper before use, and no primary "
-         "source of its formula could be found to check it against (the `fluids` package, "
-         "which has Benyahia & O'Neill's mean voidage, has no radial profile). It is not "
+         "correlation as recalled, to be checked against the paper before use, and a search of "
+         "the stored reference texts (documentation, web pages, code) found no primary source "
+         "of its formula to check it against (the `fluids` package, which has Benyahia & "
+         "O'Neill's mean voidage, has no radial profile). It is not "
          "plotted until its constants are read from the paper."),
         "",
         ("Not yet: the inertial model in a tube (not implemented), D/d = 2 exactly (the engine "
@@ -669,12 +682,10 @@ def write_validation_block(block: dict, js: Path = VALIDATION_JSON,
     md.write_text(text)
 
 
-def _run(config: Path, results: Path, ranks: int) -> float:
-    """Sweep a job into its results file (resumable); the wall seconds it took."""
-    start = time.perf_counter()
+def _run(config: Path, results: Path, ranks: int) -> None:
+    """Sweep a job into its results file (resumable)."""
     subprocess.run(["mpiexec", "-n", str(ranks), sys.executable, "-m", "packbed.sweep",
                     str(config), "-o", str(results), "--resume"], check=True)
-    return time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -684,17 +695,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--box-tube-results", type=Path, default=ROOT / "box-vs-tube.h5")
     parser.add_argument("--no-run", action="store_true", help="only write the report")
     args = parser.parse_args(argv)
-    seconds = {}
     for config, results in ((CONFIG, args.results), (BOX_TUBE_CONFIG, args.box_tube_results)):
         if not results.exists():
             if args.no_run:
                 parser.error(f"{results} does not exist (run without --no-run)")
-            seconds[config] = _run(config, results, args.ranks)
+            _run(config, results, args.ranks)
     cases = read_cases(args.results)
     pair = read_box_tube(args.box_tube_results)
     _plots(cases)
-    DOC.write_text(render(cases, args.results, seconds.get(CONFIG), args.ranks, pair,
-                          args.box_tube_results, seconds.get(BOX_TUBE_CONFIG)))
+    (wall, ranks), (pair_wall, pair_ranks) = map(run_record, (args.results,
+                                                              args.box_tube_results))
+    DOC.write_text(render(cases, args.results, wall, ranks, pair, args.box_tube_results,
+                          pair_wall, pair_ranks=pair_ranks))
     write_validation_block(tubes_block(cases, pair, args.results, args.box_tube_results))
     print(f"wrote {DOC.relative_to(ROOT)} and its figures from {args.results} and "
           f"{args.box_tube_results}, and the Tubes section of {VALIDATION_MD.relative_to(ROOT)}")
