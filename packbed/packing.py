@@ -928,6 +928,7 @@ def build_packing(
             "blocked_arcs": int(counters[_dep.COUNT_BLOCKED_ARCS]),
             "level_snaps": int(counters[_dep.COUNT_LEVEL_SNAPS]),
             "rest_gaps_closed": int(counters[_dep.COUNT_REST_GAPS_CLOSED]),
+            "groove_gaps_closed": int(counters[_dep.COUNT_GROOVE_GAPS_CLOSED]),
             **_inertial_counters(inputs["inertial_workspace"]),
         },
     )

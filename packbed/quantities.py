@@ -144,6 +144,8 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
              "support's equator", ("quasistatic",)),
     _counter("rest_gaps_closed", "rests moved onto all three supports (a support rejoined "
              "where it was left was over 1e-12 r away)", ("quasistatic",)),
+    _counter("groove_gaps_closed", "spheres met in the groove of the tube wall and a sphere, "
+             "moved onto all three (the sphere met was over 1e-12 r away)", ("quasistatic",)),
     _counter("impacts", "impacts that changed the velocity (plastic, normal part removed)",
              ("inertial",)),
     _counter("lift_offs", "lift-offs from a support (its push reached zero)", ("inertial",)),

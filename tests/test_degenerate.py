@@ -9,7 +9,7 @@ from engine_helpers import interpreted
 from packbed.check import check
 from packbed.container import BOX_WALLS
 from packbed.kernels.container import wall_index
-from packbed.kernels.deposition import close_rest_gaps
+from packbed.kernels.deposition import REST_SHIFT_MAX, close_gaps
 from packbed.packing import (
     ON_BOTTOM,
     RESTED,
@@ -446,8 +446,9 @@ def _support_gaps(centers, radii, supports, p, wall_normals, wall_offsets):
 
 
 def _closed_rests():
-    """close_rest_gaps on the two pockets with the third support's gap opened by 0, 1e-13 r,
-    1.5e-9 r (a rejoined support, over check()'s 1e-9 r) and 1e-6 r: (gap, closed, p) each."""
+    """close_gaps (a rest's bound) on the two pockets with the third support's gap opened by 0,
+    1e-13 r, 1.5e-9 r (a rejoined support, over check()'s 1e-9 r) and 1e-6 r: (gap, closed, p)
+    each."""
     out = []
     for wall in (False, True):
         centers, radii, supports, exact = _rest_pocket(wall)
@@ -461,7 +462,7 @@ def _closed_rests():
             p = exact + along * opened * _FINE / rate
             before, normals = _support_gaps(centers, radii, supports, p, wall_normals,
                                             wall_offsets)
-            x, y, z, closed = close_rest_gaps(*p, _FINE, *normals.ravel(), *before)
+            x, y, z, closed = close_gaps(*p, _FINE, *normals.ravel(), *before, REST_SHIFT_MAX)
             out.append([opened, float(before[2] / _FINE), bool(closed), [x, y, z], p.tolist()])
     return out
 
@@ -485,5 +486,5 @@ def test_a_rest_on_a_support_rejoined_short_of_it_is_moved_onto_all_three():
 
 
 def test_closed_rests_agree_jitted_and_interpreted():
-    """close_rest_gaps with NUMBA_DISABLE_JIT=1 moves the rests as the compiled one does."""
+    """close_gaps with NUMBA_DISABLE_JIT=1 moves the rests as the compiled one does."""
     assert interpreted("test_degenerate", "_closed_rests") == _closed_rests()

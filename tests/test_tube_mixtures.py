@@ -48,14 +48,19 @@ def test_mixture_beds_in_tubes_pass_check(mixture, ratio, height_d, max_spheres,
     assert np.unique(packing.size_class[on_wall]).size >= 2
 
 
-@pytest.mark.xfail(strict=True, reason="known engine defect, recorded in docs/validation-tubes.md: "
-                   "a finest sphere rests on the wall and two fines with one of them 3.6e-7 r "
-                   "away")
-def test_four_fraction_tube_d5_seed1_sphere_16653_passes_check():
-    """scripts/tube_mixture_checks.py --dd 5 --mixtures four --seed 1 fails check(): sphere 16653
-    (r = 0.05/30, rested on the wall, sphere 56 and sphere 15676, 6.0e-10 = 3.6e-7 r from the
-    latter). The first 16,654 spheres of that bed reproduce it in half a second; strict, so the
-    fix of the engine turns this test red until it is made an ordinary one."""
+def test_a_finest_sphere_met_in_a_wall_groove_rests_on_all_three_supports():
+    """The four-fraction bed of D/d = 5, seed 1, failed check() at sphere 16653 (r = 0.05/30):
+    it met sphere 15676 in the groove of the wall and sphere 7193 where the groove path turns
+    vertical, 6.0e-10 = 3.6e-7 r short of it (one float step of the path's azimuth), and rested
+    on the wall, sphere 56 and 15676 with that gap. Such a meeting is now moved onto all three
+    (deposition.close_gaps, counted as groove_gaps_closed); the first 16,654 spheres of the bed
+    reproduce it in half a second."""
     packing = _bed(FOUR, 5.0, 3.0, 16654, 1)
     report = check(packing)
     assert report.ok, report.problems
+    assert packing.counters["groove_gaps_closed"] >= 1
+    c, r = packing.centers, packing.radii
+    for j in packing.supports[16653]:
+        if j >= 0:
+            gap = np.linalg.norm(c[16653] - c[j]) - r[16653] - r[j]
+            assert abs(gap) <= 1e-12 * r[16653], (j, gap / r[16653])

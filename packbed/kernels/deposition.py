@@ -72,7 +72,8 @@ COUNT_FAILED_SPHERE = 3
 COUNT_BLOCKED_ARCS = 4
 COUNT_LEVEL_SNAPS = 5
 COUNT_REST_GAPS_CLOSED = 6
-N_COUNTERS = 7
+COUNT_GROOVE_GAPS_CLOSED = 7
+N_COUNTERS = 8
 # Arcs found blocked at one point (second-order re-entry) before the sphere gives up.
 MAX_BLOCKED = 6
 
@@ -86,11 +87,13 @@ FLOOR_SNAP = 1e-7
 FLOOR_SNAP_OVERLAP = 1e-11
 # A side wall within WALL_TOUCH radii of a sphere touches it (see settle_sphere's rejoin).
 WALL_TOUCH = 1e-12
-# A rest whose three supports are not all within REST_GAP_ROUNDING of its radius (a support
-# rejoined where it was left, up to RELEASE_SKIP (r + R) away) is moved onto all three, when that
-# moves it by at most REST_SHIFT_MAX of its radius (see close_rest_gaps).
-REST_GAP_ROUNDING = 1e-12
+# A rest whose three supports are not all within GAP_ROUNDING of its radius (a support rejoined
+# where it was left, up to RELEASE_SKIP (r + R) away) is moved onto all three, when that moves it
+# by at most REST_SHIFT_MAX of its radius; so is a sphere meeting a sphere in the groove of the
+# tube wall and another, by at most GROOVE_SHIFT_MAX (see close_gaps).
+GAP_ROUNDING = 1e-12
 REST_SHIFT_MAX = 1e-7
+GROOVE_SHIFT_MAX = 1e-6
 
 _EVENT_LOWEST = 0
 _EVENT_BOTTOM = 1
@@ -118,24 +121,43 @@ def _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, out, r
         )
 
 
-@inlined
-def close_rest_gaps(px, py, pz, r, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z, g0, g1, g2):
-    """(px, py, pz, closed): a rest at p moved to touch its three supports exactly, given their
-    unit normals n_k (support towards p) and gaps g_k there.
+@kernel
+def _contact_gap(cid, px, py, pz, r, centers, radii, wall_normals, wall_offsets, out, row):
+    """Gap between the moving sphere at p and contact cid (negative: overlap), into out[row]
+    (an index, not a view: see _contact_normal)."""
+    if cid >= 0:
+        dx = px - centers[cid, 0]
+        dy = py - centers[cid, 1]
+        dz = pz - centers[cid, 2]
+        out[row] = math.sqrt(dx * dx + dy * dy + dz * dz) - r - radii[cid]
+    else:
+        w = _wall_index(cid)
+        out[row] = row_gap(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                           wall_offsets[w], px, py, pz, r)
 
-    A support rejoined at the point where it was left (settle_sphere's rejoin: a new contact met
-    within RELEASE_SKIP of an arc from there) may be up to RELEASE_SKIP (r + R) away, over
-    check()'s tolerance for a fine on a coarse sphere. One Newton step on the three gaps (each
-    gradient the contact's normal, n_k . dp = -g_k) closes them to rounding; it is taken only when
-    a gap is above REST_GAP_ROUNDING r (else the rest is unchanged, to the bit) and moves the
-    sphere by at most REST_SHIFT_MAX r (else the rest is kept as found, for check() to report).
-    Scalars in: see solve_supports.
+
+@inlined
+def close_gaps(px, py, pz, r, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z, g0, g1, g2,
+               max_shift):
+    """(px, py, pz, closed): p moved to touch three contacts exactly, given their unit normals
+    n_k (contact towards p) and gaps g_k there.
+
+    Two places leave a contact a little short: a support rejoined at the point where it was left
+    (settle_sphere's rejoin: a new contact met within RELEASE_SKIP of an arc from there) may be
+    up to RELEASE_SKIP (r + R) away at a rest, over check()'s tolerance for a fine on a coarse
+    sphere; and in the groove of the tube wall and a sphere, where the path turns vertical, one
+    float step of its azimuth moves it far enough that a sphere it meets is up to 1e-6 r away
+    (a finest sphere of the paper's four fractions in a tube 5 d wide: 3.6e-7 r, and that gap
+    stayed to its rest). One Newton step on the three gaps (each gradient the contact's normal,
+    n_k . dp = -g_k) closes them to rounding; it is taken only when a gap is above GAP_ROUNDING r
+    (else p is unchanged, to the bit) and moves p by at most max_shift r (else p is kept as
+    found, for check() to report). Scalars in: see solve_supports.
     """
     ok, dx, dy, dz = solve_rows(n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z, -g0, -g1, -g2)
     closed = (
-        max(abs(g0), abs(g1), abs(g2)) > REST_GAP_ROUNDING * r
+        max(abs(g0), abs(g1), abs(g2)) > GAP_ROUNDING * r
         and ok
-        and math.sqrt(dx * dx + dy * dy + dz * dz) <= REST_SHIFT_MAX * r
+        and math.sqrt(dx * dx + dy * dy + dz * dz) <= max_shift * r
     )
     if closed:
         px, py, pz = px + dx, py + dy, pz + dz
@@ -328,17 +350,11 @@ def settle_sphere(
                 cid = contacts[active[a]]
                 supports[a] = cid
                 _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets, normals, a)
-                if cid >= 0:
-                    ex, ey, ez = px - centers[cid, 0], py - centers[cid, 1], pz - centers[cid, 2]
-                    Q[a] = math.sqrt(ex * ex + ey * ey + ez * ez) - r - radii[cid]
-                else:
-                    w = _wall_index(cid)
-                    Q[a] = row_gap(wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
-                                   wall_offsets[w], px, py, pz, r)
-            px, py, pz, closed = close_rest_gaps(
+                _contact_gap(cid, px, py, pz, r, centers, radii, wall_normals, wall_offsets, Q, a)
+            px, py, pz, closed = close_gaps(
                 px, py, pz, r, normals[0, 0], normals[0, 1], normals[0, 2], normals[1, 0],
                 normals[1, 1], normals[1, 2], normals[2, 0], normals[2, 1], normals[2, 2], Q[0],
-                Q[1], Q[2]
+                Q[1], Q[2], REST_SHIFT_MAX
             )
             counters[COUNT_REST_GAPS_CLOSED] += closed
             state = RESTED
@@ -413,6 +429,20 @@ def settle_sphere(
             elif kind == GROOVE_CONTACT and n_contacts == MAX_CONTACTS:
                 state = FAILED
             elif kind == GROOVE_CONTACT:
+                # Onto the wall, the support and the sphere met exactly (close_gaps); normals[:3]
+                # and Q are free here (the next event computes them again).
+                for a in range(3):
+                    cid = wall if a == 0 else (sphere if a == 1 else who)
+                    _contact_normal(cid, px, py, pz, centers, wall_normals, wall_offsets,
+                                    normals, a)
+                    _contact_gap(cid, px, py, pz, r, centers, radii, wall_normals, wall_offsets,
+                                 Q, a)
+                px, py, pz, closed = close_gaps(
+                    px, py, pz, r, normals[0, 0], normals[0, 1], normals[0, 2], normals[1, 0],
+                    normals[1, 1], normals[1, 2], normals[2, 0], normals[2, 1], normals[2, 2],
+                    Q[0], Q[1], Q[2], GROOVE_SHIFT_MAX
+                )
+                counters[COUNT_GROOVE_GAPS_CLOSED] += closed
                 contacts[n_contacts] = who
                 n_contacts += 1
                 n_released = remove(who, released, n_released)
