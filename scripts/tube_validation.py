@@ -34,6 +34,7 @@ import numpy as np
 from packbed.bench import machine
 from packbed.features import feature_estimates
 from packbed.profiles import DEFAULT_MARGIN_DIAMETERS
+from packbed.reference import mueller_porosity
 from packbed.stats import summarize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,18 +60,19 @@ def benyahia_oneill(dd: float) -> float:
     return float(voidage_Benyahia_Oneil(Dpe=1.0, Dt=dd, sphericity=1.0))
 
 
-def _bessel_j0(x: np.ndarray) -> np.ndarray:
-    """J0 by its integral (1/pi) int_0^pi cos(x sin t) dt, to about 1e-12 with 400 points."""
-    t = (np.arange(400) + 0.5) * math.pi / 400
-    return np.cos(np.multiply.outer(np.asarray(x, dtype=float), np.sin(t))).mean(axis=-1)
+def _cell(value: float, digits: int) -> str:
+    """A table cell: the value to the digits, or - for nan (no such point)."""
+    return "-" if math.isnan(value) else f"{value:.{digits}f}"
 
 
 def mueller(s: np.ndarray, dd: float) -> np.ndarray:
-    """Mueller's radial porosity at s diameters from the wall of a tube of D/d = dd."""
-    a = 7.45 - 11.25 / dd
-    b = 0.315 - 0.725 / dd
-    eps_b = 0.365 + 0.220 / dd
-    return eps_b + (1.0 - eps_b) * _bessel_j0(a * s) * np.exp(-b * s)
+    """Mueller's radial porosity at s diameters from the wall of a tube of D/d = dd
+    (packbed.reference), nan where the correlation has no positive damping (D/d <= 2.3)."""
+    s = np.asarray(s, dtype=float)
+    try:
+        return np.asarray(mueller_porosity(s, aspect=dd), dtype=float)
+    except ValueError:
+        return np.full_like(s, np.nan)
 
 
 def _extrema(s: np.ndarray, eps: np.ndarray) -> dict[str, float]:
@@ -473,19 +475,20 @@ def render(cases: list[dict], results: Path, seconds: float | None, ranks: int,
         ("Wall value, first minimum and the maximum after it of the radial profile (the "
          "porosity of the coaxial cylinder at that distance from the wall), packbed's mean "
          "over the packings, beside Mueller's correlation (stated for D/d >= "
-         f"{MUELLER_MIN_DD:g}; shown for every D/d). Distances in diameters from the wall."),
+         f"{MUELLER_MIN_DD:g}; shown where its damping is positive, D/d > 2.3). Distances in "
+         "diameters from the wall."),
         "",
         ("| D/d | wall | first min at | first min | max at | max | Mueller: min at | min | "
          "max at | max |"),
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c, ours, theirs in rows:
-        lines.append(
-            f"| {c['dd']:g} | {c['profile'][0]:.4f} | {ours['min1_position']:.2f} | "
-            f"{ours['min1_value']:.3f} | {ours['max1_position']:.2f} | {ours['max1_value']:.3f} | "
-            f"{theirs['min1_position']:.2f} | {theirs['min1_value']:.3f} | "
-            f"{theirs['max1_position']:.2f} | {theirs['max1_value']:.3f} |"
-        )
+        cells = [_cell(e[k], digits) for e in (ours, theirs)
+                 for k, digits in (("min1_position", 2), ("min1_value", 3),
+                                   ("max1_position", 2), ("max1_value", 3))]
+        lines.append(f"| {c['dd']:g} | {c['profile'][0]:.4f} | " + " | ".join(cells) + " |")
+    lines += ["", ("(-: no such extremum between the wall and the axis, or, for Mueller, no "
+                   "positive damping.)")]
     lines += [
         "",
         _sentence_profiles(rows),

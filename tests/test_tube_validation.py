@@ -18,16 +18,11 @@ def script():
     return module
 
 
-def test_bessel_j0_against_tabulated_values(script):
-    """J0 at 0, 1, 2 and its first zero 2.404825557695773 (Abramowitz & Stegun table 9.1)."""
-    got = script._bessel_j0(np.array([0.0, 1.0, 2.0, 2.404825557695773]))
-    assert got == pytest.approx([1.0, 0.7651976865579666, 0.2238907791412357, 0.0], abs=1e-12)
-
-
 def test_mueller_is_one_at_the_wall_and_its_bulk_far_away(script):
     """eps(0) = 1; far from the wall the bulk value 0.365 + 0.220 / (D/d)."""
     assert script.mueller(np.array([0.0]), 20.0)[0] == pytest.approx(1.0, abs=1e-12)
     assert script.mueller(np.array([60.0]), 20.0)[0] == pytest.approx(0.365 + 0.011, abs=1e-6)
+    assert np.isnan(script.mueller(np.array([0.0, 1.0]), 2.01)).all()  # no positive damping
 
 
 def test_first_minimum_and_the_maximum_after_it(script):
