@@ -2,10 +2,11 @@
 # r = 0.05, d = 0.1, in the unit cube, K = 0 on spheres and walls) under the inertial model,
 # each sphere released at rest h above the highest sphere under it (inertial.release: above_bed,
 # h/d = 0 to 5), beside the paper's release at the top of the container (the drop height then
-# shrinks from 10 d to about 1 d as the bed rises) and the quasi-static model (the limit of no
-# speed at all). Measured as docs/validation.md measures Fig. 2 (planes, folded, the steady
-# window 3 d clear of the side walls). About 900-1,100 spheres a packing, 0.2-0.3 s each under the
-# inertial model: python scripts/drop_height.py runs it (about 3 minutes on 2 ranks here).
+# shrinks from about 9 d to nearly 0 as the bed rises) and the quasi-static model (the limit of
+# no speed at all). Measured as docs/validation.md measures Fig. 2 (planes, folded, the steady
+# window 3 d clear of the side walls). About 750-970 spheres a packing, 0.25-0.4 s each under the
+# inertial model (an outside run: means 0.24-0.40 s, at most 0.57 s): python
+# scripts/drop_height.py runs it (4-5 minutes on 2 ranks of the AMD EPYC here).
 name: drop-height
 on_failure: record
 base_seed: 2016

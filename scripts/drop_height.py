@@ -1,12 +1,13 @@
 """Bulk porosity and the wall layer against the drop height (issue 13, dry beds).
 
-Runs jobs/drop-height.yaml under mpiexec (resumable) unless its results file is complete, then
-writes docs/validation-drop-height.md and its figure from that file alone: for the Fig. 2 bed
-under the inertial model released h above the local bed top (h/d = 0 to 5) and at the top of
-the container (the paper's), beside the quasi-static model, the bulk porosity (window core), the
-first minimum and maximum of the wall profile, each +/- SE, and the impacts and rest-rule
-firings per sphere. The figures are measured as docs/validation.md measures Fig. 2
-(scripts/reproduce_paper.figures_of). No number is typed here.
+Runs jobs/drop-height.yaml under mpiexec (resumable) unless its results file exists (a sweep
+writes it once every packing is done), refuses a results file of any other config (its stored
+config fingerprint), then writes docs/validation-drop-height.md and its figure from that file
+alone: for the Fig. 2 bed under the inertial model released h above the local bed top (h/d = 0
+to 5) and at the top of the container (the paper's), beside the quasi-static model, the bulk
+porosity (window core), the first minimum and maximum of the wall profile, each +/- SE, and the
+impacts and rest-rule firings per sphere. The figures are measured as docs/validation.md
+measures Fig. 2 (scripts/reproduce_paper.figures_of). No number is typed here.
 
     python scripts/drop_height.py [--ranks 2] [--results drop-height.h5] [--no-run]
 """
@@ -22,6 +23,7 @@ import h5py
 import numpy as np
 
 from packbed.bench import machine
+from packbed.config import config_fingerprint, load_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reproduce_paper import PAPER, figures_of  # a sibling script
@@ -65,6 +67,12 @@ def read_cases(path: Path) -> tuple[list[dict], dict]:
                 case["release"] = None
                 case["h_over_d"] = None
     return cases, sweep
+
+
+def stored_fingerprint(path: Path) -> str | None:
+    """The config fingerprint a results file was written with (packbed.config)."""
+    with h5py.File(path, "r") as f:
+        return f.attrs.get("config_fingerprint")
 
 
 def _value(case: dict, name: str) -> str:
@@ -128,9 +136,16 @@ def _sentences(cases: list[dict]) -> str:
     gap, gap_se = _change(quasi, first, "bulk_core")
     out = [f"{span} {', '.join(parts)}.",
            (f"Released at rest just above the bed (h = 0) the bulk is {gap:+.4f} +/- "
-            f"{gap_se:.4f} from the quasi-static bed's ({gap / gap_se:+.1f} SE): a sphere "
-            "released at rest still gains speed on the way down its supports and its impacts "
-            "are plastic, so h = 0 is not the quasi-static limit.")]
+            f"{gap_se:.4f} from the quasi-static bed's ({gap / gap_se:+.1f} SE)")]
+    if abs(gap) > 2.0 * gap_se:
+        out[-1] += (": h = 0 is not the quasi-static limit (a sphere released at rest still "
+                    "gains speed on the way down its supports, and its impacts are plastic).")
+    else:
+        out[-1] += ": within 2 SE of the quasi-static limit."
+    top = next(c for c in cases if c["release"] == "top")
+    drop, drop_se = _change(first, top, "bulk_core")
+    out.append(f"Released at the top of the container (the paper's choice) the bulk is "
+               f"{drop:+.4f} +/- {drop_se:.4f} from h = 0's ({drop / drop_se:+.1f} SE).")
     for name in ("bulk_core", "min1_value", "max1_value"):
         paper, source = _paper(name)
         closest = min(cases, key=lambda c: abs(c["figures"][name]["value"] - paper))
@@ -194,6 +209,11 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{args.results} does not exist (run without --no-run)")
         subprocess.run(["mpiexec", "-n", str(args.ranks), sys.executable, "-m", "packbed.sweep",
                         str(CONFIG), "-o", str(args.results), "--resume"], check=True)
+    stored = stored_fingerprint(args.results)
+    if stored != config_fingerprint(load_config(CONFIG)):
+        parser.error(f"{args.results} is not a results file of {CONFIG.relative_to(ROOT)} (its "
+                     f"config fingerprint {stored} is another sweep's): this report describes "
+                     "that job only")
     cases, sweep = read_cases(args.results)
     _plot(cases)
     DOC.write_text(render(cases, sweep, args.results))

@@ -78,3 +78,13 @@ def test_the_report_says_what_the_file_holds(results, tmp_path, monkeypatch):
                 f"{math.hypot(first['se'], last['se']):.4f}") in text
     script._plot(cases)
     assert (tmp_path / "drop-height.png").stat().st_size > 1000
+
+
+def test_a_results_file_of_another_config_is_refused(results, capsys):
+    """The cut-down job is another sweep (its fingerprint differs): the report is not written
+    from it, and the error says why."""
+    script = _script()
+    with pytest.raises(SystemExit) as exit_info:
+        script.main(["--no-run", "--results", str(results)])
+    assert exit_info.value.code == 2
+    assert "is not a results file of jobs/drop-height.yaml" in capsys.readouterr().err
