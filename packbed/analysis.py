@@ -86,11 +86,6 @@ def _rectangles(case: Case) -> tuple[tuple[tuple[float, float], ...], ...]:
     return (x, tuple(map(float, y))), core
 
 
-def container_of(case: Case) -> str:
-    """The case's container, as the registry names it (quantities.CONTAINERS)."""
-    return "tube" if case.tube else "box"
-
-
 def band_edges_of(case: Case) -> np.ndarray:
     """The case's height bands, about one largest diameter each: from the floor margin to the
     container height, or spanning the config's analysis.window.z exactly."""
@@ -131,7 +126,7 @@ def _packing_quantities(case: Case):
     """The registered quantities analyse() computes for a packing of this case (those of
     mixtures for a mixture, those of its motion model), in registry order."""
     return of_stage("packing", mixture=n_classes(case) > 1, motion=case.params.motion,
-                    container=container_of(case))
+                    container=case.container)
 
 
 def result_names(case: Case) -> tuple[str, ...]:

@@ -306,6 +306,11 @@ class Case:
         return self.params.replicas if auto is None else auto.max
 
     @property
+    def container(self) -> str:
+        """The kind of the case's container (packbed.container.Container.kind): box or tube."""
+        return self.params.box.engine.kind
+
+    @property
     def tube(self) -> bool:
         """Whether the case's container is a tube (box: {tube: ...}): its analysis is radial."""
         return is_tube(self.params.box)
@@ -621,7 +626,7 @@ def _substitute(obj, values: dict[str, Any], path: str = ""):
 
 def is_tube(box) -> bool:
     """Whether a case's box block is the tube variant (box: {tube: {diameter, height}})."""
-    return not hasattr(box, "lx")
+    return box.engine.kind == "tube"
 
 
 _RADIAL_KEYS = ", ".join(f"analysis.radial.{f.name}"

@@ -47,6 +47,7 @@ class Container:
     """What every layer needs of a container. Subclasses set ``walls`` and ``profile_axis`` and
     implement the methods; a frozen dataclass holds the dimensions (packbed.packing.Box)."""
 
+    kind: str = ""  # its name in configs, the quantities registry and messages: box, tube
     walls: tuple[Wall, ...] = ()
     profile_axis: str = ""  # the coordinate wall profiles are taken along
 
@@ -120,6 +121,7 @@ class RectangularContainer(Container):
     """The box [0, lx] x [0, ly] x [0, height] (fields of packbed.packing.Box): four planar walls,
     profiles along x folded over x = 0 and x = lx."""
 
+    kind = "box"
     walls = BOX_WALLS
     profile_axis = "x"
 
@@ -159,6 +161,7 @@ class CylindricalContainer(Container):
     bounding box [0, D] x [0, D]; a sphere enters uniformly over the disc of radius D/2 - r. The
     profile coordinate is the distance from the wall, D/2 - |(x, y) - axis| (packbed.radial)."""
 
+    kind = "tube"
     walls = TUBE_WALLS
     profile_axis = "r"
 

@@ -458,7 +458,7 @@ class PackingSpec:
                      f"theirs listed too: {sorted(between)})")
         d = 2.0 * self.sizes.max_radius
         fits, rule = self.box.fits(d)
-        kind = type(self.box).__name__.lower()
+        kind = self.box.kind
         _require(fits, "sizes.radii", self.sizes.max_radius,
                  f"the largest sphere (diameter {d:g}) must fit in the {kind} ({rule})")
         _require(self.motion in self.box.motions, "motion", self.motion,

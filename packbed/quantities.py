@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from packbed.container import CylindricalContainer, RectangularContainer
 from packbed.kernels.filling import MOTION_MODELS
 
 # Length unit of packbed geometry: the container's unit (the paper's container size, L = 1).
@@ -36,9 +37,9 @@ STAGES = {
 # Datasets whose last axis has a dimension scale of that name in a case's group.
 SCALED_AXES = ("x", "distance", "z", "band", "wall", "wall_distance")
 
-# The containers a quantity may be restricted to: the box's (analysis along x, the window's
-# bands) and the tube's (radial profile; config.is_tube).
-CONTAINERS = ("box", "tube")
+# The containers a quantity may be restricted to, by kind: the box's (analysis along x, the
+# window's bands) and the tube's (radial profile).
+CONTAINERS = (RectangularContainer.kind, CylindricalContainer.kind)
 
 # The datasets a summarised quantity adds: suffix and what it holds.
 SUMMARY_SUFFIXES = {"_mean": "mean over the packings",
