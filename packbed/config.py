@@ -722,8 +722,9 @@ def _check_measurable(case: Case) -> None:
     if min(box.lx, box.ly, box.height) <= 2.0 * margin:
         raise _bad("box", {"lx": box.lx, "ly": box.ly, "height": box.height},
                    f"every side longer than {2.0 * margin:g}: the bulk porosity is measured "
-                   f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of every "
-                   "side wall and above the floor (or use smaller spheres)")
+                   f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) clear of each "
+                   "side wall, above the floor and below the bed's top, so each side must "
+                   "exceed twice that (or use smaller spheres)")
 
 
 def _label(name: str, swept: tuple[tuple[str, Any], ...], index: int) -> str:

@@ -251,3 +251,15 @@ def test_unnamed_case_entries_need_no_unique_name():
     cases = expand_cases(load_config("cases: [{adhesion: {K: 0.1}}, {adhesion: {K: 0.2}}, "
                                      "{name: a}, {name: b}]"))
     assert [c.params.name for c in cases] == ["", "", "a", "b"]
+
+
+def test_a_box_too_small_for_a_bulk_window_is_refused_with_the_rule():
+    """r = 0.05: the bulk core is 3 largest diameters (0.3) clear of each side wall, the floor
+    and the bed's top, so every side must exceed 0.6; the message names the box and the rule."""
+    with pytest.raises(ConfigError) as refused:
+        load_config("sizes: {radii: [0.05]}\nbox: {lx: 0.5, ly: 1.0, height: 1.0}")
+    text = str(refused.value)
+    assert "case 0: box: {lx: 0.5, ly: 1.0, height: 1.0} is not allowed" in text
+    assert "every side longer than 0.6" in text
+    assert "each side must exceed twice that" in text
+    load_config("sizes: {radii: [0.05]}\nbox: {lx: 0.61, ly: 0.61, height: 0.61}")
