@@ -10,7 +10,7 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -442,8 +442,11 @@ class PackingSpec:
             tree.check_block(self, name, getattr(self, name))
         tree.check_leaves(self, "")
         if self.motion != "inertial" and self.inertial != InertialMotion():
-            raise tree.bad("inertial", self.inertial,
-                           "its defaults unless motion is inertial")
+            given = {f.name: getattr(self.inertial, f.name)
+                     for f in fields(InertialMotion)
+                     if getattr(self.inertial, f.name) != getattr(InertialMotion(), f.name)}
+            raise tree.bad("inertial", given, f"its defaults unless motion is inertial (motion "
+                           f"is {self.motion}: set motion: inertial to use them)")
         classes = getattr(self.adhesion, "classes", None)
         if classes is not None:
             radii = getattr(self.sizes, "radii", ())

@@ -80,8 +80,9 @@ def test_motion_is_a_parameter_and_inertial_ones_stay_out_of_quasistatic_files()
     stored = {p: v for p, v, _ in tree.parameters(spec)}
     assert stored["inertial.release"] == "above_bed"
     assert stored["inertial.release_height"] == 0.1
-    with pytest.raises(ValueError, match=r"^inertial: .* its defaults unless motion is inertial"):
-        PackingSpec(inertial=InertialMotion(g=2.0))
+    with pytest.raises(ValueError, match=r"^inertial: \{g: 2\.0\} is not allowed: its defaults "
+                                         r"unless motion is inertial \(motion is quasistatic"):
+        PackingSpec(inertial=InertialMotion(g=2.0))  # only the keys given are named
     with pytest.raises(ValueError, match=r"^inertial\.release_height: 0\.1 is not allowed"):
         InertialMotion(release_height=0.1)
     cfg = load_config("replicas: 1\ncases:\n  - {motion: quasistatic}\n"
