@@ -38,7 +38,6 @@ from packbed import __version__, parallel
 from packbed import analysis as _analysis
 from packbed import packing as engine
 from packbed.analysis import (
-    BAND_ARRAYS,
     WINDOW_NO_PACKING,
     analyse,
     assembly_bytes,
@@ -78,6 +77,7 @@ from packbed.replicas import (
     decide,
     expected_replicas,
     initial_replicas,
+    target_arrays,
     target_figure,
 )
 
@@ -471,15 +471,14 @@ class Rounds:
             if case.auto is None or case.index in self.decisions:
                 continue
             n = plan[case.index]
-            stacks = self._stacks.setdefault(case.index, _Stacks((*BAND_ARRAYS, "bed_top")))
+            stacks = self._stacks.setdefault(case.index, _Stacks(target_arrays(case)))
             for r in range(stacks.seen, n):
                 meta, arrays = self._packing(case.index, r, stacks.names)
                 stacks.seen += 1
                 if not meta.get("failed"):  # a failure (on_failure: record) is in no figure
                     stacks.append(arrays)
             rows = stacks.view()
-            figure = (target_figure(case, {k: rows[k] for k in BAND_ARRAYS}, rows["bed_top"])
-                      if stacks.n else math.inf)
+            figure = target_figure(case, rows) if stacks.n else math.inf
             decision, plan[case.index] = decide(case, n, figure)
             if decision.final:
                 del self._stacks[case.index]
@@ -731,8 +730,7 @@ def pilot(cfg: SweepConfig, case: Case) -> Pilot:
         seconds *= estimate / (spheres / len(rows))
     if case.auto is None:
         return Pilot(seconds=seconds, packings=len(rows), capped=capped)
-    figure = target_figure(case, {k: stack(rows, k) for k in BAND_ARRAYS},
-                           stack(rows, "bed_top"))
+    figure = target_figure(case, {k: stack(rows, k) for k in target_arrays(case)})
     return Pilot(seconds=seconds, packings=len(rows), capped=False, figure=figure,
                  replicas=expected_replicas(case, len(rows), figure))
 

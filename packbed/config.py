@@ -178,10 +178,13 @@ class AutoReplicasConfig:
     """replicas: {auto: ...}: packings in batches until the standard error reaches a target."""
 
     target_se: float = param(REQUIRED, "standard error to reach (of the bulk porosity, or of "
-                             "every point of the x profile)", tree.number(0.0, lo_open=True),
+                             "every point of the x profile; a tube's: of its window porosity, "
+                             "or of every point of its radial profile)",
+                             tree.number(0.0, lo_open=True),
                              sweep=False, example=0.001)
-    quantity: str = param("bulk", "bulk: the bulk porosity; profile: every point of the x "
-                          "profile; both", tree.choice("bulk", "profile", "both"), sweep=False)
+    quantity: str = param("bulk", "bulk: the bulk porosity (a tube's window porosity); profile: "
+                          "every point of the x profile (a tube's radial profile); both",
+                          tree.choice("bulk", "profile", "both"), sweep=False)
     min: int = param(8, "packings before the first decision", tree.integer(2), sweep=False)
     max: int = param(2000, "packings at most (the target may not be reached)", tree.integer(2),
                      sweep=False)
@@ -647,10 +650,6 @@ def _resolve_tube(params: CaseTemplate) -> CaseTemplate:
     """A tube's analysis: the radial block (the box's keys at their defaults stand for it at
     its defaults; a box key set is refused), checked against the tube."""
     box, analysis = params.box, params.analysis
-    if isinstance(params.replicas, AutoReplicasConfig):
-        raise _bad("replicas", {"auto": {"target_se": params.replicas.target_se}},
-                   "a number of packings for a tube (replicas: auto decides on the box's bulk "
-                   "porosity or x profile; not yet on a tube's radial profile)")
     if isinstance(analysis, AnalysisConfig):
         for path, value, default in _changed(analysis, AnalysisConfig(), "analysis"):
             raise _bad(path, list(value) if isinstance(value, tuple) else value,

@@ -20,22 +20,36 @@ import math
 
 import numpy as np
 
-from packbed.analysis import measure
+from packbed.analysis import BAND_ARRAYS, measure
 from packbed.config import Case
 from packbed.stats import summarize
 
 
-def target_figure(case: Case, bands: dict[str, np.ndarray], tops: np.ndarray) -> float:
+def target_arrays(case: Case) -> tuple[str, ...]:
+    """The per-packing arrays target_figure() reads: a box's band figures and bed tops (its
+    window is chosen from them), a tube's window porosity and radial profile (its window is
+    given)."""
+    if case.tube:
+        return ("window_porosity", "porosity_radial")
+    return (*BAND_ARRAYS, "bed_top")
+
+
+def target_figure(case: Case, rows: dict[str, np.ndarray]) -> float:
     """The standard error that the case's replicas: auto compares with its target_se, from the
-    band figures of packings 0..n-1 (stacked in replica order): that of the bulk porosity, the
-    largest over the points of the x profile, or the larger of the two (quantity: both). It is
-    what the results file would report for those n packings (nan below two)."""
-    measured = measure(case, bands, tops).per_packing
+    target_arrays() of packings 0..n-1 (stacked in replica order): that of the bulk porosity (a
+    tube's: the porosity of its window, the figure its summary gives), the largest over the
+    points of the profile (x; a tube's radial one), or the larger of the two (quantity: both). It
+    is what the results file would report for those n packings (nan below two)."""
+    if case.tube:
+        bulk, profile = rows["window_porosity"], rows["porosity_radial"]
+    else:
+        measured = measure(case, {k: rows[k] for k in BAND_ARRAYS}, rows["bed_top"]).per_packing
+        bulk, profile = measured["bulk_porosity"], measured["porosity"]
     figures = []
     if case.auto.quantity in ("bulk", "both"):
-        figures.append(summarize(measured["bulk_porosity"]).sem)
+        figures.append(summarize(bulk).sem)
     if case.auto.quantity in ("profile", "both"):
-        figures.append(np.max(summarize(measured["porosity"]).sem))  # nan if any point is
+        figures.append(np.max(summarize(profile).sem))  # nan if any point is
     return float(np.max(figures))
 
 

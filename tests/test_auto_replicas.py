@@ -9,7 +9,7 @@ import signal
 import numpy as np
 import pytest
 
-from packbed import analysis, campaign, replicas, sweep
+from packbed import campaign, replicas, sweep
 from packbed.config import (
     AutoReplicasConfig,
     ConfigError,
@@ -103,8 +103,7 @@ def _figure_after(cfg, case, n):
     """The decision figure over packings 0..n-1, each built on its own (not by the sweep)."""
     rows = [campaign.build_and_analyse(cfg, case, r)[1] for r in range(n)]
     return replicas.target_figure(case, {k: np.stack([a[k] for a in rows])
-                                      for k in analysis.BAND_ARRAYS},
-                               np.array([a["bed_top"] for a in rows]))
+                                         for k in replicas.target_arrays(case)})
 
 
 def test_each_case_stops_at_the_first_decision_that_reaches_its_target(tmp_path, auto_config,

@@ -142,7 +142,6 @@ def test_a_tube_without_an_analysis_block_takes_the_radial_defaults():
     ("analysis: {radial: {z: [0.5, 0.2]}}", r"analysis\.radial\.z: .*lo < hi"),
     ("analysis: {radial: {dr: 0.1}}",
      r"analysis\.radial\.dr: unknown key; allowed keys: spacing"),
-    ("replicas: {auto: {target_se: 0.01}}", r"replicas: .*not yet on a tube's radial profile"),
 ])
 def test_a_tube_config_refuses_what_makes_no_sense_for_it_by_key_path(text, expected):
     with pytest.raises(ConfigError, match=expected):
@@ -267,3 +266,40 @@ def test_the_tube_core_porosity_and_wall_contact_density_of_a_rebuilt_packing():
         np.count_nonzero(counted) / (np.pi * 0.8 * 0.25), rel=1e-12)
     narrow = expand_cases(load_config(CONFIG))[0]
     assert np.isnan(campaign.build_and_analyse(load_config(CONFIG), narrow, 0)[1]["core_porosity"])
+
+
+@pytest.mark.parametrize(("quantity", "figure"), [("bulk", "window_porosity"),
+                                                   ("profile", "porosity_radial")])
+def test_replicas_auto_in_a_tube_decides_on_the_window_or_the_radial_profile(
+        tmp_path, capsys, quantity, figure):
+    """replicas: auto in a tube: the standard error it stops on is the file's, of the window
+    porosity (bulk) or the largest over the radial profile (profile); an earlier decision point
+    missed the target or there was none; the packings are those of a fixed count."""
+    target = {"bulk": 0.004, "profile": 0.09}[quantity]  # reached at 5 and 9 packings
+    auto = CONFIG.replace("replicas: 3", f"replicas: {{auto: {{target_se: {target}, quantity: "
+                          f"{quantity}, min: 3, batch: 2, max: 9}}}}")
+    path = tmp_path / "auto.yaml"
+    path.write_text(auto)
+    assert sweep.main([str(path), "-o", str(tmp_path / "auto.h5")]) == sweep.EXIT_OK
+    out = capsys.readouterr().out
+    data = read_results(tmp_path / "auto.h5")
+    attrs = data["/case_000@attrs"]
+    n = int(attrs["replicas"])
+    assert attrs["replicas_rule"] == "auto"
+    assert attrs["target_quantity"] == quantity
+    assert n == {"bulk": 5, "profile": 9}[quantity]  # after 1 and 3 decisions that missed
+    assert attrs["target_figure"] == np.max(data[f"/case_000/{figure}_se"])
+    assert attrs["target_reached"] == (attrs["target_figure"] <= target)
+    assert attrs["target_reached"]
+    which = {"bulk": "the window porosity", "profile": "every point of the radial profile"}
+    assert f"of {which[quantity]}: " in out
+    if n > 3:  # the decision before this one missed the target
+        earlier = np.max(np.std(data[f"/case_000/{figure}"][:n - 2], axis=0, ddof=1)
+                         / np.sqrt(n - 2))
+        assert earlier > target
+    fixed = tmp_path / "fixed.yaml"
+    fixed.write_text(CONFIG.replace("replicas: 3", f"replicas: {n}"))
+    assert sweep.main([str(fixed), "-o", str(tmp_path / "fixed.h5"), "-q"]) == sweep.EXIT_OK
+    other = read_results(tmp_path / "fixed.h5")
+    for name in ("porosity_radial", "window_porosity", "core_porosity"):
+        assert other[f"/case_000/{name}"].tobytes() == data[f"/case_000/{name}"].tobytes()
