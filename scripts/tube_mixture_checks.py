@@ -82,7 +82,8 @@ def diagnose(packing, problems: list[str]) -> list[dict]:
             else:
                 supports.append({"support": s})
         out.append({"sphere": i, "radius": float(r[i]), "status": int(packing.status[i]),
-                    "supports": supports})
+                    "supports": supports,
+                    "text": ", ".join(_support_text(s) for s in supports)})
     return out
 
 
@@ -131,13 +132,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"  {row['command']}", flush=True)
             for found in row["diagnosis"]:
                 print(f"  sphere {found['sphere']} (r = {found['radius']:.6g}): supports "
-                      + ", ".join(f"{k}" for k in map(_support_text, found["supports"])))
+                      f"{found['text']}")
     if args.json:
         write_rows(args.json, rows)
     return 1 if failed else 0
 
 
 def _support_text(support: dict) -> str:
+    """One support of a diagnosed sphere in words, with its gap (the JSON row's text)."""
     if "gap_over_smaller_radius" in support:
         return (f"sphere {support['support']} (r = {support['radius']:.6g}, gap "
                 f"{support['gap_over_smaller_radius']:.2g} of the smaller radius)")

@@ -264,15 +264,6 @@ def box_tube_sentence(pair: dict) -> tuple[float, float, str]:
     )
 
 
-def _fmt_support(support: dict) -> str:
-    if "gap_over_smaller_radius" in support:
-        return (f"sphere {support['support']} (r = {support['radius']:.6g}; gap "
-                f"{support['gap_over_smaller_radius']:.2g} of the smaller radius)")
-    if "wall" in support:
-        return f"the wall (gap {support['gap_over_radius']:.2g} r)"
-    return f"contact id {support['support']}"
-
-
 def mixture_lines(path: Path) -> list[str]:
     """The section on check() of mixtures in tubes, from scripts/tube_mixture_checks.py's JSON."""
     if not path.exists():
@@ -304,12 +295,10 @@ def mixture_lines(path: Path) -> list[str]:
         lines += ["", f"Failed: `{row['command']}`: {'; '.join(row['problems'])}."]
         for found in row.get("diagnosis", []):
             lines[-1] += (f" Sphere {found['sphere']} (r = {found['radius']:.6g}) rests on "
-                          + ", ".join(_fmt_support(s) for s in found["supports"]) + ".")
+                          f"{found['text']}.")
     if failures:
-        lines += ["", ("Not fixed here (the engine's kernels are another engineer's): each is a "
-                       "rest on the wall and two spheres with one support farther than check()'s "
-                       "1e-9 of the smaller radius; `tests/test_tube_mixtures.py` holds the first "
-                       "16,654 spheres of the D/d = 5 bed as a strict xfail.")]
+        lines += ["", ("A bed that fails check() is an engine defect: each failure above names "
+                       "its sphere and the command that rebuilds it.")]
     return lines
 
 
