@@ -64,8 +64,7 @@ def _expected_count(cfg, case):
     for n in case.auto.counts():
         rows += [campaign.build_and_analyse(cfg, case, r)[1] for r in range(len(rows), n)]
         figure = replicas.target_figure(case, {k: np.stack([a[k] for a in rows])
-                                            for k in analysis.BAND_ARRAYS},
-                                     np.array([a["bed_top"] for a in rows]))
+                                               for k in replicas.target_arrays(case)})
         if figure <= case.auto.target_se:
             return n, rows
     return case.auto.max, rows
