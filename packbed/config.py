@@ -179,11 +179,12 @@ class AutoReplicasConfig:
 
     target_se: float = param(REQUIRED, "standard error to reach (of the bulk porosity, or of "
                              "every point of the x profile; a tube's: of its window porosity, "
-                             "or of every point of its radial profile)",
+                             "or of every point of its radial profile but the innermost d)",
                              tree.number(0.0, lo_open=True),
                              sweep=False, example=0.001)
     quantity: str = param("bulk", "bulk: the bulk porosity (a tube's window porosity); profile: "
-                          "every point of the x profile (a tube's radial profile); both",
+                          "every point of the x profile (of a tube's radial profile, but those "
+                          "within one largest diameter of the axis); both",
                           tree.choice("bulk", "profile", "both"), sweep=False)
     min: int = param(8, "packings before the first decision", tree.integer(2), sweep=False)
     max: int = param(2000, "packings at most (the target may not be reached)", tree.integer(2),

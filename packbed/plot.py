@@ -178,6 +178,16 @@ def _bulk(data: Mapping[str, Any], group: str) -> float:
     return float(_mean_se(data, group, name)[0])
 
 
+def _simulated_bulk(data: Mapping[str, Any], group: str) -> float:
+    """The case's bulk porosity, clear of the walls, that --reference-bulk rescales Mueller's
+    curve to: the box's bulk, a tube's core (its window porosity where it has no core, D <= 6
+    d)."""
+    if _is_tube(data, group):
+        core = float(_mean_se(data, group, "core_porosity")[0])
+        return core if np.isfinite(core) else _bulk(data, group)
+    return _bulk(data, group)
+
+
 def _window_z(data: Mapping[str, Any], group: str) -> np.ndarray:
     """A case's window [z0, z1]."""
     if _is_tube(data, group):
@@ -327,7 +337,8 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
             diameters.append(diameter)
             if reference_bulk:
                 s_ref = np.linspace(0.0, xmax, _REFERENCE_POINTS)
-                (line,) = ax.plot(s_ref, mueller_porosity(s_ref, bulk=bulk), ls=":", lw=1.0,
+                (line,) = ax.plot(s_ref, mueller_porosity(s_ref, bulk=_simulated_bulk(data, group)),
+                                  ls=":", lw=1.0,
                                   color=handles[-1][0].get_color(),
                                   label=f"Mueller (1992) at the bulk of {label}")
                 handles.append(line)
@@ -339,13 +350,18 @@ def profile_figure(results, *, cases=None, fraction: int = 0, xmax: float = DEFA
             handles.append(line)
             labels.append(line.get_label())
         boxes = [g for g in groups if not _is_tube(data, g)]
-        walls = (f"mean of the walls {_folded_walls(_box(data, boxes[0]))}" if boxes else
-                 "the tube wall, window porosity dashed")
+        box_walls = f"mean of the walls {_folded_walls(_box(data, boxes[0]))}" if boxes else ""
+        tube_dashes = "window porosity, wall layers in (dashed)"
+        if not boxes:
+            walls, dashes = "the tube wall, window porosity dashed", tube_dashes
+        elif len(boxes) == len(groups):
+            walls, dashes = box_walls, "bulk porosity (dashed)"
+        else:
+            walls = f"{box_walls} (boxes), the tube wall (tubes)"
+            dashes = "dashed: bulk porosity of a box, window porosity (wall layers in) of a tube"
         _finish_axes(ax, xmax, f"distance from the wall $s/d$ [diameters; "
                      f"{_diameter_label(diameters, fraction, _unit(data))}]",
-                     f"{path.name}: {walls}, band $\\pm$1 SE",
-                     handles, labels, "bulk porosity (dashed)" if boxes else
-                     "window porosity, wall layers in (dashed)")
+                     f"{path.name}: {walls}, band $\\pm$1 SE", handles, labels, dashes)
         return fig
 
 

@@ -34,14 +34,24 @@ def target_arrays(case: Case) -> tuple[str, ...]:
     return (*BAND_ARRAYS, "bed_top")
 
 
+def profile_points(case: Case) -> np.ndarray:
+    """Which points of a tube's radial profile its profile target covers: all but those within
+    one largest diameter of the axis (within half the radius in a tube narrower than 4 d), where
+    the coaxial cylinder's area goes to zero and its porosity's standard error grows without
+    bound: a target on every point would be decided there, far from the wall layer."""
+    radius_d = 0.5 * case.params.box.diameter / case.diameter()
+    return case.wall_distances() <= radius_d - min(1.0, 0.5 * radius_d)
+
+
 def target_figure(case: Case, rows: dict[str, np.ndarray]) -> float:
     """The standard error that the case's replicas: auto compares with its target_se, from the
     target_arrays() of packings 0..n-1 (stacked in replica order): that of the bulk porosity (a
     tube's: the porosity of its window, the figure its summary gives), the largest over the
-    points of the profile (x; a tube's radial one), or the larger of the two (quantity: both). It
-    is what the results file would report for those n packings (nan below two)."""
+    points of the profile (x; a tube's radial one, profile_points()), or the larger of the two
+    (quantity: both). It is what the results file would report for those n packings (nan below
+    two)."""
     if case.tube:
-        bulk, profile = rows["window_porosity"], rows["porosity_radial"]
+        bulk, profile = rows["window_porosity"], rows["porosity_radial"][:, profile_points(case)]
     else:
         measured = measure(case, {k: rows[k] for k in BAND_ARRAYS}, rows["bed_top"]).per_packing
         bulk, profile = measured["bulk_porosity"], measured["porosity"]

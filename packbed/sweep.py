@@ -576,8 +576,8 @@ def summary_lines(data: Mapping, cases: list[Case]) -> list[str]:
                          f"(replicas {shown}) and are left out of every figure; seeds, errors and "
                          f"last positions in {g}/failures. The first: {_first_error(data, g)}")
         if attrs.get("replicas_rule") == "auto":
-            bulk, profile = (("the window porosity", "the radial profile") if case.tube
-                             else ("the bulk porosity", "the x profile"))
+            bulk, profile = (("the window porosity", "the radial profile (but the innermost d)")
+                             if case.tube else ("the bulk porosity", "the x profile"))
             which = {"bulk": bulk, "profile": f"every point of {profile}",
                      "both": f"{bulk} and every point of {profile}"}
             verdict = ("reached" if attrs["target_reached"] else

@@ -275,7 +275,7 @@ def test_replicas_auto_in_a_tube_decides_on_the_window_or_the_radial_profile(
     """replicas: auto in a tube: the standard error it stops on is the file's, of the window
     porosity (bulk) or the largest over the radial profile (profile); an earlier decision point
     missed the target or there was none; the packings are those of a fixed count."""
-    target = {"bulk": 0.004, "profile": 0.09}[quantity]  # reached at 5 and 9 packings
+    target = {"bulk": 0.004, "profile": 0.016}[quantity]  # reached at 5 and 7 packings
     auto = CONFIG.replace("replicas: 3", f"replicas: {{auto: {{target_se: {target}, quantity: "
                           f"{quantity}, min: 3, batch: 2, max: 9}}}}")
     path = tmp_path / "auto.yaml"
@@ -287,15 +287,21 @@ def test_replicas_auto_in_a_tube_decides_on_the_window_or_the_radial_profile(
     n = int(attrs["replicas"])
     assert attrs["replicas_rule"] == "auto"
     assert attrs["target_quantity"] == quantity
-    assert n == {"bulk": 5, "profile": 9}[quantity]  # after 1 and 3 decisions that missed
-    assert attrs["target_figure"] == np.max(data[f"/case_000/{figure}_se"])
+    assert n == {"bulk": 5, "profile": 7}[quantity]  # after 1 and 2 decisions that missed
+    # The profile's: every point but those within one largest diameter (0.1) of the axis, where
+    # the cylinder's area goes to zero (its SE there is several times the target).
+    points = (data["/case_000/wall_distance"] <= 2.0 - 1.0) if quantity == "profile" else 0
+    assert attrs["target_figure"] == np.max(np.atleast_1d(data[f"/case_000/{figure}_se"])[points])
+    if quantity == "profile":
+        assert np.max(data[f"/case_000/{figure}_se"]) > 3.0 * target
     assert attrs["target_reached"] == (attrs["target_figure"] <= target)
     assert attrs["target_reached"]
-    which = {"bulk": "the window porosity", "profile": "every point of the radial profile"}
+    which = {"bulk": "the window porosity",
+             "profile": "every point of the radial profile (but the innermost d)"}
     assert f"of {which[quantity]}: " in out
     if n > 3:  # the decision before this one missed the target
-        earlier = np.max(np.std(data[f"/case_000/{figure}"][:n - 2], axis=0, ddof=1)
-                         / np.sqrt(n - 2))
+        earlier = np.max(np.atleast_1d(np.std(data[f"/case_000/{figure}"][:n - 2], axis=0,
+                                              ddof=1) / np.sqrt(n - 2))[points])
         assert earlier > target
     fixed = tmp_path / "fixed.yaml"
     fixed.write_text(CONFIG.replace("replicas: 3", f"replicas: {n}"))
@@ -303,3 +309,36 @@ def test_replicas_auto_in_a_tube_decides_on_the_window_or_the_radial_profile(
     other = read_results(tmp_path / "fixed.h5")
     for name in ("porosity_radial", "window_porosity", "core_porosity"):
         assert other[f"/case_000/{name}"].tobytes() == data[f"/case_000/{name}"].tobytes()
+
+
+def test_a_plot_of_a_box_and_a_tube_says_which_dashes_are_which_and_rescales_to_the_core(
+        tmp_path):
+    """--reference-bulk rescales Mueller's curve to a tube's core porosity (its bulk clear of
+    the wall), not its window porosity (wall layers in); a picture of a box case and a tube
+    case labels both kinds of dashed line."""
+    from packbed.plot import profile_figure
+    from packbed.reference import mueller_porosity
+
+    path = tmp_path / "mixed.yaml"
+    path.write_text("base_seed: 3\nreplicas: 2\nsizes: {radii: [0.05]}\ncases:\n"
+                    "  - {name: box, box: {lx: 0.7, ly: 0.7, height: 0.8}, "
+                    "analysis: {n_points: 21}}\n"
+                    "  - {name: tube, box: {tube: {diameter: 0.8, height: 1.0}}, "
+                    "analysis: {radial: {spacing: 0.1}}}\n")
+    out = tmp_path / "mixed.h5"
+    assert sweep.main([str(path), "-o", str(out), "-q"]) == sweep.EXIT_OK
+    data = read_results(out)
+    core = float(data["/case_001/core_porosity_mean"])
+    window = float(data["/case_001/window_porosity_mean"])
+    assert np.isfinite(core)
+    assert abs(core - window) > 1e-3  # the wall layers are in the window's figure
+    ax = profile_figure(out, reference_bulk=True).axes[0]
+    curves = {line.get_label(): line for line in ax.get_lines()}
+    tube_curve = next(line for label, line in curves.items()
+                      if label.startswith("Mueller (1992) at the bulk of") and "tube" in label)
+    np.testing.assert_allclose(tube_curve.get_ydata(),
+                               mueller_porosity(tube_curve.get_xdata(), bulk=core), atol=1e-15)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[-1] == ("dashed: bulk porosity of a box, window porosity (wall layers in) of "
+                          "a tube")
+    assert "(boxes), the tube wall (tubes)" in ax.get_title()
