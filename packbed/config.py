@@ -712,11 +712,13 @@ def _check_measurable(case: Case) -> None:
                            f"at most the tube's radius in largest diameters, "
                            f"box.tube.diameter / 2 / d = {radius_d:g}")
         z0, z1 = case.tube_window()
-        if analysis.z is None and z1 <= z0:
+        d = case.diameter()
+        if analysis.z is None and z1 - z0 < d * (1.0 - 1e-9):
             raise _bad("box.tube.height", box.height,
-                       f"a height above {3.0 * margin:g}: the default window runs from "
-                       f"{DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) above the "
-                       "floor to twice that below the top (or give analysis.radial.z, or use "
+                       f"a height of at least {3.0 * margin + d:g}: the default window runs "
+                       f"from {DEFAULT_MARGIN_DIAMETERS:g} largest diameters ({margin:g}) above "
+                       "the floor to twice that below the top, and must be one largest "
+                       f"diameter ({d:g}) high at least (or give analysis.radial.z, or use "
                        "smaller spheres)")
         return
     if min(box.lx, box.ly, box.height) <= 2.0 * margin:

@@ -164,7 +164,7 @@ def test_a_box_refuses_the_radial_analysis_and_a_low_tube_its_default_window():
     with pytest.raises(ConfigError, match=r"analysis\.radial: .*for a tube only"):
         load_config("analysis: {radial: {spacing: 0.1}}\n")
     with pytest.raises(ConfigError, match=r"box\.tube\.height: 0\.8 is not allowed: a height "
-                                          r"above 0\.9.*analysis\.radial\.z"):
+                                          r"of at least 1.*analysis\.radial\.z"):
         load_config("box: {tube: {diameter: 0.5, height: 0.8}}\n")
 
 
@@ -342,3 +342,14 @@ def test_a_plot_of_a_box_and_a_tube_says_which_dashes_are_which_and_rescales_to_
     assert legend[-1] == ("dashed: bulk porosity of a box, window porosity (wall layers in) of "
                           "a tube")
     assert "(boxes), the tube wall (tubes)" in ax.get_title()
+
+
+def test_a_tube_too_low_for_a_default_window_of_one_diameter_is_refused():
+    """H = 9.01 d left a default window 0.01 d high, reported as a normal result (an outside
+    try): the default window must be one largest diameter high, so H >= 10 d without z."""
+    base = "box: {tube: {diameter: 0.8, height: %s}}\nsizes: {radii: [0.05]}\n"
+    with pytest.raises(ConfigError, match=r"box\.tube\.height: 0\.901 is not allowed: a height "
+                                          r"of at least 1: the default window"):
+        load_config(base % "0.901")
+    assert expand_cases(load_config(base % "1.0"))[0].tube_window() == pytest.approx((0.3, 0.4))
+    load_config(base % "0.901" + "analysis: {radial: {z: [0.3, 0.31]}}\n")  # given: the user's
