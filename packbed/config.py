@@ -338,10 +338,14 @@ class Case:
         margin = DEFAULT_MARGIN_DIAMETERS * self.diameter()
         return (margin, self.params.box.height - 2.0 * margin)
 
+    def tube_radius(self) -> float:
+        """A tube's radius in largest diameters, R / d: the axis's distance from the wall."""
+        return 0.5 * self.params.box.diameter / self.diameter()
+
     def wall_distances(self):
         """Radial profile positions of a tube, in largest diameters: 0 (the wall), spacing, ...
         up to the last whole step not past the axis (R / d)."""
-        radius_d = 0.5 * self.params.box.diameter / self.diameter()
+        radius_d = self.tube_radius()
         spacing = self.params.analysis.spacing
         steps = int(np.floor(radius_d / spacing * (1.0 + 1e-12)))
         return np.minimum(np.arange(steps + 1) * spacing, radius_d)
@@ -704,7 +708,7 @@ def _check_measurable(case: Case) -> None:
     margin = DEFAULT_MARGIN_DIAMETERS * 2.0 * spec.sizes.max_radius
     if case.tube:
         analysis = case.params.analysis
-        radius_d = 0.5 * box.diameter / case.diameter()
+        radius_d = case.tube_radius()
         for key in ("spacing", "bin_width"):
             value = getattr(analysis, key)
             if value is not None and value > radius_d:

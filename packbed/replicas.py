@@ -39,7 +39,7 @@ def profile_points(case: Case) -> np.ndarray:
     one largest diameter of the axis (within half the radius in a tube narrower than 4 d), where
     the coaxial cylinder's area goes to zero and its porosity's standard error grows without
     bound: a target on every point would be decided there, far from the wall layer."""
-    radius_d = 0.5 * case.params.box.diameter / case.diameter()
+    radius_d = case.tube_radius()
     return case.wall_distances() <= radius_d - min(1.0, 0.5 * radius_d)
 
 
